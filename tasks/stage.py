@@ -1,0 +1,92 @@
+"""Content-addressed stage outputs, and the Prefect cache key built on them.
+
+A stage writes into ``<run_root>/<profile>/<stage>/<key>/`` where ``key``
+hashes the stage's config sections, the fingerprints of its inputs and the
+source code it runs. The directory is written atomically and marked complete
+with ``_SUCCESS``; a rerun with the same key finds it and does nothing, a
+changed config, input or code gives a new key and recomputes only that stage.
+
+Prefect's task cache is keyed on the same string, plus a marker that the
+directory still exists, so deleting an output directory forces a recompute
+instead of returning a path to nothing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from quadgen.config import QuadgenConfig
+from quadgen.utils.io import atomic_dir
+
+SUCCESS = "_SUCCESS"
+REPO_PACKAGES = Path(__file__).resolve().parents[1] / "quadgen"
+
+
+def code_fingerprint(*subpackages: str) -> str:
+    """Hash of the Python sources of the given quadgen subpackages (e.g. 'data', 'robots')."""
+    h = hashlib.sha256()
+    roots = [REPO_PACKAGES / s for s in subpackages] or [REPO_PACKAGES]
+    for root in roots:
+        files = [root] if root.is_file() else sorted(root.rglob("*.py")) + sorted(root.rglob("*.json"))
+        for path in files:
+            h.update(path.relative_to(REPO_PACKAGES).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def stage_key(cfg: QuadgenConfig, sections: tuple[str, ...], inputs: dict[str, str], code: str) -> str:
+    payload = {"config": cfg.section_hash(*sections), "inputs": inputs, "code": code}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def stage_dir(cfg: QuadgenConfig, stage: str, key: str) -> Path:
+    return cfg.stage_dir(stage) / key
+
+
+def is_complete(path: Path) -> bool:
+    return (path / SUCCESS).exists()
+
+
+def run_stage(
+    cfg: QuadgenConfig,
+    stage: str,
+    key: str,
+    build: Callable[[Path], dict[str, Any]],
+) -> tuple[Path, dict[str, Any], bool]:
+    """Run ``build(tmp_dir)`` unless the output exists; returns (dir, summary, cached)."""
+    out = stage_dir(cfg, stage, key)
+    if is_complete(out):
+        return out, json.loads((out / SUCCESS).read_text()), True
+    started = time.time()
+    with atomic_dir(out) as tmp:
+        summary = build(Path(tmp)) or {}
+        summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
+        (Path(tmp) / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
+    _prune_siblings(out, keep=3)
+    return out, summary, False
+
+
+def _prune_siblings(out: Path, keep: int) -> None:
+    """Keep the newest ``keep`` complete outputs of a stage; older keys are dropped."""
+    siblings = [p for p in out.parent.iterdir() if p.is_dir() and is_complete(p)]
+    siblings.sort(key=lambda p: (p / SUCCESS).stat().st_mtime, reverse=True)
+    for old in siblings[keep:]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def prefect_cache_key(stage: str) -> Callable[[Any, dict[str, Any]], str]:
+    """A Prefect ``cache_key_fn``: the stage key, invalidated when its output directory is gone."""
+
+    def key_fn(context: Any, parameters: dict[str, Any]) -> str:
+        cfg: QuadgenConfig = parameters["cfg"]
+        key: str = parameters["key"]
+        out = stage_dir(cfg, stage, key)
+        where = hashlib.sha256(str(out).encode()).hexdigest()[:12]
+        return f"quadgen-{stage}-{key}-{where}-{'present' if is_complete(out) else time.time_ns()}"
+
+    return key_fn

@@ -1,0 +1,179 @@
+"""MLflow conventions shared by every task.
+
+* one experiment per flow, named ``<prefix>-<flow>``;
+* a parent run per flow run, tagged with the Prefect flow-run id, the profile,
+  the config hash and the git commit; one nested run per stage;
+* the embedded default store is SQLite under the run root, artifacts beside it,
+  so nothing needs a server (``mlflow ui --backend-store-uri <uri>`` shows it).
+
+Runs are started with an explicit ``parent_run_id`` rather than MLflow's
+thread-local active-run stack, because Prefect runs tasks in worker threads.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import json
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Any, Iterator
+
+import mlflow
+from mlflow.tracking import MlflowClient
+
+from quadgen.config import REPO_ROOT, QuadgenConfig
+
+
+def configure(cfg: QuadgenConfig) -> str:
+    cfg.run_root().mkdir(parents=True, exist_ok=True)
+    uri = cfg.tracking_uri()
+    mlflow.set_tracking_uri(uri)
+    return uri
+
+
+def experiment_id(cfg: QuadgenConfig, flow: str) -> str:
+    configure(cfg)
+    name = f"{cfg.tracking.experiment_prefix}-{flow}"
+    client = MlflowClient()
+    exp = client.get_experiment_by_name(name)
+    if exp is not None:
+        return exp.experiment_id
+    artifacts = cfg.run_root() / "mlartifacts" / name
+    try:
+        return client.create_experiment(name, artifact_location=artifacts.as_uri())
+    except mlflow.exceptions.MlflowException:
+        # Another process created it between our lookup and create.
+        return client.get_experiment_by_name(name).experiment_id
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, timeout=10
+        )
+        commit = out.stdout.strip() or "unknown"
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=REPO_ROOT, capture_output=True, text=True, timeout=10,
+        ).stdout.strip()
+        return commit + ("-dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def prefect_flow_run_id() -> str:
+    try:
+        from prefect.runtime import flow_run
+
+        return str(flow_run.id or "")
+    except Exception:  # outside a flow run
+        return ""
+
+
+def base_tags(cfg: QuadgenConfig, flow: str) -> dict[str, str]:
+    return {
+        "quadgen.flow": flow,
+        "quadgen.profile": cfg.profile,
+        "quadgen.config_hash": cfg.section_hash(),
+        "quadgen.git_commit": git_commit(),
+        "prefect.flow_run_id": prefect_flow_run_id(),
+    }
+
+
+@contextlib.contextmanager
+def flow_run(cfg: QuadgenConfig, flow: str, run_name: str | None = None) -> Iterator[mlflow.ActiveRun]:
+    """The parent run of a flow run. Ends FAILED if the body raises."""
+    exp = experiment_id(cfg, flow)
+    with mlflow.start_run(experiment_id=exp, run_name=run_name or f"{flow}-{cfg.profile}",
+                          tags=base_tags(cfg, flow)) as run:
+        log_params(flatten(cfg.model_dump(mode="json")))
+        yield run
+
+
+@contextlib.contextmanager
+def stage_run(cfg: QuadgenConfig, flow: str, stage: str, parent_run_id: str | None) -> Iterator[str]:
+    """A nested run for one stage; yields its run id. Safe to use from worker threads."""
+    configure(cfg)
+    client = MlflowClient()
+    exp = experiment_id(cfg, flow)
+    tags = base_tags(cfg, flow) | {"quadgen.stage": stage}
+    if parent_run_id:
+        tags["mlflow.parentRunId"] = parent_run_id
+    run = client.create_run(exp, tags=tags, run_name=stage)
+    run_id = run.info.run_id
+    try:
+        yield run_id
+    except BaseException:
+        client.set_terminated(run_id, status="FAILED")
+        raise
+    client.set_terminated(run_id, status="FINISHED")
+
+
+def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in d.items():
+        name = f"{prefix}.{key}" if prefix else str(key)
+        if isinstance(value, dict):
+            out.update(flatten(value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def log_params(params: dict[str, Any], run_id: str | None = None) -> None:
+    """Log params in batches; values are stringified and cut to MLflow's 6000-char limit."""
+    from mlflow.entities import Param
+
+    items = [Param(k, json.dumps(v) if not isinstance(v, str) else v) for k, v in params.items()]
+    items = [Param(p.key, p.value[:6000]) for p in items]
+    client = MlflowClient()
+    rid = run_id or mlflow.active_run().info.run_id
+    for i in range(0, len(items), 100):
+        client.log_batch(rid, params=items[i : i + 100])
+
+
+def log_metrics(run_id: str, metrics: dict[str, float], step: int | None = None) -> None:
+    from mlflow.entities import Metric
+    import time
+
+    now = int(time.time() * 1000)
+    items = [Metric(_metric_key(k), float(v), now, step or 0) for k, v in metrics.items()]
+    client = MlflowClient()
+    for i in range(0, len(items), 500):
+        client.log_batch(run_id, metrics=items[i : i + 500])
+
+
+def _metric_key(key: str) -> str:
+    # MLflow rejects names starting with '/' and some characters; keep them readable.
+    key = key.lstrip("/")
+    return "".join(c if (c.isalnum() or c in "_-./ ") else "_" for c in key)
+
+
+def log_table(run_id: str, rows: list[dict[str, Any]], artifact_file: str) -> None:
+    import pandas as pd
+
+    MlflowClient().log_table(run_id, data=pd.DataFrame(rows), artifact_file=artifact_file)
+
+
+def log_dict(run_id: str, obj: Any, artifact_file: str) -> None:
+    MlflowClient().log_dict(run_id, obj, artifact_file)
+
+
+def log_artifact(run_id: str, path: str | Path, artifact_path: str | None = None) -> None:
+    path = Path(path)
+    client = MlflowClient()
+    if path.is_dir():
+        client.log_artifacts(run_id, str(path), artifact_path)
+    else:
+        client.log_artifact(run_id, str(path), artifact_path)
+
+
+def log_text(run_id: str, text: str, artifact_file: str) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        target = Path(tmp) / Path(artifact_file).name
+        target.write_text(text)
+        parent = str(Path(artifact_file).parent)
+        MlflowClient().log_artifact(run_id, str(target), None if parent == "." else parent)

@@ -1,0 +1,19 @@
+import os
+from pathlib import Path
+
+import pytest
+
+
+def _data_dir() -> Path:
+    env = os.environ.get("QUADGEN_DATA_DIR")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[1].parent / "shared" / "mocap"
+
+
+@pytest.fixture(scope="session")
+def mocap_dir() -> Path:
+    path = _data_dir()
+    if not (path / "README.md").exists():
+        pytest.fail(f"mocap data directory not found at {path}; set QUADGEN_DATA_DIR")
+    return path
