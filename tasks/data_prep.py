@@ -1,0 +1,67 @@
+"""Prefect tasks of the data-prep flow: retarget, build the dataset, log it.
+
+The compute tasks are cached on (config sections, input file hashes, code
+hash) and write content-addressed directories (:mod:`tasks.stage`); the
+logging task always runs, so every flow run has its MLflow record even when
+all the work came from the cache.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from prefect import task
+
+from quadgen.config import QuadgenConfig
+from quadgen.data import pipeline
+from tasks import stage, tracking
+
+DATA_CODE = ("data", "robots", "utils")
+
+
+def retarget_key(cfg: QuadgenConfig) -> str:
+    inputs = {"takes": pipeline.fingerprint(pipeline.take_files(cfg))}
+    return stage.stage_key(cfg, ("data",), inputs, stage.code_fingerprint(*DATA_CODE))
+
+
+def dataset_key(cfg: QuadgenConfig, retarget_dir: str) -> str:
+    inputs = {
+        "retarget": Path(retarget_dir).name,
+        "robot_clips": pipeline.fingerprint(pipeline.robot_clip_files(cfg)),
+    }
+    return stage.stage_key(cfg, ("data",), inputs, stage.code_fingerprint(*DATA_CODE))
+
+
+@task(name="retarget", cache_key_fn=stage.prefect_cache_key("retarget"), persist_result=True, retries=1)
+def retarget_task(cfg: QuadgenConfig, key: str) -> str:
+    out, _, _ = stage.run_stage(cfg, "retarget", key, lambda tmp: pipeline.retarget_stage(cfg, tmp))
+    return str(out)
+
+
+@task(name="build_dataset", cache_key_fn=stage.prefect_cache_key("dataset"), persist_result=True, retries=1)
+def dataset_task(cfg: QuadgenConfig, key: str, retarget_dir: str) -> str:
+    out, _, _ = stage.run_stage(
+        cfg, "dataset", key, lambda tmp: pipeline.dataset_stage(cfg, Path(retarget_dir), tmp)
+    )
+    return str(out)
+
+
+@task(name="log_data_prep", retries=2, retry_delay_seconds=1)
+def log_data_prep_task(cfg: QuadgenConfig, parent_run_id: str, retarget_dir: str, dataset_dir: str) -> dict[str, Any]:
+    retarget_dir_p, dataset_dir_p = Path(retarget_dir), Path(dataset_dir)
+    quality = json.loads((retarget_dir_p / "quality.json").read_text())
+    manifest = json.loads((dataset_dir_p / "manifest.json").read_text())
+    gait_table = json.loads((dataset_dir_p / "gait_labels.json").read_text())
+    with tracking.stage_run(cfg, "data_prep", "data_prep", parent_run_id) as run_id:
+        tracking.log_params(tracking.flatten({"data": cfg.data.model_dump(mode="json")}), run_id)
+        tracking.log_table(run_id, quality, "tables/retarget_quality.json")
+        tracking.log_table(run_id, pipeline.manifest_rows(manifest), "tables/manifest.json")
+        tracking.log_table(run_id, gait_table, "tables/gait_labels.json")
+        tracking.log_dict(run_id, manifest, "manifest.json")
+        tracking.log_metrics(run_id, pipeline.manifest_metrics(manifest) | pipeline.quality_metrics(quality))
+        if cfg.tracking.log_artifacts:
+            tracking.log_artifact(run_id, dataset_dir_p, "dataset")
+            tracking.log_artifact(run_id, retarget_dir_p / "quality.csv", "tables")
+    return {"mlflow_run_id": run_id}
