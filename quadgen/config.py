@@ -191,6 +191,7 @@ def build_component(cls: type, values: dict[str, Any], key: str, where: str = "c
     the dotted ``key`` of the offending value.
     """
     import dataclasses
+    import types
     import typing
 
     if not isinstance(values, dict):
@@ -203,6 +204,11 @@ def build_component(cls: type, values: dict[str, Any], key: str, where: str = "c
             known = ", ".join(sorted(fields))
             raise ConfigError(f"{where}: unknown key '{key}.{name}' (known: {known})")
         hint = hints.get(name)
+        if typing.get_origin(hint) in (typing.Union, types.UnionType):
+            # ``SomeConfig | None``: build the dataclass member from a mapping
+            members = [a for a in typing.get_args(hint) if dataclasses.is_dataclass(a)]
+            if members and isinstance(value, dict):
+                hint = members[0]
         if dataclasses.is_dataclass(hint) and isinstance(value, dict):
             kwargs[name] = build_component(hint, value, f"{key}.{name}", where)
             continue

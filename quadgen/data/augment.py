@@ -1,0 +1,189 @@
+"""Synthetic tripod augmentation: hold one front leg up, re-solve the other three.
+
+Real tripod data is one 1.6 s AlienGo clip, so the dataset builder can make
+more from trot and walk segments (switch: ``TripodAugmentConfig.enabled``).
+For a source segment of T frames, all batched over the frames:
+
+1. Blend weight ``b(t)``: a smoothstep from 0 to 1 over the first
+   ``blend_s`` seconds and back to 0 over the last ``blend_s`` seconds
+   (``blend_out=False`` keeps it up to the end); 1 in between.
+2. Trunk shift: the centroid of the three support toes (the feet other than
+   ``lifted_foot``) is expressed in the heading frame of the trunk (yaw only)
+   relative to the trunk origin and averaged over the segment; the trunk moves
+   horizontally by ``b(t) * shift_fraction`` of that offset (rotated back by
+   each frame's heading), i.e. laterally and rearward over the support
+   triangle. Height and orientation are kept.
+3. Held leg: the lifted toe's trunk-frame (x, y) is its mean over the segment,
+   moved ``tuck_back`` metres rearward; its trunk-frame z is solved per frame so
+   that the toe sphere's lowest point is ``lift_height`` above the ground (the
+   clip's ground estimate: the ``ground_quantile`` quantile of the per-frame
+   lowest toe). The target is blended from the original toe by ``b(t)``.
+4. Support legs: their original *world* toe positions are expressed in the
+   shifted trunk frame, and all four legs are re-solved with
+   :func:`quadgen.robots.ik.solve_leg_ik` (initialised at the original angles,
+   so the same knee branch is kept); the IK clamps every angle to the joint
+   limits. The toe error of the support legs (by full forward kinematics) is
+   the residual reported in ``meta['augmentation']``.
+
+Every output frame is marked synthetic. Caveat: this is kinematic. In a trot
+source, the phase in which the lifted foot's diagonal partner is the only
+other foot down leaves the body on one foot; walk sources (three or four feet
+down) give physically more plausible tripods.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from quadgen.data.clip import MotionClip
+from quadgen.utils import rotations as rot
+
+FOOT_NAMES = ("FR", "FL", "RR", "RL")
+
+
+@dataclass(frozen=True)
+class TripodAugmentConfig:
+    enabled: bool = True
+    lifted_foot: str = "FL"  # the paper's tripod keeps the left forefoot up
+    lift_height: float = 0.12  # m, toe above the ground while held
+    tuck_back: float = 0.04  # m, held toe moved rearward from its mean place
+    blend_s: float = 0.2  # s, smoothstep in (and out)
+    blend_out: bool = True
+    shift_fraction: float = 0.5  # of the trunk's offset to the support-triangle centroid
+    ground_quantile: float = 0.1
+    source_labels: tuple[str, ...] = ("trot", "walk")  # raw gait labels used as sources
+    max_residual: float = 0.01  # m: the dataset builder drops results whose support residual exceeds it
+    shift_fallbacks: tuple[float, ...] = (0.25,)  # smaller shift fractions the builder tries before dropping
+    min_source_s: float = 1.0  # s: shorter source segments are not augmented
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["source_labels"] = list(self.source_labels)
+        d["shift_fallbacks"] = list(self.shift_fallbacks)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None) -> "TripodAugmentConfig":
+        from quadgen.data.gait import _from_dict
+
+        d = dict(d or {})
+        for key in ("source_labels", "shift_fallbacks"):
+            if key in d:
+                d[key] = tuple(d[key])
+        return _from_dict(cls, d, "augment")
+
+
+def blend_weights(num_frames: int, blend_frames: int, blend_out: bool = True) -> Tensor:
+    """(T,) smoothstep ramp 0 -> 1 over ``blend_frames`` (and back at the end when ``blend_out``)."""
+    t = torch.arange(num_frames, dtype=torch.float64)
+    if blend_frames <= 0:
+        return torch.ones(num_frames, dtype=torch.float64)
+
+    def smoothstep(x: Tensor) -> Tensor:
+        x = x.clamp(0.0, 1.0)
+        return x * x * (3.0 - 2.0 * x)
+
+    w = smoothstep(t / blend_frames)
+    if blend_out:
+        w = w * smoothstep((num_frames - 1 - t) / blend_frames)
+    return w
+
+
+def augment_tripod(clip: MotionClip, cfg: TripodAugmentConfig | None = None) -> tuple[MotionClip, dict[str, Any]]:
+    """A synthetic tripod version of ``clip``; returns (clip, report). See the module docstring."""
+    from quadgen.robots import get_robot
+    from quadgen.robots.ik import solve_leg_ik
+
+    cfg = cfg or TripodAugmentConfig()
+    if cfg.lifted_foot not in FOOT_NAMES:
+        raise ValueError(f"lifted_foot must be one of {FOOT_NAMES}, got {cfg.lifted_foot!r}")
+    lifted = FOOT_NAMES.index(cfg.lifted_foot)
+    support = [i for i in range(4) if i != lifted]
+    spec = get_robot(clip.robot)
+    T = clip.num_frames
+    where = clip.source or clip.name
+
+    toes_w = clip.foot_pos_world  # (T, 4, 3)
+    toes_b = clip.foot_pos_base  # (T, 4, 3)
+    quat = clip.root_quat
+    root = clip.root_pos
+    blend_frames = int(round(cfg.blend_s * clip.fps))
+    needed = (2 if cfg.blend_out else 1) * blend_frames + 1
+    if T < needed:
+        raise ValueError(f"{where}: {T} frames are too few to blend a tripod in and out over {blend_frames} frames")
+    b = blend_weights(T, blend_frames, cfg.blend_out)  # (T,)
+
+    # 2. trunk shift toward the support-triangle centroid (heading frame, segment mean)
+    yaw = rot.yaw_of(quat)
+    q_yaw = rot.yaw_quaternion(yaw)  # (T, 4)
+    centroid_w = toes_w[:, support].mean(dim=1)  # (T, 3)
+    offset_h = rot.rotate_inverse(q_yaw, centroid_w - root)  # heading frame
+    offset_h = offset_h.mean(dim=0)
+    offset_h = torch.stack([offset_h[0], offset_h[1], torch.zeros((), dtype=torch.float64)])
+    shift_w = rot.rotate(q_yaw, offset_h.expand(T, 3)) * (cfg.shift_fraction * b).unsqueeze(-1)  # (T, 3)
+    root_new = root + shift_w
+
+    # 3. held toe: fixed trunk-frame x, y; z solved for a world height of ground + radius + lift
+    ground = torch.quantile(clip.foot_height.min(dim=1).values, cfg.ground_quantile)
+    target_z = ground + spec.foot_radius + cfg.lift_height  # toe-centre height in the world
+    xy = toes_b[:, lifted, :2].mean(dim=0) + torch.tensor([-cfg.tuck_back, 0.0], dtype=torch.float64)
+    R = rot.to_matrix(quat)  # (T, 3, 3) body -> world
+    r20, r21, r22 = R[:, 2, 0], R[:, 2, 1], R[:, 2, 2]
+    z_b = (target_z - root_new[:, 2] - r20 * xy[0] - r21 * xy[1]) / r22.clamp_min(1e-3)
+    held_b = torch.stack([xy[0].expand(T), xy[1].expand(T), z_b], dim=-1)  # (T, 3)
+
+    # 4. targets in the shifted trunk frame; IK for all legs
+    targets = rot.rotate_inverse(quat.unsqueeze(1).expand(T, 4, 4), toes_w - root_new.unsqueeze(1))  # (T, 4, 3)
+    lifted_target = (1.0 - b).unsqueeze(-1) * toes_b[:, lifted] + b.unsqueeze(-1) * held_b
+    targets = torch.cat([targets[:, :lifted], lifted_target.unsqueeze(1), targets[:, lifted + 1:]], dim=1)
+    joint_pos, ik_residual = solve_leg_ik(clip.robot, targets, initial=clip.joint_pos)
+
+    meta = dict(clip.meta)
+    out = MotionClip(
+        name=f"{clip.name}+tripod_{cfg.lifted_foot}",
+        robot=clip.robot,
+        fps=clip.fps,
+        root_pos=root_new,
+        root_quat=quat,
+        joint_pos=joint_pos,
+        source=clip.source,
+        licence=clip.licence,
+        synthetic=torch.ones(T, dtype=torch.bool),
+        meta=meta,
+    )
+    # measured by full FK of the result
+    new_w = out.foot_pos_world
+    support_err = (new_w[:, support] - toes_w[:, support]).norm(dim=-1)  # (T, 3)
+    held = b >= 1.0 - 1e-9
+    lift = out.foot_height[:, lifted] - ground
+    lower = spec.lower.to(torch.float64)
+    upper = spec.upper.to(torch.float64)
+    report = {
+        "type": "synthetic_tripod",
+        "source_clip": clip.name,
+        "lifted_foot": cfg.lifted_foot,
+        "lift_height_m": cfg.lift_height,
+        "tuck_back_m": cfg.tuck_back,
+        "blend_frames": blend_frames,
+        "blend_out": cfg.blend_out,
+        "shift_fraction": cfg.shift_fraction,
+        "trunk_shift_heading_m": [round(float(cfg.shift_fraction * offset_h[0]), 5),
+                                  round(float(cfg.shift_fraction * offset_h[1]), 5)],
+        "ground_m": float(ground),
+        "support_residual_max_m": float(support_err.max()),
+        "support_residual_mean_m": float(support_err.mean()),
+        "support_residual_max_by_foot_m": {FOOT_NAMES[f]: float(support_err[:, k].max()) for k, f in enumerate(support)},
+        "lifted_residual_max_m": float(ik_residual[:, lifted].max()),
+        "held_frames": int(held.sum()),
+        "held_lift_mean_m": float(lift[held].mean()) if held.any() else None,
+        "held_lift_min_m": float(lift[held].min()) if held.any() else None,
+        "joints_at_limit": int(((joint_pos <= lower + 1e-9) | (joint_pos >= upper - 1e-9)).sum()),
+        "config": cfg.to_dict(),
+    }
+    out.meta["augmentation"] = report
+    out.meta["augmented_from"] = clip.name
+    return out, report

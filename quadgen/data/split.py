@@ -1,0 +1,224 @@
+"""Deterministic train/test split of labelled segments, with no time overlap.
+
+The rule
+========
+Input: labelled segments, each a frame range ``[start, end)`` of an *origin*
+clip (the clip it was cut from) with a gait label. Let ``W`` =
+``window_frames`` (the longest training window), guard ``G`` =
+``guard_frames`` (default ``W``) and minimum part ``M`` = ``min_part_frames``
+(default ``W``).
+
+1. **Long segment** (``n >= 2 M + G`` frames): the last
+   ``n_test = max(ceil(test_fraction * n), M)`` frames go to test, the first
+   ``n - n_test - G`` (at least ``M``) to train; the ``G`` frames between them
+   are dropped, so no window of length <= ``G + 1`` can span both sides.
+2. **Short segment**: the whole segment goes to one side, test when
+   ``h < test_fraction`` where ``h`` in [0, 1) is the SHA-256 of
+   ``salt/origin[start:end]`` read as a fraction; else train.
+3. **Every gait gets test data**: if a gait ends with no test frames, one of
+   its short segments moves to test: among those holding at least one window
+   (``n >= W``) if there are any, the one with the smallest ``h`` (also when it
+   is the gait's only data: evaluation data is the priority; augmentation can
+   refill training). If a gait then has no train frames but two or more short
+   segments, the last candidate in the same order moves back to train.
+4. **Guard across segments**: segments of one origin clip are neighbours in
+   time, so after 1-3 every train frame closer than ``G`` frames to a test
+   frame *of the same origin* is dropped as well (the train range may be cut
+   in two or vanish). After this no train frame lies within ``G`` frames of a
+   test frame of its origin clip.
+
+Nothing is random: the same inputs and config give the same split.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import torch
+
+TRAIN, TEST = "train", "test"
+SPLITS = (TRAIN, TEST)
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    test_fraction: float = 0.15
+    window_frames: int = 61
+    guard_frames: int | None = None  # default: window_frames
+    min_part_frames: int | None = None  # default: window_frames
+    salt: str = "quadgen-split-v1"
+
+    @property
+    def guard(self) -> int:
+        return self.window_frames if self.guard_frames is None else self.guard_frames
+
+    @property
+    def min_part(self) -> int:
+        return self.window_frames if self.min_part_frames is None else self.min_part_frames
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None) -> "SplitConfig":
+        from quadgen.data.gait import _from_dict
+
+        return _from_dict(cls, d, "split")
+
+
+@dataclass(frozen=True)
+class LabelledRange:
+    """A labelled frame range ``[start, end)`` of the origin clip ``origin``."""
+
+    origin: str
+    start: int
+    end: int
+    label: str
+
+    @property
+    def num_frames(self) -> int:
+        return self.end - self.start
+
+    @property
+    def key(self) -> str:
+        return f"{self.origin}[{self.start}:{self.end}]"
+
+
+@dataclass(frozen=True)
+class SplitPart:
+    """A piece of a :class:`LabelledRange` assigned to a split; ``rule`` says why."""
+
+    origin: str
+    start: int
+    end: int
+    label: str
+    split: str
+    rule: str  # 'tail', 'head', 'hash', 'gait-test', 'gait-train'
+    segment: str  # key of the LabelledRange it came from
+
+
+def name_hash(text: str, salt: str = "") -> float:
+    """Deterministic fraction in [0, 1) from SHA-256 of ``salt/text``."""
+    digest = hashlib.sha256(f"{salt}/{text}".encode("utf-8")).digest()
+    return int.from_bytes(digest[:8], "big") / 2.0**64
+
+
+def split_range(n: int, cfg: SplitConfig) -> tuple[int, int] | None:
+    """For a segment of ``n`` frames: (train_end, test_start), or None when it is short."""
+    M, G = cfg.min_part, cfg.guard
+    if n < 2 * M + G:
+        return None
+    n_test = max(int(math.ceil(cfg.test_fraction * n)), M)
+    n_train = n - n_test - G
+    if n_train < M:
+        n_train = M
+        n_test = n - G - M
+    return n_train, n - n_test
+
+
+def plan_split(
+    ranges: list[LabelledRange], cfg: SplitConfig | None = None, ensure_labels: set[str] | None = None
+) -> list[SplitPart]:
+    """Assign every range (or its head and tail) to train or test by the module's rule.
+
+    ``ensure_labels``: the labels that rule 3 applies to (None: all).
+    """
+    cfg = cfg or SplitConfig()
+    ranges = sorted(ranges, key=lambda r: (r.origin, r.start, r.end, r.label))
+    # decisions: per range, list of (start, end, split, rule)
+    decisions: dict[str, list[list[Any]]] = {}
+    short: dict[str, list[tuple[float, LabelledRange]]] = {}
+    for r in ranges:
+        cut = split_range(r.num_frames, cfg)
+        if cut is None:
+            h = name_hash(r.key, cfg.salt)
+            decisions[r.key] = [[r.start, r.end, TEST if h < cfg.test_fraction else TRAIN, "hash"]]
+            short.setdefault(r.label, []).append((h, r))
+        else:
+            train_end, test_start = cut
+            decisions[r.key] = [
+                [r.start, r.start + train_end, TRAIN, "head"],
+                [r.start + test_start, r.end, TEST, "tail"],
+            ]
+
+    # every gait gets test data (and train data where it can)
+    for label in sorted({r.label for r in ranges}):
+        if ensure_labels is not None and label not in ensure_labels:
+            continue
+        mine = [r for r in ranges if r.label == label]
+        splits = {d[2] for r in mine for d in decisions[r.key]}
+        # segments that hold a whole window first, then by hash
+        cands = sorted(short.get(label, []), key=lambda hr: (hr[1].num_frames < cfg.window_frames, hr[0], hr[1].key))
+        if TEST not in splits and cands:
+            _h, r = cands[0]
+            decisions[r.key][0][2:] = [TEST, "gait-test"]
+            cands = cands[1:]
+        splits = {d[2] for r in mine for d in decisions[r.key]}
+        if TRAIN not in splits and cands:
+            _h, r = cands[-1]
+            decisions[r.key][0][2:] = [TRAIN, "gait-train"]
+
+    # guard across the segments of one origin clip
+    parts: list[SplitPart] = []
+    G = cfg.guard
+    by_origin: dict[str, list[LabelledRange]] = {}
+    for r in ranges:
+        by_origin.setdefault(r.origin, []).append(r)
+    for origin, rs in by_origin.items():
+        end = max(r.end for r in rs)
+        test_mask = torch.zeros(end, dtype=torch.bool)
+        for r in rs:
+            for s, e, split, _rule in decisions[r.key]:
+                if split == TEST:
+                    test_mask[s:e] = True
+        if G > 0 and test_mask.any():
+            near = torch.nn.functional.max_pool1d(
+                test_mask.to(torch.float32).view(1, 1, -1), 2 * G + 1, stride=1, padding=G
+            ).view(-1) > 0
+        else:
+            near = test_mask
+        for r in rs:
+            for s, e, split, rule in decisions[r.key]:
+                if split == TEST:
+                    parts.append(SplitPart(origin, s, e, r.label, TEST, rule, r.key))
+                    continue
+                keep = ~near[s:e]
+                for a, b in _runs(keep):
+                    parts.append(SplitPart(origin, s + a, s + b, r.label, TRAIN, rule, r.key))
+    parts.sort(key=lambda p: (p.origin, p.start, p.end))
+    return parts
+
+
+def _runs(mask: torch.Tensor) -> list[tuple[int, int]]:
+    """[start, end) of the runs of True in a 1-D bool tensor."""
+    if mask.numel() == 0:
+        return []
+    m = torch.cat([torch.tensor([False]), mask.to(torch.bool), torch.tensor([False])])
+    change = (m[1:] != m[:-1]).nonzero().view(-1).tolist()
+    return list(zip(change[0::2], change[1::2]))
+
+
+def min_train_test_gap(parts: list[SplitPart]) -> int | None:
+    """Smallest number of frames between a train and a test frame of the same origin (None: no pair)."""
+    best: int | None = None
+    by_origin: dict[str, list[SplitPart]] = {}
+    for p in parts:
+        by_origin.setdefault(p.origin, []).append(p)
+    for ps in by_origin.values():
+        for a in ps:
+            if a.split != TRAIN:
+                continue
+            for b in ps:
+                if b.split != TEST:
+                    continue
+                if a.end <= b.start:
+                    gap = b.start - a.end
+                elif b.end <= a.start:
+                    gap = a.start - b.end
+                else:
+                    gap = -1  # overlap
+                best = gap if best is None else min(best, gap)
+    return best

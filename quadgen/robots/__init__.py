@@ -1,0 +1,36 @@
+"""Robots: specs, URDF parsing, torch FK, leg IK, MuJoCo and PyBullet builders.
+
+``from quadgen.robots import get_robot, get_kinematics, solve_leg_ik`` is the
+usual entry point. The simulator helpers live in
+``quadgen.robots.mujoco_model`` and ``quadgen.robots.pybullet_body`` and are
+not imported here, so that importing quadgen does not load PyBullet.
+"""
+
+from quadgen.robots.ik import solve_leg_ik
+from quadgen.robots.kinematics import FKResult, RobotKinematics, get_kinematics
+from quadgen.robots.spec import (
+    DEFAULT_ROBOT,
+    LEG_NAMES,
+    PART_NAMES,
+    ROBOT_NAMES,
+    RobotSpec,
+    get_robot,
+)
+from quadgen.robots.urdf import UrdfJoint, UrdfLink, UrdfModel, parse_urdf
+
+__all__ = [
+    "DEFAULT_ROBOT",
+    "FKResult",
+    "LEG_NAMES",
+    "PART_NAMES",
+    "ROBOT_NAMES",
+    "RobotKinematics",
+    "RobotSpec",
+    "UrdfJoint",
+    "UrdfLink",
+    "UrdfModel",
+    "get_kinematics",
+    "get_robot",
+    "parse_urdf",
+    "solve_leg_ik",
+]
