@@ -12,6 +12,7 @@ over every take, after one warm-up take, best of ``--repeat`` runs.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -36,6 +37,7 @@ COLUMNS = [
     ("mean_speed_mps", "speed m/s", "{:.2f}"),
     ("toe_error_mean_m", "toe err mean mm", "{:.2f}"),
     ("toe_error_max_m", "toe err max mm", "{:.1f}"),
+    ("toe_error_over_1cm_fraction", "err>1cm", "{:.4f}"),
     ("toe_error_mean_upright_m", "err upright mm", "{:.2f}"),
     ("joint_limit_violations", "limit viol", "{}"),
     ("slip_speed_mps", "slip m/s", "{:.4f}"),
@@ -44,6 +46,7 @@ COLUMNS = [
     ("penetration_frames_fraction", "pen frames", "{:.3f}"),
     ("contact_fraction", "contact", "{:.2f}"),
     ("upright_fraction", "upright", "{:.2f}"),
+    ("heading_turn_rad", "turn/pi", "{:+.3f}"),
 ]
 MM = {"toe_error_mean_m", "toe_error_max_m", "toe_error_mean_upright_m", "penetration_max_m"}
 
@@ -58,6 +61,8 @@ def print_table(rows: list[dict]) -> None:
             v = q[key]
             if key in MM:
                 v = v * 1000.0
+            if key == "heading_turn_rad":
+                v = v / math.pi
             cells.append(fmt.format(v))
         print("| " + " | ".join(cells) + " |")
 
@@ -70,9 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--table", action="store_true", help="print the per-take quality table")
     ap.add_argument("--no-pin", action="store_true", help="switch contact pinning off")
     ap.add_argument("--compare", action="store_true", help="compare A1 retargets with the public A1 clips")
-    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch intra-op threads (default 1: the tensors are small, threading costs more "
+                         "than it gains; 0 = torch's default)")
     args = ap.parse_args(argv)
-    if args.threads:
+    if args.threads > 0:
         torch.set_num_threads(args.threads)
 
     paths = iter_dog_takes(args.data_dir)

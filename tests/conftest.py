@@ -17,3 +17,11 @@ def mocap_dir() -> Path:
     if not (path / "README.md").exists():
         pytest.fail(f"mocap data directory not found at {path}; set QUADGEN_DATA_DIR")
     return path
+
+
+def pytest_configure(config):
+    # Small tensors on a 2-core machine run far faster on one thread, and the
+    # results do not depend on how busy the other core is.
+    import torch
+
+    torch.set_num_threads(1)

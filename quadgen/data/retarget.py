@@ -62,7 +62,18 @@ config, the scale, the heading turn and the ground shift.
 Comparison with the public A1 clips (``amp_a1/``): :func:`compare_with_reference`
 and :data:`PUBLIC_A1_SEGMENTS` (the take frames each public clip was cut
 from, verified against the data: the public clips' foot heights correlate at
-1.0000 with the dog's toe heights only at those frames).
+1.0000 with the dog's toe heights only at those frames). Measured over all 13
+clips (``benchmarks/retarget.py --compare``): mean absolute joint-angle
+difference 0.045 rad (0.031-0.069 per clip) with
+:meth:`RetargetConfig.public_a1_like`, 0.119 rad (0.099-0.134) with the
+default geometry, whose limb-based trunk is pitched ~0.1 rad nose-up against
+the public clips' spine-based one and whose front legs are straighter (the
+public IK did not reach the scaled dog toes: its toe heights are 0.76x, not
+0.825x, the dog's).
+
+Leg sides: keypoints 6-10 and 16-19 are the dog's *left* legs in the z-up,
+right-handed world (see :mod:`quadgen.data.formats.dog_keypoints`); the public
+A1 clips' FL/RL feet follow them.
 """
 
 from __future__ import annotations
@@ -205,12 +216,7 @@ class RetargetConfig:
 
 # --------------------------------------------------------------- robot data
 def _robot_api():
-    try:
-        from quadgen.robots import get_kinematics, get_robot
-    except ImportError:  # pragma: no cover - package __init__ not filled in yet
-        from quadgen.robots.kinematics import get_kinematics
-        from quadgen.robots.spec import get_robot
-    from quadgen.robots.ik import solve_leg_ik
+    from quadgen.robots import get_kinematics, get_robot, solve_leg_ik
 
     return get_robot, get_kinematics, solve_leg_ik
 
@@ -423,7 +429,8 @@ def retarget_take(
 
     Quality (all measured on the returned clip by FK):
     ``toe_error_mean_m``/``toe_error_max_m``/``toe_error_p95_m`` (toe vs its
-    final target, after pinning), ``toe_error_vs_dog_mean_m`` (toe vs the
+    final target, after pinning), ``toe_error_over_1cm_fraction`` (of all
+    toe-frames), ``toe_error_vs_dog_mean_m`` (toe vs the
     scaled dog toe before pinning/ground clamp), ``joint_limit_violations``,
     ``slip_speed_mps`` (mean horizontal toe speed over the contact frames
     detected on the dog's toes) and ``slip_distance_m`` (horizontal travel of
@@ -584,6 +591,7 @@ def retarget_take(
         "toe_error_mean_m": float(err.mean()),
         "toe_error_p95_m": float(torch.quantile(err.reshape(-1), 0.95)),
         "toe_error_max_m": float(err.max()),
+        "toe_error_over_1cm_fraction": float((err > 0.01).double().mean()),
         "toe_error_mean_upright_m": float(err[upright].mean()) if bool(upright.any()) else float("nan"),
         "toe_error_vs_dog_mean_m": float(err_dog.mean()),
         "ik_residual_mean_m": float(ik_residual.mean()),

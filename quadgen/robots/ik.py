@@ -198,6 +198,8 @@ def _refine(m: _LegModel, q: Tensor, target: Tensor, iters: int) -> Tensor:
     cost = (err * err).sum(-1)
     eye = torch.eye(3, dtype=q.dtype, device=q.device)
     for _ in range(iters):
+        if not bool((cost > 1e-24).any()):  # every toe already within 1e-12 m
+            break
         jt = jac.transpose(-1, -2)
         lhs = jt @ jac + lam[..., None, None] * eye
         step = torch.linalg.solve(lhs, (jt @ err.unsqueeze(-1))).squeeze(-1)

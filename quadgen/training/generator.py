@@ -102,6 +102,8 @@ class GeneratorConfig:
     phase_predictor_style_dropout: float = 0.1
     #: "cpu", "cuda", "auto" (cuda when available).
     device: str = "cpu"
+    #: torch CPU threads while training (None: leave torch's setting); restored afterwards.
+    threads: int | None = None
     progress: bool = True
 
     # ---------------------------------------------------------------- derived
@@ -252,6 +254,19 @@ def _seeded(seed: int, device: torch.device):
         yield
 
 
+@contextlib.contextmanager
+def _threads(n: int | None):
+    if not n:
+        yield
+        return
+    old = torch.get_num_threads()
+    torch.set_num_threads(int(n))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(old)
+
+
 def _draw_seed(gen: torch.Generator) -> int:
     return int(torch.randint(0, 2**62, (1,), generator=gen))
 
@@ -369,7 +384,8 @@ def _train_network(ctx: _Context, name: str, model: nn.Module, tcfg: TrainerConf
         from quadgen.training.trainer import load_checkpoint
 
         resumed_from = int(load_checkpoint(trainer.checkpoint_path)["step"])
-    history = trainer.fit()
+    with _threads(ctx.cfg.threads):
+        history = trainer.fit()
     wall = time.perf_counter() - t0
     model.eval()
     last = history[-1] if history else {}

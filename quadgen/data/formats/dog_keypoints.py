@@ -36,17 +36,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-try:  # the shared error type of quadgen's readers
-    from quadgen.data.formats import MotionFormatError
-except ImportError:  # pragma: no cover - only while the formats package is incomplete
-    class MotionFormatError(ValueError):
-        """A motion file cannot be read. The message names the file and the problem."""
-
-        def __init__(self, path, problem: str) -> None:
-            self.path = None if path is None else str(path)
-            self.problem = problem
-            super().__init__(f"{self.path}: {problem}" if self.path else problem)
-
+from quadgen.data.formats import MotionFormatError  # the shared error type of quadgen's readers
 
 __all__ = [
     "KeypointTake",

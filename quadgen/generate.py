@@ -1,0 +1,565 @@
+"""User API of the motion generator: load a trained generator, make in-between clips, make data sets.
+
+Paper: "In-between Motion Generation Based Multi-Style Quadruped Robot
+Locomotion": the sampler drives the frozen CMoE decoder from a start frame
+to a target frame; the first frame's phase comes from the phase predictor
+(deployment: only start and target are known) or, when context frames are
+given, from the PAE phase manifold of the context.
+
+    from quadgen.generate import load_generator, inbetween
+    gen = load_generator("runs/smoke/generator")            # dir with generator.json
+    clips = inbetween((clip, 10), (clip2, 40), "trotting", 30, generator=gen)
+
+Conventions: a transition of ``n_frames`` generates frames 1..n_frames after
+the start; frame ``n_frames`` is at the target's time (it should reach the
+target). Returned clips hold ``n_frames + 1`` frames: frame 0 is the start
+state exactly as given, then the generated frames. Every frame is marked
+``synthetic``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import torch
+from torch import Tensor
+
+from quadgen.data.clip import MotionClip
+from quadgen.models import state as st
+from quadgen.training.sequences import predictor_features
+
+log = logging.getLogger(__name__)
+
+GENERATOR_SOURCE = "quadgen.generate"
+
+
+# ============================================================================ the generator
+@dataclass
+class Generator:
+    """The four trained networks (eval mode) and what they were trained on."""
+
+    pae: torch.nn.Module
+    cmoe: torch.nn.Module
+    sampler: torch.nn.Module
+    phase_predictor: torch.nn.Module
+    robot: str
+    fps: float
+    gaits: tuple[str, ...]
+    path: Path | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
+
+    def __post_init__(self) -> None:
+        for m in self.modules():
+            m.eval()
+            m.requires_grad_(False)
+
+    def modules(self) -> list[torch.nn.Module]:
+        return [self.pae, self.cmoe, self.sampler, self.phase_predictor]
+
+    def to(self, device: str | torch.device) -> "Generator":
+        self.device = torch.device(device)
+        for m in self.modules():
+            m.to(self.device)
+        return self
+
+    @property
+    def phase_channels(self) -> int:
+        return int(self.pae.cfg.phase_channels)
+
+    @property
+    def context_frames(self) -> int:
+        return int(self.info.get("context_frames", 10))
+
+    @property
+    def predictor_styles(self) -> int:
+        """Number of style one-hot inputs of the phase predictor (0: state only)."""
+        return int(self.phase_predictor.cfg.input_dim) - st.STATE_DIM
+
+    # ------------------------------------------------------------ styles
+    def style_indices(self, style, batch: int) -> Tensor:
+        """None / name / list of names -> (B,) indices; len(gaits) is "unspecified"."""
+        idx = self.sampler.style_index(style, batch, self.device)
+        if idx is None:
+            return torch.full((batch,), len(self.gaits), dtype=torch.long, device=self.device)
+        return idx
+
+    # ------------------------------------------------------------ phases
+    @torch.inference_mode()
+    def predict_phase(self, start: Tensor, style_idx: Tensor | None = None) -> Tensor:
+        """First-frame phase vector (B, 2I) of start states (B, 21) from the phase predictor."""
+        start = start.to(self.device, torch.float32)
+        feats = predictor_features(start, style_idx, self.predictor_styles)
+        return self.phase_predictor(feats).phase
+
+    @torch.inference_mode()
+    def context_phases(self, context: Tensor) -> Tensor:
+        """Phase vectors (B, C, 2I) of context state sequences (B, C, 21) from the PAE.
+
+        Only the context itself is used (its ends padded by repetition, as
+        for every PAE window), so no frame after the start leaks in.
+        """
+        context = context.to(self.device, torch.float32)
+        jv = st.joint_velocity(context[..., st.JOINTS], 1.0 / self.fps)
+        return self.pae.sequence_manifold(jv).phase
+
+    # ------------------------------------------------------------ generation
+    @torch.inference_mode()
+    def generate(self, start: Tensor, target: Tensor, n_frames: int, style=None, *, context_phase: Tensor | None = None,
+                 phase_source: str = "auto", latent_noise: float = 0.0, seed: int | None = None,
+                 batch_size: int = 4096) -> Tensor:
+        """Generated states (B, n_frames, 21) from start states (B, 21) or contexts (B, C, 21) to targets (B, 21).
+
+        ``phase_source``: "predictor" (phase predictor on the start frame;
+        with a context its earlier frames then only warm up the LSTM, their
+        phases are taken from the PAE), "context" (PAE on the context), or
+        "auto" (context when C > 1 else predictor). ``context_phase``
+        (B, C, 2I) overrides both. ``latent_noise`` adds N(0, sigma^2) to
+        the sampler's latent z at every step (variety; 0 = deterministic).
+        """
+        if n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        start = start.to(self.device, torch.float32)
+        target = target.to(self.device, torch.float32)
+        if start.dim() == 2:
+            start = start.unsqueeze(1)
+        if start.dim() != 3 or start.shape[-1] != st.STATE_DIM:
+            raise ValueError(f"start must be (B, {st.STATE_DIM}) or (B, C, {st.STATE_DIM}), got {tuple(start.shape)}")
+        if target.shape != (start.shape[0], st.STATE_DIM):
+            raise ValueError(f"target must be ({start.shape[0]}, {st.STATE_DIM}), got {tuple(target.shape)}")
+        B, C = start.shape[:2]
+        style_idx = self.style_indices(style, B)
+        if context_phase is None:
+            src = phase_source if phase_source != "auto" else ("context" if C > 1 else "predictor")
+            if src == "predictor":
+                first = self.predict_phase(start[:, -1], style_idx)
+                if C > 1:
+                    context_phase = torch.cat([self.context_phases(start)[:, :-1], first.unsqueeze(1)], dim=1)
+                else:
+                    context_phase = first.unsqueeze(1)
+            elif src == "context":
+                context_phase = self.context_phases(start)
+            else:
+                raise ValueError(f"phase_source must be 'auto', 'predictor' or 'context', got {phase_source!r}")
+        context_phase = context_phase.to(self.device, torch.float32)
+        sampler_style = style_idx.clamp(max=len(self.gaits)) if self.sampler.num_styles else None
+        outs = []
+        gen = torch.Generator(device=self.device).manual_seed(int(seed)) if seed is not None else None
+        for i in range(0, B, batch_size):
+            sl = slice(i, i + batch_size)
+            outs.append(self._rollout(start[sl], context_phase[sl], target[sl], n_frames,
+                                      None if sampler_style is None else sampler_style[sl], latent_noise, gen))
+        return torch.cat(outs, 0)
+
+    def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
+                 latent_noise: float, gen: torch.Generator | None) -> Tensor:
+        """The sampler's autoregressive loop (same maths as ``Sampler.rollout``) writing into one buffer."""
+        sp, cm = self.sampler, self.cmoe
+        B, C = ctx.shape[:2]
+        feat = sp._style_features(style_idx, ctx)
+        hidden = sp.init_hidden(B, self.device, ctx.dtype)
+        for k in range(C - 1):
+            tta = torch.full((B,), float(n + C - 1 - k), device=self.device, dtype=ctx.dtype)
+            _, hidden = sp._core(ctx[:, k], ctx_phase[:, k], target, tta, hidden, feat)
+        s, p = ctx[:, -1], ctx_phase[:, -1]
+        out = torch.empty(B, n, st.STATE_DIM, device=self.device, dtype=ctx.dtype)
+        for k in range(n):
+            tta = torch.full((B,), float(n - k), device=self.device, dtype=ctx.dtype)
+            (ph, amp, freq, z, v_n), hidden = sp._core(s, p, target, tta, hidden, feat)
+            if latent_noise > 0:
+                z = z + latent_noise * torch.randn(z.shape, generator=gen, device=self.device, dtype=z.dtype)
+            p = sp.advance_phase(p, ph, amp, freq)
+            s = cm.decode(s, sp.velocity_norm.denormalize(v_n), p, z)
+            out[:, k] = s
+        return out
+
+    def as_model(self, phase_source: str = "auto"):
+        """A callable ``(context_states, target_state, n_frames, gait) -> states (B, n, 21)`` for
+        :func:`quadgen.metrics.inbetween.evaluate_inbetween`."""
+
+        def model(context: Tensor, target: Tensor, n_frames: int, gait: str) -> Tensor:
+            return self.generate(context, target, n_frames, gait, phase_source=phase_source)
+
+        return model
+
+
+# ============================================================================ loading
+def load_generator(path_or_dir: str | Path, device: str | torch.device = "cpu") -> Generator:
+    """Load the four networks listed in ``generator.json`` (a directory holding it, or the file itself)."""
+    from quadgen.training.generator import GENERATOR_FORMAT, load_model
+
+    p = Path(path_or_dir)
+    doc_path = p / "generator.json" if p.is_dir() else p
+    try:
+        doc = json.loads(doc_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{doc_path}: no generator.json here (train it with quadgen.training.generator.train_generator)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{doc_path}: not valid JSON ({exc})") from None
+    if doc.get("format") != GENERATOR_FORMAT:
+        raise ValueError(f"{doc_path}: field 'format' is {doc.get('format')!r}, expected {GENERATOR_FORMAT!r}")
+    root = doc_path.parent
+    nets = {}
+    for name in ("pae", "cmoe", "sampler", "phase_predictor"):
+        entry = doc.get("networks", {}).get(name)
+        if entry is None:
+            raise ValueError(f"{doc_path}: field 'networks.{name}' is missing")
+        nets[name] = load_model(root / entry["path"])
+    gen = Generator(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]), path=root, info=doc)
+    return gen.to(device)
+
+
+# ============================================================================ inputs
+def clip_state(clip: MotionClip, frame: int) -> Tensor:
+    """State (21,) float64 of one frame of a clip."""
+    n = clip.num_frames
+    if not -n <= frame < n:
+        raise IndexError(f"{clip.source or clip.name}: frame {frame} out of range (clip has {n} frames)")
+    return st.pack_state(clip.root_pos[frame], clip.root_quat[frame], clip.joint_pos[frame])
+
+
+def _is_pair(x) -> bool:
+    return isinstance(x, tuple) and len(x) == 2 and isinstance(x[0], MotionClip)
+
+
+def _parse(x, what: str) -> tuple[Tensor, list[dict[str, Any]], list[tuple[MotionClip, int]] | None]:
+    """-> states (B, 21) float64, provenance per row, (clip, frame) pairs when all rows came from clips."""
+    if _is_pair(x):
+        x = [x]
+    if isinstance(x, Tensor):
+        t = x.detach().to(torch.float64)
+        if t.dim() == 1:
+            t = t.unsqueeze(0)
+        if t.dim() != 2 or t.shape[-1] != st.STATE_DIM:
+            raise ValueError(f"{what}: a state tensor must be ({st.STATE_DIM},) or (B, {st.STATE_DIM}), got {tuple(x.shape)}")
+        return t, [{"kind": "state", "index": i} for i in range(t.shape[0])], None
+    if isinstance(x, (list, tuple)) and x:
+        rows, prov, pairs = [], [], []
+        for i, item in enumerate(x):
+            if _is_pair(item):
+                clip, frame = item
+                frame = int(frame) % clip.num_frames
+                rows.append(clip_state(clip, frame))
+                prov.append({"kind": "clip", "clip": clip.name, "source": clip.source, "frame": frame})
+                pairs.append((clip, frame))
+            elif isinstance(item, Tensor) and item.shape[-1:] == (st.STATE_DIM,) and item.dim() == 1:
+                rows.append(item.detach().to(torch.float64))
+                prov.append({"kind": "state", "index": i})
+            else:
+                raise TypeError(f"{what}[{i}]: expected a (MotionClip, frame) pair or a ({st.STATE_DIM},) state tensor, "
+                                f"got {type(item).__name__}")
+        return torch.stack(rows), prov, (pairs if len(pairs) == len(rows) else None)
+    raise TypeError(f"{what}: expected a (MotionClip, frame) pair, a state tensor (B, {st.STATE_DIM}) or a list of those, "
+                    f"got {type(x).__name__}")
+
+
+def _broadcast(t: Tensor, prov: list, B: int, what: str):
+    if t.shape[0] == B:
+        return t, prov
+    if t.shape[0] == 1:
+        return t.expand(B, -1), prov * B
+    raise ValueError(f"{what}: {t.shape[0]} rows for a batch of {B}")
+
+
+# ============================================================================ in-between
+def joint_limit_report(joint_pos: Tensor, lower: Tensor, upper: Tensor, tolerance: float = 1e-6) -> dict[str, Any]:
+    """Violations of [lower, upper] in joint angles (..., T, 12): counts, frame rate and worst excess."""
+    lower = lower.to(joint_pos.dtype)
+    upper = upper.to(joint_pos.dtype)
+    excess = torch.relu(joint_pos - upper) + torch.relu(lower - joint_pos)
+    bad = excess > tolerance
+    frames = bad.any(-1)
+    return {
+        "values": int(bad.sum()),
+        "frames": int(frames.sum()),
+        "total_frames": int(frames.numel()),
+        "frame_rate": float(frames.float().mean()) if frames.numel() else 0.0,
+        "max_excess_rad": float(excess.max()) if excess.numel() else 0.0,
+    }
+
+
+def states_to_clip(states: Tensor, robot: str, fps: float, name: str, meta: dict[str, Any] | None = None,
+                   licence: str = "") -> MotionClip:
+    """State sequence (T, 21) -> canonical MotionClip, every frame synthetic."""
+    states = states.detach().to("cpu", torch.float64)
+    pos, quat, joints = st.unpack_state(states)
+    return MotionClip(name=name, robot=robot, fps=fps, root_pos=pos, root_quat=quat, joint_pos=joints,
+                      source=GENERATOR_SOURCE, licence=licence,
+                      synthetic=torch.ones(states.shape[0], dtype=torch.bool), meta=dict(meta or {}))
+
+
+def inbetween(start, target, style, n_frames: int, generator: Generator | str | Path, context=None,
+              seed: int | None = None, *, clamp_joint_limits: bool = False, phase_source: str = "auto",
+              latent_noise: float = 0.0, batch_size: int = 4096, name: str = "inbetween") -> list[MotionClip]:
+    """Generate in-between clips from start to target states, batched over all of them at once.
+
+    ``start`` / ``target``: a ``(MotionClip, frame)`` pair, a state tensor
+    (21,) / (B, 21) (layout of :mod:`quadgen.models.state`), or a list of
+    pairs / (21,) tensors; a single start or target is broadcast over the
+    batch. ``style``: a gait name, a list of names (one per sequence) or
+    None (unspecified). ``context``: None (the first phase comes from the
+    phase predictor, no ground-truth phase needed), an int C (the C frames of
+    the start clips ending at the start frame; phases from the PAE manifold
+    of those whole clips), or states (B, C, 21) (phases from the PAE on the
+    context only); the start is then the context's last frame.
+
+    Joint limits are never hidden: each clip's ``meta["joint_limits"]``
+    counts the generated values outside the robot's limits;
+    ``clamp_joint_limits=True`` clamps them and says so there
+    (``clamped: true``, counts are those before clamping).
+    """
+    from quadgen.robots import get_robot
+
+    gen = generator if isinstance(generator, Generator) else load_generator(generator)
+    s0, prov_s, pairs = _parse(start, "start")
+    tgt, prov_t, _ = _parse(target, "target")
+    B = max(s0.shape[0], tgt.shape[0])
+    s0, prov_s = _broadcast(s0, prov_s, B, "start")
+    tgt, prov_t = _broadcast(tgt, prov_t, B, "target")
+    if pairs is not None and len(pairs) == 1 and B > 1:
+        pairs = pairs * B
+    styles = list(style) if isinstance(style, (list, tuple)) else [style] * B
+    if len(styles) != B:
+        raise ValueError(f"style: {len(styles)} entries for a batch of {B}")
+
+    ctx_phase = None
+    if context is None:
+        ctx = s0.unsqueeze(1)
+        ctx_len = 1
+    elif isinstance(context, int):
+        if pairs is None:
+            raise ValueError("context=int needs the starts as (MotionClip, frame) pairs")
+        C = int(context)
+        if C < 1:
+            raise ValueError(f"context must be >= 1, got {C}")
+        rows, phases = [], []
+        cache: dict[int, Tensor] = {}
+        for clip, frame in pairs:
+            if frame < C - 1:
+                raise ValueError(f"{clip.source or clip.name}: start frame {frame} has fewer than {C - 1} frames before it")
+            rows.append(torch.stack([clip_state(clip, f) for f in range(frame - C + 1, frame + 1)]))
+            key = id(clip)
+            if key not in cache:
+                with torch.inference_mode():
+                    jv = st.joint_velocity(clip.joint_pos.to(gen.device, torch.float32), 1.0 / clip.fps)
+                    cache[key] = gen.pae.sequence_manifold(jv).phase
+            phases.append(cache[key][frame - C + 1:frame + 1])
+        ctx = torch.stack(rows)
+        ctx_phase = torch.stack(phases)
+        ctx_len = C
+    elif isinstance(context, Tensor):
+        ctx = context.detach().to(torch.float64)
+        if ctx.dim() == 2:
+            ctx = ctx.unsqueeze(0)
+        if ctx.dim() != 3 or ctx.shape[-1] != st.STATE_DIM or ctx.shape[0] not in (1, B):
+            raise ValueError(f"context: expected (B, C, {st.STATE_DIM}) states, got {tuple(context.shape)}")
+        ctx = ctx.expand(B, -1, -1)
+        ctx_len = ctx.shape[1]
+    else:
+        raise TypeError(f"context: expected None, an int or a (B, C, {st.STATE_DIM}) tensor, got {type(context).__name__}")
+    start_states = ctx[:, -1]
+
+    with torch.inference_mode():
+        out = gen.generate(ctx, tgt, n_frames, styles if any(s is not None for s in styles) else None,
+                           context_phase=ctx_phase, phase_source=phase_source, latent_noise=latent_noise, seed=seed,
+                           batch_size=batch_size)
+    out = out.to("cpu", torch.float64)
+    spec = get_robot(gen.robot)
+    rep_all = joint_limit_report(out[..., st.JOINTS], spec.lower, spec.upper)
+    if rep_all["values"]:
+        log.warning("inbetween: %d of %d generated frames exceed the joint limits of %s (max excess %.4f rad)%s",
+                    rep_all["frames"], rep_all["total_frames"], gen.robot, rep_all["max_excess_rad"],
+                    "; clamped" if clamp_joint_limits else "")
+    licences = gen.info.get("data_licences") or []
+    clips = []
+    for b in range(B):
+        gen_states = out[b]
+        rep = joint_limit_report(gen_states[:, st.JOINTS], spec.lower, spec.upper)
+        rep["clamped"] = bool(clamp_joint_limits)
+        if clamp_joint_limits:
+            j = torch.maximum(torch.minimum(gen_states[:, st.JOINTS], spec.upper), spec.lower)
+            gen_states = torch.cat([gen_states[:, :st.ROOT_DIM], j], dim=-1)
+        states = torch.cat([start_states[b:b + 1], gen_states], dim=0)
+        meta = {
+            "style": styles[b],
+            "start": prov_s[b],
+            "target": prov_t[b],
+            "target_state": tgt[b].tolist(),
+            "n_frames": int(n_frames),
+            "context_frames": int(ctx_len),
+            "phase_source": "clip_manifold" if ctx_phase is not None else phase_source,
+            "generator": str(gen.path) if gen.path else None,
+            "joint_limits": rep,
+            "seed": seed,
+            "latent_noise": latent_noise,
+        }
+        clips.append(states_to_clip(states, gen.robot, gen.fps, f"{name}_{b:05d}", meta,
+                                    licence="; ".join(f"derived from {l}" for l in licences)))
+    return clips
+
+
+# ============================================================================ data sets
+def _segment_velocities(clip: MotionClip) -> Tensor:
+    s = st.pack_state(clip.root_pos, clip.root_quat, clip.joint_pos)
+    return st.sequence_velocity(s, 1.0 / clip.fps) if clip.num_frames > 1 else torch.zeros(clip.num_frames, 3)
+
+
+def gait_velocity_ranges(dataset, splits: Sequence[str] = ("train",), quantiles=(0.1, 0.9)) -> dict[str, tuple[float, float]]:
+    """Forward-speed range (m/s, heading frame) of each gait's frames (quantiles)."""
+    out = {}
+    for g in dataset.gaits:
+        vs = [_segment_velocities(s.clip)[:, 0] for sp in splits for s in dataset.segments_for(g, sp)]
+        if not vs:
+            continue
+        v = torch.cat(vs)
+        out[g] = (round(float(torch.quantile(v, quantiles[0])), 4), round(float(torch.quantile(v, quantiles[1])), 4))
+    return out
+
+
+def _heading_frame(xy: Tensor, yaw: Tensor, like: Tensor) -> Tensor:
+    """States (B, 21) of a level body at (x, y, 0) with heading ``yaw`` (for :func:`state.from_relative`)."""
+    from quadgen.utils import rotations as rot
+
+    q = rot.yaw_quaternion(yaw.to(like.dtype))
+    pos = torch.cat([xy.to(like.dtype), torch.zeros_like(xy[:, :1]).to(like.dtype)], dim=-1)
+    return st.pack_state(pos, q, like[:, st.JOINTS])
+
+
+def displaced_targets(start: Tensor, pose: Tensor, speed: Tensor, heading: Tensor, n_frames: Tensor | int,
+                      fps: float) -> Tensor:
+    """Targets (B, 21): ``pose`` frames moved to where the start would be after ``n_frames`` at ``speed``.
+
+    The body turns by ``heading`` (rad) over the transition along an arc of
+    length ``speed * n_frames / fps``; the target lies at the arc's chord,
+    ``length * sinc(heading / 2)`` along the start heading + heading / 2,
+    with its heading = start heading + ``heading``. Height, tilt and joints
+    are those of ``pose`` (its own heading frame).
+    """
+    dur = torch.as_tensor(n_frames, dtype=start.dtype) / fps
+    length = speed.to(start.dtype) * dur
+    h = heading.to(start.dtype)
+    half = 0.5 * h
+    sinc = torch.where(half.abs() < 1e-6, torch.ones_like(half), torch.sin(half) / torch.where(half == 0, torch.ones_like(half), half))
+    chord = length * sinc
+    yaw0 = st.heading_of(start)
+    direction = yaw0 + half
+    xy = start[:, 0:2] + torch.stack([chord * torch.cos(direction), chord * torch.sin(direction)], dim=-1)
+    frame = _heading_frame(xy, yaw0 + h, start)
+    rel = st.relative_state(pose, pose)
+    return st.from_relative(rel, frame)
+
+
+def generate_dataset(generator: Generator | str | Path, dataset, per_gait: int, out_dir: str | Path, *,
+                     velocity_ranges: dict[str, tuple[float, float]] | None = None,
+                     heading_range: tuple[float, float] = (-0.5, 0.5),
+                     n_frames: int | tuple[int, int] = (30, 60),
+                     splits: Sequence[str] = ("train", "test"),
+                     gaits: Sequence[str] | None = None,
+                     use_context: bool = True,
+                     clamp_joint_limits: bool = False,
+                     seed: int = 0, batch_size: int = 256) -> Path:
+    """Many in-between clips per gait over a range of target velocities and headings, as AMP JSON.
+
+    For each clip: a start frame and a target pose frame of the gait are
+    drawn from ``splits``; a forward speed from the gait's
+    ``velocity_ranges`` (default: its 10-90 % forward-speed quantiles in the
+    data), a heading change from ``heading_range`` and a length from
+    ``n_frames``; the target is the pose displaced to the end of that arc
+    (:func:`displaced_targets`). With ``use_context`` the generator's
+    context frames before the start frame (of the same clip) are given.
+    Writes ``out_dir/<gait>/<gait>_<i>.json`` (:func:`write_amp_json`) and
+    ``out_dir/manifest.json``, all at once (the directory is replaced
+    atomically). Returns the manifest path.
+    """
+    from quadgen.data.formats import to_jsonable, write_amp_json
+    from quadgen.utils.io import atomic_dir, atomic_write_json
+
+    gen = generator if isinstance(generator, Generator) else load_generator(generator)
+    if dataset.robot != gen.robot:
+        raise ValueError(f"dataset is for robot {dataset.robot!r}, generator for {gen.robot!r}")
+    rng = torch.Generator().manual_seed(int(seed))
+    vranges = dict(gait_velocity_ranges(dataset, splits))
+    if velocity_ranges:
+        vranges.update({k: tuple(v) for k, v in velocity_ranges.items()})
+    lo_n, hi_n = (n_frames, n_frames) if isinstance(n_frames, int) else (int(n_frames[0]), int(n_frames[1]))
+    C = gen.context_frames if use_context else 1
+    gaits = list(gaits or dataset.gaits)
+    manifest: dict[str, Any] = {"generator": str(gen.path) if gen.path else None,
+                                "generator_sha256": _file_sha(gen.path / "generator.json") if gen.path else None,
+                                "robot": gen.robot, "fps": gen.fps, "seed": seed, "splits": list(splits),
+                                "dataset_hash": dataset.content_hash(), "heading_range_rad": list(heading_range),
+                                "n_frames_range": [lo_n, hi_n], "context_frames": C,
+                                "clamp_joint_limits": clamp_joint_limits, "gaits": {}}
+    out_dir = Path(out_dir)
+    with atomic_dir(out_dir) as tmp:
+        for g in gaits:
+            segs = [s for sp in splits for s in dataset.segments_for(g, sp) if s.num_frames >= C]
+            if not segs or g not in vranges:
+                manifest["gaits"][g] = {"clips": 0, "frames": 0, "reason": f"no segment of {C}+ frames in {list(splits)}"}
+                continue
+            lens = torch.tensor([s.num_frames - (C - 1) for s in segs], dtype=torch.float64)
+            pose_lens = torch.tensor([s.num_frames for s in segs], dtype=torch.float64)
+            vmin, vmax = vranges[g]
+            seg_i = torch.multinomial(lens, per_gait, replacement=True, generator=rng)
+            frame_i = [C - 1 + int(torch.randint(0, int(lens[i]), (1,), generator=rng)) for i in seg_i.tolist()]
+            pose_s = torch.multinomial(pose_lens, per_gait, replacement=True, generator=rng)
+            pose_f = [int(torch.randint(0, int(pose_lens[i]), (1,), generator=rng)) for i in pose_s.tolist()]
+            speed = vmin + (vmax - vmin) * torch.rand(per_gait, generator=rng, dtype=torch.float64)
+            heading = heading_range[0] + (heading_range[1] - heading_range[0]) * torch.rand(per_gait, generator=rng, dtype=torch.float64)
+            lengths = torch.randint(lo_n, hi_n + 1, (per_gait,), generator=rng)
+            starts = [(segs[i].clip, f) for i, f in zip(seg_i.tolist(), frame_i)]
+            start_states = torch.stack([clip_state(c, f) for c, f in starts])
+            poses = torch.stack([clip_state(segs[i].clip, f) for i, f in zip(pose_s.tolist(), pose_f)])
+            targets = displaced_targets(start_states, poses, speed, heading, lengths, gen.fps)
+            frames_total = viol_frames = gen_frames = 0
+            achieved = []
+            written = 0
+            for n in sorted(set(lengths.tolist())):
+                idx = (lengths == n).nonzero().squeeze(1).tolist()
+                for j in range(0, len(idx), batch_size):
+                    part = idx[j:j + batch_size]
+                    clips = inbetween([starts[i] for i in part], targets[part], g, n, gen,
+                                      context=C if C > 1 else None, seed=seed + j + 1000 * n,
+                                      clamp_joint_limits=clamp_joint_limits, name=g)
+                    for i, clip in zip(part, clips):
+                        clip.name = f"{g}_{i:05d}"
+                        clip.meta.update({"gait": g, "target_speed_mps": float(speed[i]),
+                                          "target_heading_change_rad": float(heading[i]),
+                                          "target_pose": {"clip": segs[pose_s[i]].clip.name, "frame": pose_f[i]}})
+                        write_amp_json(clip, tmp / g / f"{g}_{i:05d}.json")
+                        written += 1
+                        frames_total += clip.num_frames
+                        jl = clip.meta["joint_limits"]
+                        viol_frames += jl["frames"]
+                        gen_frames += jl["total_frames"]
+                        disp = (clip.root_pos[-1, :2] - clip.root_pos[0, :2]).norm()
+                        achieved.append(float(disp) * gen.fps / n)
+            ach = torch.tensor(achieved)
+            manifest["gaits"][g] = {
+                "clips": written,
+                "frames": frames_total,
+                "velocity_range_mps": [vmin, vmax],
+                "joint_limit_violation_rate": viol_frames / max(gen_frames, 1),
+                "achieved_mean_speed_mps": {"min": float(ach.min()), "mean": float(ach.mean()), "max": float(ach.max())},
+                "mean_abs_speed_error_mps": float((ach - speed * torch.as_tensor([
+                    math.sin(h / 2) / (h / 2) if abs(h) > 1e-6 else 1.0 for h in heading.tolist()],
+                    dtype=torch.float64)).abs().mean()),
+            }
+        tot_clips = sum(v["clips"] for v in manifest["gaits"].values())
+        manifest["totals"] = {"clips": tot_clips, "frames": sum(v["frames"] for v in manifest["gaits"].values())}
+        atomic_write_json(tmp / "manifest.json", to_jsonable(manifest), fsync=False)
+    return out_dir / "manifest.json"
+
+
+def _file_sha(path: Path) -> str | None:
+    import hashlib
+
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except FileNotFoundError:
+        return None
