@@ -34,13 +34,15 @@ def dataset_key(cfg: QuadgenConfig, retarget_dir: str) -> str:
     return stage.stage_key(cfg, ("data",), inputs, stage.code_fingerprint(*DATA_CODE))
 
 
-@task(name="retarget", cache_key_fn=stage.prefect_cache_key("retarget"), persist_result=True, retries=1)
+@task(name="retarget", cache_key_fn=stage.prefect_cache_key("retarget"), persist_result=True, retries=1,
+      retry_condition_fn=stage.retry_transient)
 def retarget_task(cfg: QuadgenConfig, key: str) -> str:
     out, _, _ = stage.run_stage(cfg, "retarget", key, lambda tmp: pipeline.retarget_stage(cfg, tmp))
     return str(out)
 
 
-@task(name="build_dataset", cache_key_fn=stage.prefect_cache_key("dataset"), persist_result=True, retries=1)
+@task(name="build_dataset", cache_key_fn=stage.prefect_cache_key("dataset"), persist_result=True, retries=1,
+      retry_condition_fn=stage.retry_transient)
 def dataset_task(cfg: QuadgenConfig, key: str, retarget_dir: str) -> str:
     out, _, _ = stage.run_stage(
         cfg, "dataset", key, lambda tmp: pipeline.dataset_stage(cfg, Path(retarget_dir), tmp)

@@ -90,3 +90,17 @@ def prefect_cache_key(stage: str) -> Callable[[Any, dict[str, Any]], str]:
         return f"quadgen-{stage}-{key}-{where}-{'present' if is_complete(out) else time.time_ns()}"
 
     return key_fn
+
+
+def retry_transient(task: Any, task_run: Any, state: Any) -> bool:
+    """Prefect ``retry_condition_fn``: retry I/O hiccups, never bad input or a diverged run."""
+    from quadgen.errors import user_error_types
+    from quadgen.training.trainer import TrainingDiverged
+
+    try:
+        state.result(raise_on_failure=True)
+    except user_error_types() + (TrainingDiverged, FileNotFoundError, ValueError, TypeError, KeyError):
+        return False
+    except Exception:
+        return True
+    return False

@@ -15,7 +15,7 @@ TAKES = "[trot, pace, run02, walk03]"
 
 
 @pytest.fixture(scope="module")
-def flow_runs(tmp_path_factory, mocap_dir):
+def flow_runs(tmp_path_factory, mocap_dir, prefect_server):
     from flows.data_prep import data_prep_flow
 
     root = tmp_path_factory.mktemp("runs")
