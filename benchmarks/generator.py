@@ -22,7 +22,6 @@ two to three minutes on a 2-core CPU.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import torch
@@ -74,6 +73,7 @@ def build(profile: str):
 
 
 def time_steps(loss_fn, model, batch, steps: int, params=None) -> float:
+    """Seconds per optimisation step (one warm-up step first)."""
     params = params if params is not None else [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=1e-4)
     model.train()
@@ -114,7 +114,7 @@ def training_throughput(profile: str, steps: int) -> dict[str, float]:
     cmoe.requires_grad_(False)
     loss = G.SamplerLoss(sampler, cmoe, kin, lower, upper, cfg.sampler_loss_weights, cfg.foot_height_threshold,
                          spec.foot_radius, 1 / FPS, C, dev, cfg.sampler_distance)
-    out["sampler"] = B / time_steps(loss, sampler, batch, max(1, steps // 2))
+    out["sampler"] = B / time_steps(loss, sampler, batch, steps)
     B = cfg.phase_predictor_train.batch_size
     batch = {"features": torch.randn(B, cfg.phase_predictor.input_dim, generator=g),
              "phase": torch.randn(B, 2 * I, generator=g), "frequency": torch.rand(B, I, generator=g), "seed": torch.tensor(1)}
@@ -124,11 +124,11 @@ def training_throughput(profile: str, steps: int) -> dict[str, float]:
     return out
 
 
-def generation(profile: str, batch: int, n_frames: int, reps: int) -> dict[str, float]:
+def generation(profile: str, batch: int, n_frames: int, reps: int, fast: bool = True) -> dict[str, float]:
     from torch.utils.flop_counter import FlopCounterMode
 
     cfg, pae, cmoe, sampler, pred = build(profile)
-    gen = Generator(pae, cmoe, sampler, pred, robot=ROBOT, fps=FPS, gaits=GAITS, info={"context_frames": 1})
+    gen = Generator(pae, cmoe, sampler, pred, robot=ROBOT, fps=FPS, gaits=GAITS, info={"context_frames": 1}, fast=fast)
     g = torch.Generator().manual_seed(1)
     start, target = _states(batch, gen=g), _states(batch, gen=g)
     target[:, 0] += 1.0
@@ -145,6 +145,24 @@ def generation(profile: str, batch: int, n_frames: int, reps: int) -> dict[str, 
             "s_per_call": dt}
 
 
+def memory_bandwidth(mb: int = 256, seconds: float = 1.0) -> float:
+    """GB/s of reading a large fp32 tensor (``sum``), the bound of batch-1 generation (weights read each frame)."""
+    x = torch.ones(mb * (1 << 20) // 4)
+    x.sum()
+    reps, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        x.sum()
+        reps += 1
+    return x.numel() * 4 * reps / (time.perf_counter() - t0) / 1e9
+
+
+def weight_bytes(profile: str) -> int:
+    """Bytes of the sampler + CMoE parameters read by one generated frame (PAE and predictor run once per call)."""
+    _, _, cmoe, sampler, _ = build(profile)
+    return sum(p.numel() * p.element_size() for m in (cmoe, sampler) for p in m.parameters()) - sum(
+        p.numel() * p.element_size() for p in cmoe.encoder.parameters())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
@@ -152,40 +170,57 @@ def main() -> None:
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
+    threads = torch.get_num_threads()
     t_all = time.perf_counter()
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    peak = matmul_peak(seconds=1.5 if args.quick else 3.0)
-    print(f"fp32 matmul peak (2048^3 torch.matmul): {peak:.1f} GFLOP/s\n")
+    print(f"torch {torch.__version__}, {threads} threads")
+    peak = matmul_peak(seconds=1.5 if args.quick else 2.5)
+    bw = memory_bandwidth()
+    print(f"fp32 matmul peak (2048^3 torch.matmul): {peak:.1f} GFLOP/s; memory read bandwidth: {bw:.1f} GB/s\n")
 
-    steps = 2 if args.quick else 4
-    tr = {p: training_throughput(p, steps) for p in ("smoke", "paper")}
-    print("training throughput, samples/s (synthetic batches, Adam step included)")
+    tr = {"smoke": training_throughput("smoke", 2 if args.quick else 3), "paper": training_throughput("paper", 1)}
+    print("training throughput, samples/s (synthetic batches of the profile's shapes, Adam step included)")
     print(f"{'network':<18}{'smoke':>12}{'paper':>12}")
     for net in G.NETWORKS:
-        print(f"{net:<18}{tr['smoke'][net]:>12.1f}{tr['paper'][net]:>12.1f}")
+        print(f"{net:<18}{tr['smoke'][net]:>12.1f}{tr['paper'][net]:>12.2f}")
     print(f"(CMoE crops {tr['smoke']['_crop']} / {tr['paper']['_crop']} frames, sampler transitions "
           f"{tr['smoke']['_sampler_transition']} / {tr['paper']['_sampler_transition']} frames)\n")
 
     n = 40
-    res = {}
-    for p in ("smoke", "paper"):
-        for b in (1, 256):
-            reps = (3 if b == 256 else 5) if args.quick else (5 if b == 256 else 10)
-            res[(p, b)] = generation(p, b, n, reps)
-    print(f"generation throughput ({n}-frame transitions)")
-    print(f"{'size':<8}{'batch':>6}{'frames/s':>12}{'x realtime':>12}{'MFLOP/frame':>13}{'GFLOP/s':>10}{'% peak':>8}")
-    for (p, b), r in res.items():
-        print(f"{p:<8}{b:>6}{r['frames_per_s']:>12.0f}{r['frames_per_s'] / FPS:>12.1f}{r['flop_per_frame'] / 1e6:>13.2f}"
-              f"{r['gflops']:>10.2f}{100 * r['gflops'] / peak:>8.1f}")
-    big, one = res[("paper", 256)], res[("paper", 1)]
-    ok1 = big["gflops"] >= 0.3 * peak
-    ok2 = one["frames_per_s"] >= 15 * FPS
+    rows = []
+    for p in ("smoke", "cpu", "paper"):
+        for b, th in ((1, 1), (1, threads), (256, threads)):
+            if b == 1 and th == 1 and threads == 1 and rows and rows[-1][:3] == (p, 1, 1):
+                continue
+            torch.set_num_threads(th)
+            reps = 2 if b == 256 else 3
+            rows.append((p, b, th, "fused", generation(p, b, n, reps)))
+        torch.set_num_threads(threads)
+    torch.set_num_threads(threads)
+    for p, b in (("smoke", 1), ("paper", 256)):
+        rows.append((p, b, threads, "reference", generation(p, b, n, 2, fast=False)))
+    print(f"generation throughput ({n}-frame transitions, eval, inference_mode; FLOPs = matmul/bmm/conv only)")
+    print(f"{'size':<7}{'batch':>6}{'thr':>4}{'path':>10}{'frames/s':>11}{'x realtime':>11}{'MFLOP/fr':>10}"
+          f"{'GFLOP/s':>9}{'% peak':>8}")
+    for p, b, th, path, r in rows:
+        print(f"{p:<7}{b:>6}{th:>4}{path:>10}{r['frames_per_s']:>11.0f}{r['frames_per_s'] / FPS:>11.1f}"
+              f"{r['flop_per_frame'] / 1e6:>10.2f}{r['gflops']:>9.2f}{100 * r['gflops'] / peak:>8.1f}")
+    wb = {p: weight_bytes(p) for p in ("smoke", "cpu", "paper")}
+    print("batch-1 bound from memory traffic (sampler + decoder weights read once per frame): " + ", ".join(
+        f"{p} {wb[p] / 1e6:.1f} MB -> <= {bw * 1e9 / wb[p]:.0f} frames/s" for p in wb))
+
+    def best(p, b):
+        return max((r for q, bb, _, path, r in rows if q == p and bb == b and path == "fused"),
+                   key=lambda r: r["frames_per_s"])
+
+    big = best("paper", 256)
     print("\ntarget checks")
-    print(f"  paper batch-256 generation >= 30% of matmul peak: {100 * big['gflops'] / peak:.1f}% -> "
-          f"{'PASS' if ok1 else 'MISS'}")
-    print(f"  paper batch-1 generation >= 450 frames/s (15x real time): {one['frames_per_s']:.0f} frames/s -> "
-          f"{'PASS' if ok2 else 'MISS'}")
-    print(f"  (smoke batch-1: {res[('smoke', 1)]['frames_per_s']:.0f} frames/s)")
+    print(f"  paper batch-256 generation >= 30% of matmul peak: {100 * big['gflops'] / peak:.1f}% "
+          f"({big['gflops']:.1f} of {peak:.1f} GFLOP/s) -> {'PASS' if big['gflops'] >= 0.3 * peak else 'MISS'}")
+    for p in ("smoke", "cpu", "paper"):
+        one = best(p, 1)
+        ok = one["frames_per_s"] >= 15 * FPS
+        print(f"  {p} batch-1 generation >= 450 frames/s (15x real time at 30 fps): {one['frames_per_s']:.0f} frames/s "
+              f"-> {'PASS' if ok else 'MISS'}")
     print(f"\nwall time {time.perf_counter() - t_all:.0f} s")
 
 

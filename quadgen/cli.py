@@ -12,8 +12,14 @@ import json
 import sys
 from pathlib import Path
 
+from quadgen.errors import QuadgenError
+
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
-IMPLEMENTED_FLOWS = ("data_prep",)
+IMPLEMENTED_FLOWS = ("data_prep", "generator")
+
+
+class UsageError(QuadgenError):
+    """A command line that cannot work as given."""
 
 
 def _add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke") -> None:
@@ -55,6 +61,31 @@ def build_parser() -> argparse.ArgumentParser:
     ver = dsub.add_parser("verify", help="check the data directory against the registered checksums")
     _add_config_args(ver)
     ver.add_argument("--data-dir", default=None)
+
+    gen = sub.add_parser("generate", help="generate in-between motions with a trained generator")
+    _add_config_args(gen)
+    gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
+    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
+    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
+    gen.add_argument("--style", default=None, help="gallop | tripod | trotting | pacing (default: unspecified)")
+    gen.add_argument("--frames", type=int, default=40)
+    gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--out", help="output AMP JSON file")
+    gsub = gen.add_subparsers(dest="generate_command")
+    gds = gsub.add_parser("dataset", help="many in-between clips per gait (the AMP stage's generated data)")
+    gds.add_argument("--per-gait", type=int, required=True)
+    gds.add_argument("--out", dest="dataset_out", required=True)
+    gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
+    gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
+
+    ev = sub.add_parser("evaluate", help="evaluate trained models")
+    esub = ev.add_subparsers(dest="evaluate_command", required=True)
+    eg = esub.add_parser("generator", help="the in-between benchmark on the held-out test split")
+    eg.add_argument("which", nargs="?", default="latest", help="generator dir, MLflow run id or 'latest'")
+    eg.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
+    eg.add_argument("--out", default=None, help="directory for inbetween.csv/.md (default: <generator>/evaluation)")
+    _add_config_args(eg)
     return parser
 
 
@@ -77,6 +108,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _run_flow(args)
     if args.command == "data":
         return _data(args)
+    if args.command == "generate":
+        return _generate(args)
+    if args.command == "evaluate":
+        return _evaluate(args)
     raise AssertionError(args.command)
 
 
@@ -90,7 +125,11 @@ def _run_flow(args: argparse.Namespace) -> int:
         from flows.data_prep import data_prep_flow
 
         result = data_prep_flow(cfg)
-        print(json.dumps(result, indent=2))
+    elif args.flow == "generator":
+        from flows.train_generator import train_generator_flow
+
+        result = train_generator_flow(cfg)
+    print(json.dumps(result, indent=2))
     return 0
 
 
@@ -140,6 +179,94 @@ def _data(args: argparse.Namespace) -> int:
         print(f"{data_dir}: all files present, checksums match")
         return 0
     raise AssertionError(args.data_command)
+
+
+def _clip_frame(cfg, text: str):
+    from quadgen.data.formats import read_clip
+
+    if not text or ":" not in text:
+        raise UsageError(f"'{text}': expected CLIP:FRAME, e.g. amp_a1/trot0.txt:10")
+    name, frame_text = text.rsplit(":", 1)
+    path = Path(name)
+    if not path.exists() and (cfg.data_dir() / name).exists():
+        path = cfg.data_dir() / name
+    clip = read_clip(path)
+    try:
+        frame = int(frame_text)
+    except ValueError:
+        raise UsageError(f"'{text}': frame '{frame_text}' is not an integer") from None
+    if not -clip.num_frames <= frame < clip.num_frames:
+        raise UsageError(f"'{text}': frame {frame} outside the clip's {clip.num_frames} frames")
+    return clip, frame % clip.num_frames
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from quadgen import generate as gen
+    from quadgen.locate import resolve_output
+
+    cfg = _load(args)
+    gdir = resolve_output(cfg, args.generator, "generator", "generator.json")
+    generator = gen.load_generator(gdir)
+    if args.generate_command == "dataset":
+        from quadgen.data.pipeline import load_dataset
+
+        ddir = resolve_output(cfg, args.dataset, "dataset", "manifest.json")
+        out = gen.generate_dataset(generator, load_dataset(ddir), args.per_gait, args.dataset_out,
+                                   seed=args.dataset_seed)
+        print(f"wrote {out}")
+        return 0
+    if not (args.start and args.target and args.out):
+        raise UsageError("quadgen generate needs --from CLIP:FRAME, --to CLIP:FRAME and --out FILE.json")
+    from quadgen.data.formats import write_amp_json
+
+    start_clip, start_frame = _clip_frame(cfg, args.start)
+    target_clip, target_frame = _clip_frame(cfg, args.target)
+    if start_clip.robot != generator.robot or target_clip.robot != generator.robot:
+        raise UsageError(f"the generator is for the {generator.robot}; the clips are {start_clip.robot} / {target_clip.robot}")
+    context = None
+    if args.context:
+        if start_frame + 1 < args.context:
+            raise UsageError(f"--context {args.context} needs at least that many frames up to the start frame")
+        context = args.context
+    if start_clip.fps != generator.fps:
+        from quadgen.data.resample import resample
+
+        ratio = generator.fps / start_clip.fps
+        start_clip, start_frame = resample(start_clip, generator.fps), int(round(start_frame * ratio))
+    if target_clip.fps != generator.fps:
+        from quadgen.data.resample import resample
+
+        ratio = generator.fps / target_clip.fps
+        target_clip, target_frame = resample(target_clip, generator.fps), int(round(target_frame * ratio))
+    start_frame = min(start_frame, start_clip.num_frames - 1)
+    target_frame = min(target_frame, target_clip.num_frames - 1)
+    clips = gen.inbetween((start_clip, start_frame), (target_clip, target_frame), args.style, args.frames,
+                          generator=generator, context=context, seed=args.seed)
+    write_amp_json(clips[0], args.out)
+    info = clips[0].meta.get("joint_limits", {})
+    print(f"wrote {args.out}: {clips[0].num_frames} frames at {clips[0].fps:g} fps, style {args.style or 'unspecified'}, "
+          f"joint-limit violations {info.get('violations', info)}")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from quadgen.data.pipeline import load_dataset
+    from quadgen.generate import load_generator
+    from quadgen.locate import resolve_output
+    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, markdown_table, write_tables
+    from quadgen.config import build_component
+
+    cfg = _load(args)
+    gdir = resolve_output(cfg, args.which, "generator", "generator.json")
+    ddir = resolve_output(cfg, args.dataset, "dataset", "manifest.json")
+    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
+    rows = evaluate_inbetween(load_generator(gdir).as_model(), load_dataset(ddir), bcfg)
+    out = Path(args.out) if args.out else gdir / "evaluation"
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
+    print(md_path.read_text())
+    print(f"wrote {csv_path} and {md_path}")
+    return 0
 
 
 if __name__ == "__main__":

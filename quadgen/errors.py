@@ -15,4 +15,4 @@ def user_error_types() -> tuple[type[BaseException], ...]:
     from quadgen.data.download import DownloadError
     from quadgen.data.formats import MotionFormatError
 
-    return (QuadgenError, ConfigError, ClipError, DownloadError, MotionFormatError)
+    return (QuadgenError, ConfigError, ClipError, DownloadError, MotionFormatError, FileNotFoundError)

@@ -71,6 +71,34 @@ def run_stage(
     return out, summary, False
 
 
+def run_resumable_stage(
+    cfg: QuadgenConfig,
+    stage: str,
+    key: str,
+    build: Callable[[Path], dict[str, Any]],
+) -> tuple[Path, dict[str, Any], bool]:
+    """Like :func:`run_stage`, for long work that checkpoints as it goes.
+
+    The work happens in ``<key>.partial/``, which survives a kill so that a
+    rerun resumes from its checkpoints; only a finished build is renamed to
+    ``<key>/``. ``build`` must itself be resumable (skip what is done).
+    """
+    out = stage_dir(cfg, stage, key)
+    if is_complete(out):
+        return out, json.loads((out / SUCCESS).read_text()), True
+    work = out.with_name(out.name + ".partial")
+    work.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    summary = build(work) or {}
+    summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
+    (work / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
+    if out.exists():
+        shutil.rmtree(out)
+    work.rename(out)
+    _prune_siblings(out, keep=3)
+    return out, summary, False
+
+
 def _prune_siblings(out: Path, keep: int) -> None:
     """Keep the newest ``keep`` complete outputs of a stage; older keys are dropped."""
     siblings = [p for p in out.parent.iterdir() if p.is_dir() and is_complete(p)]

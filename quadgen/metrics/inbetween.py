@@ -67,7 +67,7 @@ class InbetweenBenchmarkConfig:
 
 
 # ----------------------------------------------------------------------------- test sequences
-def test_windows(dataset, gait: str, length: int, split: str = "test", stride: int = 1,
+def split_windows(dataset, gait: str, length: int, split: str = "test", stride: int = 1,
                  include_synthetic: bool = True) -> Tensor:
     """State windows (N, length, 21) float64 of one gait and split (inside segments)."""
     out = []
@@ -162,7 +162,7 @@ def evaluate_inbetween(model: Model, dataset, cfg: InbetweenBenchmarkConfig | No
     rows = []
     for gait in (cfg.gaits or dataset.gaits):
         for n in cfg.lengths:
-            w = _subsample(test_windows(dataset, gait, C + n, cfg.split, cfg.stride, cfg.include_synthetic),
+            w = _subsample(split_windows(dataset, gait, C + n, cfg.split, cfg.stride, cfg.include_synthetic),
                            cfg.max_sequences)
             row: dict[str, Any] = {"gait": gait, "length": int(n), "context_frames": C, "sequences": int(w.shape[0])}
             if w.shape[0] == 0:

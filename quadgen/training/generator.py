@@ -62,7 +62,7 @@ from quadgen.utils.io import atomic_path, atomic_write_json
 NETWORKS = ("pae", "cmoe", "sampler", "phase_predictor")
 GENERATOR_FORMAT = "quadgen.generator"
 GENERATOR_VERSION = 1
-PROFILES = ("smoke", "cpu", "paper")
+PROFILES = ("tiny", "smoke", "cpu", "paper")
 
 MetricsFn = Callable[[int, dict[str, float]], None]
 
@@ -182,16 +182,45 @@ def _trainer(steps: int, batch: int, lr: float, seed: int, *, schedule: str = "c
         seed=seed)
 
 
-def generator_profile(name: str, seed: int = 0) -> GeneratorConfig:
-    """Defaults of a profile: ``smoke`` (tiny, a couple of CPU minutes), ``cpu`` (about an hour on
-    2 cores), ``paper`` (RSMT's network sizes, GPU).
+def _deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _deep_merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def generator_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None = None) -> GeneratorConfig:
+    """Defaults of a profile: ``tiny`` (the test suite's, well under a minute), ``smoke`` (small
+    networks, a couple of CPU minutes), ``cpu`` (about an hour on 2 cores), ``paper`` (RSMT's
+    network sizes, GPU).
+
+    ``overrides`` (a nested mapping like ``{"cmoe_train": {"steps": 50}}``,
+    e.g. a YAML ``generator:`` section) is merged onto the profile.
 
     Step counts of ``paper`` are our choice (RSMT's scripts count epochs of
     its own data set, not steps); its learning-rate recipes follow RSMT:
     PAE AdamW 1e-3 / wd 1e-4 / cosine restarts, CVAE and sampler Adam 1e-3,
     betas (0.5, 0.9), amsgrad, linear decay to 1e-5, grad clip 1, batch 32.
     """
+    cfg = _profile(name, seed)
+    if overrides:
+        cfg = GeneratorConfig.from_dict(_deep_merge(cfg.to_dict(), overrides))
+    return cfg
+
+
+def _profile(name: str, seed: int) -> GeneratorConfig:
     s = seed * 10
+    if name == "tiny":  # the test suite's: smoke sizes, fewer steps, shorter sequences (~20-30 s on 1 core)
+        cfg = _profile("smoke", seed)
+        cfg.profile = "tiny"
+        cfg.pae_train = _trainer(40, 32, 3e-3, s + 1, optimizer="adamw", weight_decay=1e-4)
+        cfg.cmoe_train = _trainer(100, 32, 3e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear")
+        cfg.sampler_train = _trainer(150, 32, 5e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear")
+        cfg.phase_predictor_train = _trainer(30, 64, 3e-3, s + 4)
+        cfg.sequences = SequenceConfig(crop_frames=8, context_frames=3, transition_min=6, transition_max=10)
+        cfg.threads = 1
+        cfg.progress = False
+        return cfg
     if name == "smoke":
         return GeneratorConfig(
             profile="smoke",
@@ -201,10 +230,10 @@ def generator_profile(name: str, seed: int = 0) -> GeneratorConfig:
             sampler=SamplerConfig(encoder_hidden=64, embedding_dim=32, lstm_hidden=64, decoder_hidden=(64,),
                                   style_dim=4, style_dropout=0.1, noise_tta_far=15.0),
             phase_predictor=PhasePredictorConfig(channels=32, sequence_length=8, dropout=0.1),
-            pae_train=_trainer(150, 32, 3e-3, s + 1, optimizer="adamw", weight_decay=1e-4),
-            cmoe_train=_trainer(150, 32, 2e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            sampler_train=_trainer(150, 32, 2e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            phase_predictor_train=_trainer(100, 64, 2e-3, s + 4),
+            pae_train=_trainer(300, 32, 3e-3, s + 1, optimizer="adamw", weight_decay=1e-4),
+            cmoe_train=_trainer(300, 32, 2e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
+            sampler_train=_trainer(300, 32, 3e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
+            phase_predictor_train=_trainer(200, 64, 2e-3, s + 4),
             sequences=SequenceConfig(crop_frames=12, context_frames=4, transition_min=8, transition_max=16,
                                      curriculum_fraction=0.5),
         )
@@ -217,10 +246,10 @@ def generator_profile(name: str, seed: int = 0) -> GeneratorConfig:
             sampler=SamplerConfig(encoder_hidden=256, embedding_dim=128, lstm_hidden=256, decoder_hidden=(256, 128),
                                   style_dim=8, style_dropout=0.1),
             phase_predictor=PhasePredictorConfig(channels=128),
-            pae_train=_trainer(4000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
-                               schedule="cosine_restarts", restart_period=250),
-            cmoe_train=_trainer(6000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            sampler_train=_trainer(2500, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
+            pae_train=_trainer(6000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
+                               schedule="cosine_restarts", restart_period=375),
+            cmoe_train=_trainer(4000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
+            sampler_train=_trainer(3500, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
             phase_predictor_train=_trainer(3000, 64, 1e-3, s + 4),
             sequences=SequenceConfig(crop_frames=25, context_frames=10, transition_min=10, transition_max=30),
         )
@@ -401,6 +430,7 @@ def _train_network(ctx: _Context, name: str, model: nn.Module, tcfg: TrainerConf
         "final": {k: float(v) for k, v in last.items()},
         "first": {k: float(v) for k, v in history[0].items()} if history else {},
         "parameters": n_parameters(model),
+        "loss_history": [[int(h["step"]), float(h["loss"])] for h in history],
         "spec_sha256": hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest(),
     }
     with atomic_path(final) as tmp:

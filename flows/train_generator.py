@@ -1,0 +1,49 @@
+"""Generator flow: data prep (cached), the four networks trained in order, the in-between benchmark.
+
+``quadgen run generator --profile smoke``. Outputs: ``<run_root>/<profile>/generator/<key>/``
+(``generator.json``, one folder per network with ``model.pt`` and checkpoints,
+``evaluation/inbetween.{csv,md}``).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from prefect import flow
+
+from quadgen.config import QuadgenConfig, load_config
+from flows.data_prep import data_prep_flow
+from tasks import generator as g
+from tasks import tracking
+
+
+@flow(name="generator", log_prints=True, validate_parameters=False)
+def train_generator_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
+    cfg = cfg or load_config("smoke")
+    if parent_run_id is None:
+        with tracking.flow_run(cfg, "generator") as run:
+            return _run(cfg, run.info.run_id)
+    return _run(cfg, parent_run_id)
+
+
+def _run(cfg: QuadgenConfig, parent_run_id: str) -> dict[str, Any]:
+    started = time.time()
+    data = data_prep_flow(cfg, parent_run_id=parent_run_id)
+    key = g.generator_key(cfg, data["dataset_dir"])
+    generator_dir = g.train_generator_task(cfg, key, data["dataset_dir"], parent_run_id)
+    evaluation = g.evaluate_generator_task(cfg, generator_dir, data["dataset_dir"], parent_run_id)
+    result = {
+        "dataset_dir": data["dataset_dir"],
+        "generator_dir": generator_dir,
+        "evaluation_csv": evaluation["csv"],
+        "evaluation_markdown": evaluation["markdown"],
+        "mlflow_parent_run_id": parent_run_id,
+        "seconds": round(time.time() - started, 2),
+    }
+    tracking.log_metrics(parent_run_id, {"generator_flow_seconds": result["seconds"]})
+    return result
+
+
+if __name__ == "__main__":
+    print(train_generator_flow())

@@ -1,0 +1,44 @@
+"""Find trained artefacts from what a user types: a path, ``latest``, or an MLflow run id."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from quadgen.config import QuadgenConfig
+from quadgen.errors import QuadgenError
+
+
+class NotFound(QuadgenError):
+    pass
+
+
+def completed_outputs(cfg: QuadgenConfig, stage: str, marker: str) -> list[Path]:
+    """Finished stage directories holding ``marker``, newest first (every profile of the run root)."""
+    root = cfg.run_root()
+    found = [p.parent for p in root.glob(f"*/{stage}/*/{marker}") if (p.parent / "_SUCCESS").exists()]
+    return sorted(found, key=lambda p: (p / "_SUCCESS").stat().st_mtime, reverse=True)
+
+
+def resolve_output(cfg: QuadgenConfig, what: str, stage: str, marker: str) -> Path:
+    if what == "latest":
+        found = completed_outputs(cfg, stage, marker)
+        if not found:
+            raise NotFound(f"no trained {stage} under {cfg.run_root()}: run 'quadgen run {stage}' first")
+        return found[0]
+    path = Path(what)
+    if path.exists():
+        return path.parent if path.is_file() else path
+    from tasks import tracking  # an MLflow run id
+
+    import mlflow
+    from mlflow.tracking import MlflowClient
+
+    tracking.configure(cfg)
+    try:
+        run = MlflowClient().get_run(what)
+    except mlflow.exceptions.MlflowException:
+        raise NotFound(f"'{what}' is neither a path, 'latest', nor an MLflow run id in {cfg.tracking_uri()}") from None
+    out = run.data.params.get("output_dir")
+    if not out or not (Path(out) / marker).exists():
+        raise NotFound(f"MLflow run {what} has no local output with {marker} (param output_dir={out!r})")
+    return Path(out)

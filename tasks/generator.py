@@ -1,0 +1,116 @@
+"""Prefect tasks of the generator flow: train the four networks, evaluate, log to MLflow.
+
+Training is cached on (dataset content hash, generator config, code) and
+resumable: it works in ``<key>.partial/`` so a killed run continues from its
+checkpoints. Its MLflow run receives per-step losses as they happen, the
+checkpoints, and the final models (``mlflow.pytorch`` with a signature); a
+cached rerun points at that run instead of logging the models again.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import mlflow
+from prefect import task
+
+from quadgen.config import QuadgenConfig, build_component
+from quadgen.training.generator import GeneratorConfig
+from tasks import stage, tracking
+
+GENERATOR_CODE = ("models", "training", "robots", "utils", "generate.py")
+
+
+def generator_config(cfg: QuadgenConfig) -> GeneratorConfig:
+    """The profile's generator (quadgen.training.generator.generator_profile) with the YAML ``generator:`` overrides."""
+    from quadgen.config import ConfigError
+    from quadgen.training.generator import generator_profile
+
+    try:
+        return generator_profile(cfg.profile, seed=cfg.seed, overrides=cfg.generator)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"generator: {exc}") from None
+
+
+def generator_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
+    manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
+    return stage.stage_key(cfg, ("generator", "seed", "profile"), {"dataset": manifest["content_hash"]},
+                           stage.code_fingerprint(*GENERATOR_CODE))
+
+
+@task(name="train_generator", cache_key_fn=stage.prefect_cache_key("generator"), persist_result=True,
+      retries=1, retry_condition_fn=stage.retry_transient)
+def train_generator_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_id: str) -> str:
+    from quadgen.data.pipeline import load_dataset
+    from quadgen.training.generator import train_generator
+
+    gcfg = generator_config(cfg)
+
+    def build(work: Path) -> dict[str, Any]:
+        dataset = load_dataset(dataset_dir)
+        with tracking.stage_run(cfg, "generator", "train_generator", parent_run_id) as run_id:
+            tracking.log_params(tracking.flatten({"generator": gcfg.to_dict()}), run_id)
+            tracking.log_params({"dataset.content_hash": dataset.content_hash(), "dataset.dir": dataset_dir,
+                                 "output_dir": str(stage.stage_dir(cfg, "generator", key))}, run_id)
+
+            def on_metrics(step: int, record: dict[str, float]) -> None:
+                tracking.log_metrics(run_id, {k.replace("/", "."): v for k, v in record.items()
+                                              if not k.endswith("/step")}, step=step)
+
+            doc_path = train_generator(dataset, gcfg, work, on_metrics=on_metrics)
+            log_generator_models(cfg, run_id, Path(doc_path).parent, dataset)
+        return {"mlflow_run_id": run_id}
+
+    out, _, _ = stage.run_resumable_stage(cfg, "generator", key, build)
+    return str(out)
+
+
+def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, dataset) -> None:
+    """Checkpoints as artifacts; the whole generator as an ``mlflow.pytorch`` model with a signature."""
+    from quadgen.generate import clip_state, load_generator
+    from quadgen.models.export import InbetweenExport
+
+    tracking.log_artifact(run_id, generator_dir / "generator.json")
+    for net in ("pae", "cmoe", "sampler", "phase_predictor"):
+        if (generator_dir / net / "model.pt").exists():
+            tracking.log_artifact(run_id, generator_dir / net / "model.pt", f"networks/{net}")
+    generator = load_generator(generator_dir)
+    export = InbetweenExport(generator, n_frames=cfg.evaluation.export_frames)
+    # A real input example: the first and a later frame of a dataset segment, first gait.
+    clip = dataset.segments[0].clip
+    start = clip_state(clip, 0).unsqueeze(0).float()
+    target = clip_state(clip, min(cfg.evaluation.export_frames, clip.num_frames - 1)).unsqueeze(0).float()
+    example = export.pack(start, target, [generator.gaits[0]])
+    with mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
+        mlflow.pytorch.log_model(export, name="generator", input_example=example.numpy(), serialization_format="pickle",
+                                 registered_model_name=f"{cfg.tracking.experiment_prefix}-generator-{cfg.profile}"
+                                 if cfg.tracking.register_models else None)
+
+
+@task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
+def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
+    from quadgen.generate import load_generator
+    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+    from quadgen.data.pipeline import load_dataset
+
+    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
+    dataset = load_dataset(dataset_dir)
+    generator = load_generator(generator_dir)
+    rows = evaluate_inbetween(generator.as_model(), dataset, bcfg)
+    out = Path(generator_dir) / "evaluation"
+    out.mkdir(exist_ok=True)
+    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
+    with tracking.stage_run(cfg, "generator", "evaluate_generator", parent_run_id) as run_id:
+        tracking.log_params({"generator.dir": generator_dir, "benchmark": json.dumps(bcfg.__dict__, default=str)}, run_id)
+        metrics = {}
+        for r in rows:
+            for k, v in r.items():
+                if isinstance(v, float) and k not in ("length", "context_frames"):
+                    metrics[f"{r['gait']}.len{r['length']}.{k}"] = v
+        tracking.log_metrics(run_id, {k: v for k, v in metrics.items() if v == v})  # drop NaN (no test windows)
+        tracking.log_table(run_id, rows, "tables/inbetween.json")
+        tracking.log_artifact(run_id, csv_path, "tables")
+        tracking.log_artifact(run_id, md_path, "tables")
+    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}

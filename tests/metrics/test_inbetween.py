@@ -1,0 +1,142 @@
+"""In-between metrics on hand-made sequences, and the benchmark driver with simple callables."""
+
+import csv
+import math
+
+import pytest
+import torch
+
+from quadgen.data.clip import MotionClip
+from quadgen.data.dataset import DatasetConfig, GaitDataset, Segment
+from quadgen.metrics.inbetween import (
+    METRICS,
+    InbetweenBenchmarkConfig,
+    evaluate_inbetween,
+    foot_skating_stats,
+    joint_limit_frames,
+    link_distances,
+    sequence_metrics,
+    split_windows,
+    write_tables,
+)
+from quadgen.models import state as st
+from quadgen.robots import get_kinematics, get_robot
+from quadgen.utils import rotations as rot
+
+ROBOT = "aliengo"
+FPS = 30.0
+
+
+def standing(T: int, speed: float = 0.0, yaw: float = 0.3, lift: float = 0.0) -> torch.Tensor:
+    """Default pose, toe centres at z = 0 (contact), sliding along x at ``speed``; (T, 21) float64."""
+    spec = get_robot(ROBOT)
+    pos = torch.zeros(T, 3, dtype=torch.float64)
+    pos[:, 0] = speed * torch.arange(T, dtype=torch.float64) / FPS
+    pos[:, 2] = spec.standing_height + lift
+    q = rot.yaw_quaternion(torch.full((T,), yaw, dtype=torch.float64))
+    return st.pack_state(pos, q, spec.default_joint_pos.expand(T, 12))
+
+
+def test_identical_sequences_score_zero():
+    s = standing(12, speed=0.5).unsqueeze(0).repeat(3, 1, 1)
+    m = sequence_metrics(s[:, 1:], s[:, 1:], s[:, 0], ROBOT, dt=1 / FPS)
+    for k in ("l2_pos_last", "l2_pos_mean", "root_err_last", "root_err_mean"):
+        assert m[k] == pytest.approx(0.0, abs=1e-12)
+    assert m["joint_limit_violation_rate"] == 0.0
+
+
+@pytest.mark.parametrize("d", [0.05, 0.3])
+def test_offset_sequence_scores_the_offset(d):
+    s = standing(10).unsqueeze(0)
+    direction = torch.tensor([0.6, -0.8, 0.0], dtype=torch.float64)
+    moved = s.clone()
+    moved[..., :3] += d * direction
+    m = sequence_metrics(moved[:, 1:], s[:, 1:], s[:, 0], ROBOT, dt=1 / FPS)
+    for k in ("l2_pos_last", "l2_pos_mean", "root_err_last", "root_err_mean"):
+        assert m[k] == pytest.approx(d, rel=1e-9)
+    # rotated about the root instead: links move, the root does not
+    turned = s.clone()
+    turned[..., 3:9] = st.relative_state(s, s)[..., 3:9]  # yaw 0.3 -> 0
+    m = sequence_metrics(turned[:, 1:], s[:, 1:], s[:, 0], ROBOT, dt=1 / FPS)
+    assert m["root_err_mean"] == pytest.approx(0.0, abs=1e-12) and m["l2_pos_mean"] > 0.01
+
+
+def test_foot_skating_is_the_sliding_speed_of_feet_in_contact():
+    spec, kin = get_robot(ROBOT), get_kinematics(ROBOT)
+    still = standing(8).unsqueeze(0)
+    total, n = foot_skating_stats(still, kin, spec.foot_radius, 0.03, 1 / FPS)
+    assert n == 7 * 4 and total == pytest.approx(0.0, abs=1e-9)
+    slide = standing(8, speed=0.4).unsqueeze(0)
+    total, n = foot_skating_stats(slide, kin, spec.foot_radius, 0.03, 1 / FPS)
+    assert n == 28 and total / n == pytest.approx(0.4, rel=1e-6)
+    flying = standing(8, speed=0.4, lift=0.2).unsqueeze(0)  # feet 20 cm up: no contact, no skating
+    assert foot_skating_stats(flying, kin, spec.foot_radius, 0.03, 1 / FPS)[1] == 0
+
+
+def test_joint_limit_frames():
+    spec = get_robot(ROBOT)
+    s = standing(5)
+    s[2, 9 + 2] = float(spec.lower[2]) - 0.1
+    s[4, 9 + 0] = float(spec.upper[0]) + 0.01
+    assert joint_limit_frames(s, spec.lower, spec.upper).tolist() == [False, False, True, False, True]
+    m = sequence_metrics(s[1:].unsqueeze(0), standing(5)[1:].unsqueeze(0), s[:1], ROBOT)
+    assert m["joint_limit_violation_rate"] == pytest.approx(0.5)
+
+
+def test_link_distances_count_every_link():
+    kin = get_kinematics(ROBOT)
+    s = standing(3)
+    other = s.clone()
+    other[:, 9 + 2] += 0.3  # bend one calf: only its lower link and toe move
+    d = link_distances(other, s, kin)
+    links, _ = st.state_positions(s, kin)
+    moved, _ = st.state_positions(other, kin)
+    torch.testing.assert_close(d, (moved - links).norm(dim=-1).sum(-1) / len(kin.link_names))
+
+
+def _dataset():
+    spec = get_robot(ROBOT)
+    segs = []
+    for i, (gait, split, T, speed) in enumerate([("trotting", "test", 40, 0.5), ("pacing", "test", 18, 0.3),
+                                                  ("gallop", "train", 40, 2.0)]):
+        s = standing(T, speed)
+        p, q, j = st.unpack_state(s)
+        clip = MotionClip(f"{gait}{i}", ROBOT, FPS, p, q, j)
+        segs.append(Segment(clip, gait, split, clip.name, 0, T))
+    return GaitDataset(segs, DatasetConfig(), ROBOT, FPS)
+
+
+def test_evaluate_inbetween_with_simple_models(tmp_path):
+    ds = _dataset()
+    cfg = InbetweenBenchmarkConfig(lengths=(5, 20), context_frames=3, stride=2)
+
+    def hold_target(context, target, n, gait):  # jumps to the target and stays: exact last frame
+        return target.unsqueeze(1).expand(-1, n, -1)
+
+    rows = evaluate_inbetween(hold_target, ds, cfg)
+    assert [(r["gait"], r["length"]) for r in rows] == [(g, n) for g in ds.gaits for n in (5, 20)]
+    by = {(r["gait"], r["length"]): r for r in rows}
+    r = by[("trotting", 5)]
+    assert r["sequences"] == len(split_windows(ds, "trotting", 8, "test", 2)) > 0
+    assert r["l2_pos_last"] == pytest.approx(0.0, abs=1e-6) and r["root_err_last"] == pytest.approx(0.0, abs=1e-6)
+    assert r["l2_pos_mean"] > 0 and r["start_target_distance"] == pytest.approx(0.5 * 5 / FPS, rel=1e-5)
+    assert r["foot_skating_gt"] == pytest.approx(0.5, rel=1e-4)
+    assert by[("pacing", 20)]["sequences"] == 0 and math.isnan(by[("pacing", 20)]["l2_pos_last"])
+    assert by[("gallop", 5)]["sequences"] == 0  # gallop has train data only
+
+    def hold_start(context, target, n, gait):  # never moves: last-frame error = start-target distance
+        return context[:, -1:].expand(-1, n, -1)
+
+    r = {(x["gait"], x["length"]): x for x in evaluate_inbetween(hold_start, ds, cfg)}[("trotting", 20)]
+    assert r["root_err_last"] == pytest.approx(r["start_target_distance"], rel=1e-5)
+    assert r["foot_skating"] == pytest.approx(0.0, abs=1e-6)
+
+    csv_path, md_path = write_tables(rows, tmp_path, model_name="hold-target")
+    back = list(csv.DictReader(csv_path.open()))
+    assert len(back) == len(rows) and set(METRICS) <= set(back[0])
+    assert back[2]["l2_pos_last"] == "nan" or float(back[2]["l2_pos_last"]) >= 0
+    md = md_path.read_text()
+    assert "last frame, hold-target" in md and "| trotting |" in md
+
+    with pytest.raises(ValueError, match="expected"):
+        evaluate_inbetween(lambda c, t, n, g: torch.zeros(1, n, 21), ds, cfg)
