@@ -1,3 +1,6 @@
-# cpu: a 2-core machine, hours.
+# cpu: a 2-core machine, hours. Mid-sized networks (generator_profile("cpu")).
 profile: cpu
 seed: 0
+evaluation:
+  inbetween:
+    lengths: [10, 20, 40]

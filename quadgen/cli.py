@@ -79,6 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
     gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
 
+    conf = sub.add_parser("config", help="configuration commands")
+    csub = conf.add_subparsers(dest="config_command", required=True)
+    show = csub.add_parser("show", help="print the effective configuration of a profile, every number included")
+    _add_config_args(show)
+
     ev = sub.add_parser("evaluate", help="evaluate trained models")
     esub = ev.add_subparsers(dest="evaluate_command", required=True)
     eg = esub.add_parser("generator", help="the in-between benchmark on the held-out test split")
@@ -110,6 +115,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _data(args)
     if args.command == "generate":
         return _generate(args)
+    if args.command == "config":
+        return _config(args)
     if args.command == "evaluate":
         return _evaluate(args)
     raise AssertionError(args.command)
@@ -179,6 +186,37 @@ def _data(args: argparse.Namespace) -> int:
         print(f"{data_dir}: all files present, checksums match")
         return 0
     raise AssertionError(args.data_command)
+
+
+def _config(args: argparse.Namespace) -> int:
+    import yaml
+
+    from quadgen.config import component_configs, build_component
+    from tasks.generator import generator_config
+
+    cfg = _load(args)
+    doc = cfg.model_dump(mode="json")
+    # Free-form sections shown with every default filled in.
+    for key, (cls, values) in component_configs(cfg).items():
+        section, _, name = key.partition(".")
+        built = build_component(cls, values, key)
+        target = doc[section] if name else doc
+        target[name or section] = _plain(built)
+    doc["generator"] = generator_config(cfg).to_dict()
+    print(yaml.safe_dump(doc, sort_keys=False), end="")
+    return 0
+
+
+def _plain(obj):
+    import dataclasses
+
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    return obj
 
 
 def _clip_frame(cfg, text: str):

@@ -63,6 +63,9 @@ def log_data_prep_task(cfg: QuadgenConfig, parent_run_id: str, retarget_dir: str
         tracking.log_table(run_id, gait_table, "tables/gait_labels.json")
         tracking.log_dict(run_id, manifest, "manifest.json")
         tracking.log_metrics(run_id, pipeline.manifest_metrics(manifest) | pipeline.quality_metrics(quality))
+        for figure in sorted((dataset_dir_p / "figures").glob("*.png")):
+            tracking.log_artifact(run_id, figure, "figures")
+        tracking.log_artifact(run_id, retarget_dir_p / "a1_comparison.json", "tables")
         if cfg.tracking.log_artifacts:
             tracking.log_artifact(run_id, dataset_dir_p, "dataset")
             tracking.log_artifact(run_id, retarget_dir_p / "quality.csv", "tables")

@@ -102,3 +102,24 @@ def test_cli_generate_writes_a_clip(generator_run, tmp_path, mocap_dir):
     clip = read_clip(out)
     assert clip.robot == "aliengo" and clip.num_frames >= 30
     assert "joint-limit violations" in proc.stdout
+
+
+def test_cli_generate_dataset(generator_run, tmp_path, mocap_dir):
+    cfg, first, _, _ = generator_run
+    out = tmp_path / "generated"
+    proc = subprocess.run(
+        [sys.executable, "-m", "quadgen.cli", "generate", "--set", f"paths.run_root={cfg.run_root()}",
+         "--set", f"data.takes={TAKES}", *[a for o in FAST for a in ("--set", o)],
+         "dataset", "--per-gait", "3", "--out", str(out)],
+        capture_output=True, text=True, env={**__import__("os").environ, "QUADGEN_DATA_DIR": str(mocap_dir)},
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    manifest = json.loads((out / "manifest.json").read_text())
+    from quadgen.data.formats import read_clip
+
+    clips = sorted(out.rglob("*.json"))
+    clips = [p for p in clips if p.name != "manifest.json"]
+    assert len(clips) == 12  # 3 per gait, 4 gaits
+    assert read_clip(clips[0]).synthetic.all()
+    assert "joint_limit" in json.dumps(manifest)
