@@ -2,5 +2,6 @@
 profile: cpu
 seed: 0
 evaluation:
+  table1_seeds: [0, 1, 2]
   inbetween:
     lengths: [10, 20, 40]

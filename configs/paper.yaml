@@ -3,5 +3,6 @@
 profile: paper
 seed: 0
 evaluation:
+  table1_seeds: [0, 1, 2]
   inbetween:
     lengths: [10, 20, 40]

@@ -38,6 +38,8 @@ def _run(cfg: QuadgenConfig, parent_run_id: str) -> dict[str, Any]:
         "generator_dir": generator_dir,
         "evaluation_csv": evaluation["csv"],
         "evaluation_markdown": evaluation["markdown"],
+        "evaluation_rows": evaluation["rows"],
+        "evaluation_run_id": evaluation["mlflow_run_id"],
         "mlflow_parent_run_id": parent_run_id,
         "seconds": round(time.time() - started, 2),
     }

@@ -15,7 +15,7 @@ from pathlib import Path
 from quadgen.errors import QuadgenError
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
-IMPLEMENTED_FLOWS = ("data_prep", "generator")
+IMPLEMENTED_FLOWS = ("data_prep", "generator", "rsmt")
 
 
 class UsageError(QuadgenError):
@@ -79,6 +79,11 @@ def build_parser() -> argparse.ArgumentParser:
     gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
     gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
 
+    rep = sub.add_parser("report", help="regenerate the paper's tables")
+    rsub = rep.add_subparsers(dest="report_command", required=True)
+    t1 = rsub.add_parser("table1", help="Table I: ours vs RSMT retrained, per gait, over seeds")
+    _add_config_args(t1)
+
     conf = sub.add_parser("config", help="configuration commands")
     csub = conf.add_subparsers(dest="config_command", required=True)
     show = csub.add_parser("show", help="print the effective configuration of a profile, every number included")
@@ -117,6 +122,13 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _generate(args)
     if args.command == "config":
         return _config(args)
+    if args.command == "report":
+        from flows.table1 import table1_flow
+
+        result = table1_flow(_load(args))
+        print(Path(result["table"]["md"]).read_text())
+        print(json.dumps(result["table"], indent=2))
+        return 0
     if args.command == "evaluate":
         return _evaluate(args)
     raise AssertionError(args.command)
@@ -136,6 +148,12 @@ def _run_flow(args: argparse.Namespace) -> int:
         from flows.train_generator import train_generator_flow
 
         result = train_generator_flow(cfg)
+    elif args.flow == "rsmt":
+        from flows.train_rsmt import train_rsmt_flow
+
+        result = train_rsmt_flow(cfg)
+        result.pop("evaluation_rows", None)
+    result.pop("evaluation_rows", None)
     print(json.dumps(result, indent=2))
     return 0
 

@@ -77,6 +77,10 @@ class EvaluationConfig(Section):
     export_frames: int = Field(default=40, ge=1)
     #: The in-between benchmark (quadgen.metrics.inbetween.InbetweenBenchmarkConfig).
     inbetween: dict[str, Any] = Field(default_factory=dict)
+    #: Seeds of the Table I comparison (each trains ours and RSMT once).
+    table1_seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
+    #: Transition length of Table I; empty: the mean over the benchmark's lengths.
+    table1_length: int | None = None
 
 
 class QuadgenConfig(Section):
@@ -87,6 +91,8 @@ class QuadgenConfig(Section):
     data: DataConfig = DataConfig()
     #: The generator's networks, trainers and losses (quadgen.training.generator.GeneratorConfig).
     generator: dict[str, Any] = Field(default_factory=dict)
+    #: Overrides of the RSMT baseline (quadgen.baselines.rsmt.rsmt_profile; its budget follows the generator's).
+    rsmt: dict[str, Any] = Field(default_factory=dict)
     evaluation: EvaluationConfig = EvaluationConfig()
 
     # ------------------------------------------------------------- derived
@@ -261,6 +267,13 @@ def _validate_component_configs(cfg: QuadgenConfig, where: str) -> None:
             generator_profile(cfg.profile if cfg.profile in PROFILES else "smoke", overrides=cfg.generator)
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{where}: key 'generator': {exc}") from None
+    if cfg.rsmt:
+        from quadgen.baselines.rsmt import rsmt_profile
+
+        try:
+            rsmt_profile(cfg.profile, overrides=cfg.rsmt)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{where}: key 'rsmt': {exc}") from None
 
 
 def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any]]]:

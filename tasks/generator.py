@@ -102,15 +102,27 @@ def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir:
     out = Path(generator_dir) / "evaluation"
     out.mkdir(exist_ok=True)
     csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
-    with tracking.stage_run(cfg, "generator", "evaluate_generator", parent_run_id) as run_id:
-        tracking.log_params({"generator.dir": generator_dir, "benchmark": json.dumps(bcfg.__dict__, default=str)}, run_id)
-        metrics = {}
-        for r in rows:
-            for k, v in r.items():
-                if isinstance(v, float) and k not in ("length", "context_frames"):
-                    metrics[f"{r['gait']}.len{r['length']}.{k}"] = v
-        tracking.log_metrics(run_id, {k: v for k, v in metrics.items() if v == v})  # drop NaN (no test windows)
+    run_id = log_evaluation(cfg, "generator", "evaluate_generator", parent_run_id, rows, bcfg, generator_dir,
+                            csv_path, md_path)
+    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+
+
+def log_evaluation(cfg: QuadgenConfig, flow: str, stage_name: str, parent_run_id: str, rows: list[dict[str, Any]],
+                   bcfg: Any, model_dir: str, csv_path: Path, md_path: Path) -> str:
+    """One MLflow run per evaluation: metrics ``<gait>.len<L>.<metric>``, the table, the files."""
+    with tracking.stage_run(cfg, flow, stage_name, parent_run_id) as run_id:
+        tracking.log_params({"model.dir": model_dir, "benchmark": json.dumps(bcfg.__dict__, default=str)}, run_id)
+        tracking.log_metrics(run_id, evaluation_metrics(rows))
         tracking.log_table(run_id, rows, "tables/inbetween.json")
         tracking.log_artifact(run_id, csv_path, "tables")
         tracking.log_artifact(run_id, md_path, "tables")
-    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+    return run_id
+
+
+def evaluation_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
+    out = {}
+    for r in rows:
+        for k, v in r.items():
+            if isinstance(v, float) and k not in ("length", "context_frames") and v == v:  # NaN: no test window
+                out[f"{r['gait']}.len{r['length']}.{k}"] = v
+    return out

@@ -1,0 +1,84 @@
+"""Table I flow: ours and RSMT trained and evaluated over the profile's seeds, compared per gait.
+
+``quadgen report table1 --profile smoke`` writes ``reports/<profile>/table1.{md,csv,tex}``
+and logs the table, the files and the run ids of every number to MLflow.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from prefect import flow
+
+from flows.train_generator import train_generator_flow
+from flows.train_rsmt import train_rsmt_flow
+from quadgen.config import QuadgenConfig, load_config
+from tasks import tracking
+
+
+@flow(name="table1", log_prints=True, validate_parameters=False)
+def table1_flow(cfg: QuadgenConfig | None = None) -> dict[str, Any]:
+    from quadgen.reports.table1 import build_table1, write_table1
+
+    cfg = cfg or load_config("smoke")
+    with tracking.flow_run(cfg, "table1") as parent:
+        parent_id = parent.info.run_id
+        rows: dict[str, list[list[dict[str, Any]]]] = {"rsmt": [], "ours": []}
+        runs: dict[str, list[str]] = {"rsmt": [], "ours": []}
+        dataset_dir = ""
+        for seed in cfg.evaluation.table1_seeds:
+            seeded = cfg.model_copy(update={"seed": seed})
+            ours = train_generator_flow(seeded, parent_run_id=parent_id)
+            rsmt = train_rsmt_flow(seeded, parent_run_id=parent_id)
+            rows["ours"].append(ours["evaluation_rows"])
+            rows["rsmt"].append(rsmt["evaluation_rows"])
+            runs["ours"].append(ours["evaluation_run_id"])
+            runs["rsmt"].append(rsmt["evaluation_run_id"])
+            dataset_dir = ours["dataset_dir"]
+        manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
+        provenance = {
+            "profile": cfg.profile,
+            "seeds": list(cfg.evaluation.table1_seeds),
+            "git_commit": tracking.git_commit(),
+            "config_hash": cfg.section_hash(),
+            "data_manifest_hash": manifest["content_hash"],
+            "mlflow_evaluation_runs_ours": runs["ours"],
+            "mlflow_evaluation_runs_rsmt": runs["rsmt"],
+            "mlflow_parent_run": parent_id,
+        }
+        table = build_table1(rows, length=cfg.evaluation.table1_length, provenance=provenance)
+        paths = write_table1(table, cfg.reports_dir())
+        with tracking.stage_run(cfg, "table1", "table1", parent_id) as run_id:
+            tracking.log_params({k: json.dumps(v) if not isinstance(v, str) else v for k, v in provenance.items()}, run_id)
+            tracking.log_metrics(run_id, table_metrics(table))
+            tracking.log_table(run_id, table_rows(table), "tables/table1.json")
+            for path in paths.values():
+                tracking.log_artifact(run_id, path, "table1")
+        return {"table": {k: str(v) for k, v in paths.items()}, "mlflow_run_id": run_id, "provenance": provenance}
+
+
+def table_metrics(table: dict[str, Any]) -> dict[str, float]:
+    out = {}
+    for block in table["blocks"]:
+        for gait, cell in block["cells"].items():
+            for method in ("rsmt", "ours"):
+                if cell[method]["mean"] is not None:
+                    out[f"{block['key']}.{method}.{gait}"] = float(cell[method]["mean"])
+            if cell.get("ratio_ours_over_rsmt") is not None:
+                out[f"{block['key']}.ratio.{gait}"] = float(cell["ratio_ours_over_rsmt"])
+    return out
+
+
+def table_rows(table: dict[str, Any]) -> list[dict[str, Any]]:
+    rows = []
+    for block in table["blocks"]:
+        for gait, cell in block["cells"].items():
+            rows.append({"block": block["key"], "gait": gait,
+                         "rsmt_mean": cell["rsmt"]["mean"], "rsmt_std": cell["rsmt"]["std"],
+                         "ours_mean": cell["ours"]["mean"], "ours_std": cell["ours"]["std"],
+                         "ratio_ours_over_rsmt": cell.get("ratio_ours_over_rsmt"),
+                         "ours_better": cell.get("ours_better"),
+                         "paper_rsmt": cell.get("paper", {}).get("rsmt"), "paper_ours": cell.get("paper", {}).get("ours")})
+    return rows

@@ -1,0 +1,41 @@
+"""RSMT baseline flow: data prep (cached), RSMT retrained on the same data and budget, the same benchmark.
+
+``quadgen run rsmt --profile smoke``. Outputs: ``<run_root>/<profile>/rsmt/<key>/``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from prefect import flow
+
+from flows.data_prep import data_prep_flow
+from quadgen.config import QuadgenConfig, load_config
+from tasks import rsmt as r
+from tasks import tracking
+
+
+@flow(name="rsmt", log_prints=True, validate_parameters=False)
+def train_rsmt_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
+    cfg = cfg or load_config("smoke")
+    if parent_run_id is None:
+        with tracking.flow_run(cfg, "rsmt") as run:
+            return _run(cfg, run.info.run_id)
+    return _run(cfg, parent_run_id)
+
+
+def _run(cfg: QuadgenConfig, parent_run_id: str) -> dict[str, Any]:
+    started = time.time()
+    data = data_prep_flow(cfg, parent_run_id=parent_run_id)
+    rsmt_dir = r.train_rsmt_task(cfg, r.rsmt_key(cfg, data["dataset_dir"]), data["dataset_dir"], parent_run_id)
+    evaluation = r.evaluate_rsmt_task(cfg, rsmt_dir, data["dataset_dir"], parent_run_id)
+    return {
+        "dataset_dir": data["dataset_dir"],
+        "rsmt_dir": rsmt_dir,
+        "evaluation_csv": evaluation["csv"],
+        "evaluation_rows": evaluation["rows"],
+        "evaluation_run_id": evaluation["mlflow_run_id"],
+        "mlflow_parent_run_id": parent_run_id,
+        "seconds": round(time.time() - started, 2),
+    }

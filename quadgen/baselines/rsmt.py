@@ -1,0 +1,693 @@
+"""RSMT (Song et al. 2023) retrained on the quadruped data: the baseline of the paper's Table I.
+
+Paper: "In-between Motion Generation Based Multi-Style Quadruped Robot
+Locomotion", Table I compares the paper's generator with "RSMT retrained on
+the same quadruped skeleton and protocol". This module is that retraining.
+It reuses the project's networks (:class:`~quadgen.models.pae.PeriodicAutoencoder`,
+:class:`~quadgen.models.cmoe.CMoEDecoder`,
+:class:`~quadgen.models.sampler.InBetweenSampler`), the shared
+:class:`~quadgen.training.trainer.Trainer` and the resumable per-network
+plumbing of :mod:`quadgen.training.generator`, and keeps separate only what
+RSMT does differently (``docs/RSMT_DIFFERENCES.md`` lists every difference):
+
+* **PAE input**: 3D keypoint velocities -- the FK positions of *all* URDF
+  links in the root (body) frame, differentiated in time (DeepPhase /
+  RSMT: ``(x_t in R_t - x_{t-1} in R_{t-1}) / dt``; here central
+  differences, as for our joint velocities) -- instead of joint angular
+  velocities; **10 phase channels** (RSMT's human setting) instead of 5.
+* **Representation**: global root position + rotations in 6D. For a robot
+  the local rotations of the skeleton *are* the joint angles (one hinge
+  each), so RSMT's frame is the same 21-dim state as ours: root position,
+  root 6D, 12 joint angles (see :mod:`quadgen.models.state`).
+* **Losses**: RSMT's only. Manifold CVAE (our CMoE class):
+  ``MSE(pos) + MSE(rot) + 0.001 KL + 0.1 foot`` with ``pos`` the world FK
+  link positions and ``rot`` all rotations of the frame (root 6D + joint
+  angles); no separate orientation / root-position terms and **no
+  joint-limit penalty**. Sampler: L1 of positions (divided by the mean
+  link length, as RSMT divides by its mean bone length) and rotations over
+  the transition, the same on the last frame, MSE of phase / amplitude /
+  frequency, foot; weights of RSMT's code (:data:`DEFAULT_SAMPLER_WEIGHTS`).
+  Every term is an element-wise mean (``nn.MSELoss`` / ``nn.L1Loss``
+  reduction) instead of our squared-norm-per-vector reduction.
+* **Phase handling**: phases come from the PAE manifold of the context
+  frames; there is no first-frame phase predictor. At inference the phase
+  of the context is computed by the PAE on the context frames only (its
+  ends padded by repetition), so RSMT needs context frames (``C >= 2``).
+* **No style conditioning**: the sampler is built with ``style_names=()``
+  (no style embedding, ``style=None``). See the differences document for
+  what this leaves out of RSMT (its FiLM style code from a style clip).
+* **Curriculum**: 10 context frames and transition lengths 20 -> 40 for the
+  ``cpu`` and ``paper`` profiles; the ``smoke``/``tiny`` profiles keep our
+  shortened sequences (the test data is too short for 50-frame windows).
+
+The training budget (steps and batch of the PAE, CMoE and sampler, learning
+rates, schedules and seeds) of :func:`rsmt_profile` is copied from
+:func:`quadgen.training.generator.generator_profile` of the same name, so
+Table I compares methods, not budgets. Our generator additionally trains
+its first-frame phase predictor (RSMT has none).
+
+Layout of an output directory::
+
+    pae/ phases.pt cmoe/ sampler/ rsmt.json
+
+Resumable exactly like :func:`~quadgen.training.generator.train_generator`:
+a network whose ``model.pt`` exists is skipped, an interrupted one continues
+from ``last.pt``, a changed configuration is refused.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import logging
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any, Callable, Mapping
+
+import torch
+from torch import Tensor, nn
+
+from quadgen.models import state as st
+from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
+from quadgen.models.pae import PAEConfig, PeriodicAutoencoder
+from quadgen.models.sampler import InBetweenSampler, SamplerConfig
+from quadgen.training import losses as L
+from quadgen.training.generator import (
+    CMoELoss,
+    PAELoss,
+    SamplerLoss,
+    _build,
+    _build_dataclass,
+    _Context,
+    _deep_merge,
+    _draw_seed,
+    _finished,
+    _jsonable,
+    _prefixed,
+    _seeded,
+    _sha256,
+    _spec,
+    _to,
+    _train_network,
+    effective_transition_range,
+    generator_profile,
+    load_model,
+    load_phases,
+    model_info,
+)
+from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, lengths_needed, transition_length
+from quadgen.training.trainer import TrainerConfig
+from quadgen.utils.io import atomic_path, atomic_write_json
+
+log = logging.getLogger(__name__)
+
+RSMT_FORMAT = "quadgen.rsmt"
+RSMT_VERSION = 1
+NETWORKS = ("pae", "cmoe", "sampler")
+PROFILES = ("tiny", "smoke", "cpu", "paper")
+PAE_INPUT = "keypoint_velocity_root_frame"
+
+#: the CMoE's rot term covers every rotation of the frame: root 6D + joint angles.
+ROTATIONS = slice(3, None)
+
+#: RSMT manifold CVAE: MSE(pos) + MSE(rot 6D) + 0.001 KL + 0.1 foot contact.
+DEFAULT_CMOE_WEIGHTS = {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
+#: RSMT sampler (weights of RSMT's TransitionNet training: glb_pos 1, glb_rot 1, lst_pos 1,
+#: lst_rot 0.5, phase / A / F 0.5, foot velocity 0.01).
+DEFAULT_SAMPLER_WEIGHTS = {"pos": 1.0, "rot": 1.0, "last_frame_pos": 1.0, "last_frame_rot": 0.5,
+                           "phase": 0.5, "amplitude": 0.5, "frequency": 0.5, "foot": 0.01}
+
+MetricsFn = Callable[[int, dict[str, float]], None]
+
+
+# ============================================================================ config
+@dataclass
+class RSMTConfig:
+    """What the three RSMT trainings need. ``pae.input_channels = 0`` means 3 x links of the robot."""
+
+    profile: str = "custom"
+    pae: PAEConfig = field(default_factory=lambda: PAEConfig(input_channels=0, phase_channels=10, window=61))
+    cmoe: CMoEConfig = field(default_factory=lambda: CMoEConfig(phase_dim=20))
+    sampler: SamplerConfig = field(default_factory=lambda: SamplerConfig(phase_channels=10, style_names=()))
+    pae_train: TrainerConfig = field(default_factory=TrainerConfig)
+    cmoe_train: TrainerConfig = field(default_factory=TrainerConfig)
+    sampler_train: TrainerConfig = field(default_factory=TrainerConfig)
+    sequences: SequenceConfig = field(default_factory=SequenceConfig)
+    cmoe_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CMOE_WEIGHTS))
+    sampler_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_SAMPLER_WEIGHTS))
+    #: the foot term counts a foot's speed while its contact point is below this height (m).
+    foot_height_threshold: float = 0.03
+    #: sampler positions are divided by this (m) before the L1 (RSMT: mean bone length);
+    #: None: the robot's mean link length (:func:`mean_link_length`).
+    position_scale: float | None = None
+    device: str = "cpu"
+    threads: int | None = None
+    progress: bool = True
+
+    # ---------------------------------------------------------------- derived
+    def resolved(self, fps: float, gaits=()) -> "RSMTConfig":
+        """A copy whose shared fields agree (phase channels, latent size, fps / dt); never any style."""
+        c = copy.deepcopy(self)
+        n_ph = c.pae.phase_channels
+        c.pae.fps = float(fps)
+        c.cmoe.phase_dim = 2 * n_ph
+        c.sampler.phase_channels = n_ph
+        c.sampler.latent_dim = c.cmoe.latent_dim
+        c.sampler.dt = 1.0 / float(fps)
+        c.sampler.style_names = ()
+        c.sampler.style_dropout = 0.0
+        return c
+
+    def for_robot(self, robot: str) -> "RSMTConfig":
+        """A copy with ``pae.input_channels`` = 3 x number of URDF links of ``robot``."""
+        from quadgen.robots import get_kinematics
+
+        c = copy.deepcopy(self)
+        channels = 3 * get_kinematics(robot).num_links
+        if c.pae.input_channels not in (0, channels):
+            raise ValueError(f"RSMTConfig.pae.input_channels is {c.pae.input_channels}, but the keypoint velocities "
+                             f"of {robot} have {channels} channels (3 x links); leave it 0")
+        c.pae.input_channels = channels
+        return c
+
+    def device_obj(self) -> torch.device:
+        if self.device == "auto":
+            return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+        return torch.device(self.device)
+
+    def budget(self) -> dict[str, dict[str, int]]:
+        """Steps and batch of each network (compared with the generator's in the tests)."""
+        return {n: {"steps": getattr(self, f"{n}_train").steps, "batch_size": getattr(self, f"{n}_train").batch_size}
+                for n in NETWORKS}
+
+    def to_dict(self) -> dict[str, Any]:
+        return _jsonable(asdict(self))
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "RSMTConfig":
+        d = dict(d)
+        sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "pae_train": TrainerConfig,
+               "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig, "sequences": SequenceConfig}
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise TypeError(f"RSMTConfig: unknown keys {unknown}")
+        for key, klass in sub.items():
+            if key in d and isinstance(d[key], Mapping):
+                d[key] = _build_dataclass(klass, d[key], key)
+        return cls(**d)
+
+
+def rsmt_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None = None,
+                 generator_overrides: Mapping[str, Any] | None = None) -> RSMTConfig:
+    """RSMT's recipe with the training budget of ``generator_profile(name, seed, generator_overrides)``.
+
+    Copied from the generator profile: the three trainer configs (steps,
+    batch, learning rate, schedule, seed), the CMoE and sampler network
+    sizes, crop length, gait balance, device and threads. RSMT's own: 10
+    phase channels, keypoint-velocity PAE input, no style, its losses and --
+    for ``cpu``/``paper`` -- 10 context frames and transitions 20 -> 40.
+    ``overrides`` (nested mapping) is merged onto the result.
+    """
+    if name not in PROFILES:
+        raise ValueError(f"unknown RSMT profile {name!r}; choose one of {PROFILES}")
+    g = generator_profile(name, seed, generator_overrides)
+    seq = copy.deepcopy(g.sequences)
+    if name in ("cpu", "paper"):
+        seq = dataclasses.replace(seq, context_frames=10, transition_min=20, transition_max=40)
+    cfg = RSMTConfig(
+        profile=name,
+        pae=PAEConfig(input_channels=0, phase_channels=10, window=g.pae.window, fps=g.pae.fps,
+                      center_windows=g.pae.center_windows),
+        cmoe=copy.deepcopy(g.cmoe),
+        sampler=dataclasses.replace(copy.deepcopy(g.sampler), style_names=(), style_dropout=0.0),
+        pae_train=copy.deepcopy(g.pae_train),
+        cmoe_train=copy.deepcopy(g.cmoe_train),
+        sampler_train=copy.deepcopy(g.sampler_train),
+        sequences=seq,
+        foot_height_threshold=g.foot_height_threshold,
+        device=g.device,
+        threads=g.threads,
+        progress=g.progress,
+    )
+    if overrides:
+        cfg = RSMTConfig.from_dict(_deep_merge(cfg.to_dict(), overrides))
+    return cfg
+
+
+# ============================================================================ RSMT-specific pieces
+def root_frame_keypoints(joint_pos: Tensor, kinematics) -> Tensor:
+    """Positions (..., L, 3) of every URDF link in the root (body) frame for joint angles (..., 12)."""
+    lead = joint_pos.shape[:-1]
+    zeros = torch.zeros(lead + (3,), dtype=joint_pos.dtype, device=joint_pos.device)
+    ident = torch.zeros(lead + (4,), dtype=joint_pos.dtype, device=joint_pos.device)
+    ident[..., 0] = 1.0
+    return kinematics.forward(zeros, ident, joint_pos).link_pos
+
+
+def keypoint_velocity(states: Tensor, kinematics, dt: float) -> Tensor:
+    """RSMT's PAE input: velocities (..., T, 3L) of the root-frame link positions of states (..., T, 21).
+
+    Laid out link-major ``[x0, y0, z0, x1, ...]`` in ``kinematics.link_names``
+    order; central differences inside the sequence, one-sided at its ends
+    (:func:`quadgen.models.state.joint_velocity`, which works on any channels).
+    """
+    pos = root_frame_keypoints(states[..., st.JOINTS], kinematics)
+    return st.joint_velocity(pos.flatten(-2), dt)
+
+
+def frames_keypoint_velocity(frames: SegmentFrames, kinematics) -> Tensor:
+    """Keypoint velocities (N, 3L) of every frame of :class:`SegmentFrames`, segment by segment."""
+    dt = 1.0 / frames.fps
+    parts = [keypoint_velocity(frames.states[off:off + T], kinematics, dt).float()
+             for off, T in zip(frames.offsets.tolist(), frames.segment_lengths)]
+    return torch.cat(parts)
+
+
+def _velocity_source(frames: SegmentFrames, velocities: Tensor) -> SimpleNamespace:
+    """What :class:`PAEWindows` reads from frames, with the keypoint velocities as the PAE input."""
+    return SimpleNamespace(offsets=frames.offsets, segment_lengths=frames.segment_lengths,
+                           segment_gaits=frames.segment_gaits, joint_vel=velocities, split=frames.split,
+                           gaits=frames.gaits)
+
+
+def mean_link_length(kinematics) -> float:
+    """Mean distance (m) between each link origin and its parent's at zero joint angles (zero offsets skipped)."""
+    q0 = torch.zeros(len(kinematics.joint_names), dtype=torch.float64)
+    pos = root_frame_keypoints(q0, kinematics)
+    d = [float((pos[i] - pos[p]).norm()) for i, p in enumerate(kinematics.link_parents) if p >= 0]
+    d = [x for x in d if x > 1e-6]
+    return sum(d) / len(d)
+
+
+def _mse(a: Tensor, b: Tensor) -> Tensor:
+    return ((a - b) ** 2).mean()
+
+
+def _l1(a: Tensor, b: Tensor) -> Tensor:
+    return (a - b).abs().mean()
+
+
+class RSMTCMoELoss(CMoELoss):
+    """RSMT's manifold CVAE loss on our CMoE: ``pos``, ``rot``, ``kl``, ``foot`` (no joint limits).
+
+    Same autoregressive rollout over the crop as ours (:meth:`CMoELoss.rollout`).
+    ``pos``: element-wise MSE of the world FK link positions; ``rot``:
+    element-wise MSE of root 6D + joint angles; ``kl`` as ours; ``foot``:
+    the horizontal speed of low feet (:func:`quadgen.training.losses.foot_skating`).
+    """
+
+    def __init__(self, model: CMoEDecoder, kinematics, weights: Mapping[str, float], foot_threshold: float,
+                 foot_radius: float, dt: float, device: torch.device) -> None:
+        super().__init__(model, kinematics, None, None, weights, foot_threshold, foot_radius, dt, device)
+
+    def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        s, v, p = batch["s"], batch["v"], batch["p"]
+        with _seeded(int(batch["seed"]), self.device):
+            pred, mu, logvar = self.rollout(s, v, p)
+        gt = s[:, 1:]
+        links, feet = st.state_positions(torch.cat([s[:, :1], pred], dim=1), self.kin)
+        gt_links, _ = st.state_positions(gt, self.kin)
+        terms = {
+            "pos": _mse(links[:, 1:], gt_links),
+            "rot": _mse(pred[..., ROTATIONS], gt[..., ROTATIONS]),
+            "kl": L.kl(mu, logvar),
+            "foot": L.foot_skating(feet, feet[..., 2] - self.foot_radius, self.foot_threshold, self.dt),
+        }
+        return L.total_loss(terms, self.weights)
+
+
+class RSMTSamplerLoss(SamplerLoss):
+    """RSMT's sampler loss (CMoE frozen, no style, no joint limits).
+
+    ``pos`` / ``last_frame_pos``: element-wise L1 of FK link positions divided
+    by ``position_scale``; ``rot`` / ``last_frame_rot``: element-wise L1 of root
+    6D + joint angles; ``phase`` / ``amplitude`` / ``frequency``: element-wise
+    MSE against the PAE manifold; ``foot`` as for the CMoE.
+    """
+
+    def __init__(self, sampler: InBetweenSampler, cmoe: CMoEDecoder, kinematics, weights: Mapping[str, float],
+                 foot_threshold: float, foot_radius: float, dt: float, context: int, device: torch.device,
+                 position_scale: float) -> None:
+        super().__init__(sampler, cmoe, kinematics, None, None, weights, foot_threshold, foot_radius, dt, context,
+                         device, "l1")
+        self.position_scale = float(position_scale)
+
+    def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
+        C, n = self.context, int(batch["transition"])
+        s = batch["s"]
+        gt = s[:, C:C + n]
+        with _seeded(int(batch["seed"]), self.device):
+            roll = self.sampler.rollout(self.cmoe, s[:, :C], batch["p"][:, :C], s[:, C + n - 1], n, style=None)
+        pred = roll.states
+        links, feet = st.state_positions(torch.cat([s[:, C - 1:C], pred], dim=1), self.kin)
+        gt_links, _ = st.state_positions(gt, self.kin)
+        links = links[:, 1:] / self.position_scale
+        gt_links = gt_links / self.position_scale
+        terms = {
+            "pos": _l1(links, gt_links),
+            "rot": _l1(pred[..., ROTATIONS], gt[..., ROTATIONS]),
+            "last_frame_pos": _l1(links[:, -1], gt_links[:, -1]),
+            "last_frame_rot": _l1(pred[:, -1, ROTATIONS], gt[:, -1, ROTATIONS]),
+            "phase": _mse(roll.phases, batch["p"][:, C:C + n]),
+            "amplitude": _mse(roll.amplitudes, batch["amplitude"][:, C:C + n]),
+            "frequency": _mse(roll.frequencies, batch["frequency"][:, C:C + n]),
+            "foot": L.foot_skating(feet, feet[..., 2] - self.foot_radius, self.foot_threshold, self.dt),
+        }
+        return L.total_loss(terms, self.weights)
+
+
+# ============================================================================ training
+def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> _Context:
+    return _Context(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
+
+
+def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
+                   frames: SegmentFrames | None = None) -> Path:
+    """Train RSMT's PAE on keypoint-velocity windows of the train split -> ``out_dir/pae/model.pt``."""
+    ctx = _context(dataset, cfg, out_dir, frames)
+    c = ctx.cfg
+    spec = _spec(ctx, "pae", c.pae, c.pae_train,
+                 {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names),
+                  "pad_edges": c.sequences.pae_pad_edges, "gait_balance": c.sequences.gait_balance,
+                  "include_synthetic": c.sequences.include_synthetic})
+    done = _finished(ctx, "pae", spec)
+    if done:
+        return done
+    kv = frames_keypoint_velocity(ctx.frames, ctx.kin)
+    windows = PAEWindows(_velocity_source(ctx.frames, kv), c.pae.window, c.sequences.pae_pad_edges)
+    model = _build(PeriodicAutoencoder, c.pae, c.pae_train.seed)
+    model.input_norm.fit(kv)
+    model.to(ctx.device)
+    bal, B, dev = c.sequences.gait_balance, c.pae_train.batch_size, ctx.device
+
+    def batch_fn(gen: torch.Generator, step: int) -> dict[str, Tensor]:
+        return _to(windows.batch(gen, B, bal), dev)
+
+    return _train_network(ctx, "pae", model, c.pae_train, spec, batch_fn, PAELoss(model), on_metrics)
+
+
+def compute_rsmt_phases(dataset, cfg: RSMTConfig, out_dir: str | Path, frames: SegmentFrames | None = None) -> Path:
+    """Phase manifold (RSMT PAE on keypoint velocities) of every train/test frame -> ``out_dir/phases.pt``.
+
+    Same file layout as :func:`quadgen.training.generator.compute_phases`
+    (so :func:`~quadgen.training.generator.load_phases` reads it), cached on
+    the PAE's and the data set's hashes.
+    """
+    ctx = _context(dataset, cfg, out_dir, frames)
+    pae_path = ctx.require("pae")
+    pae_sha = _sha256(pae_path)
+    path = ctx.out_dir / "phases.pt"
+    if path.exists():
+        old = torch.load(path, map_location="cpu", weights_only=False)
+        if old.get("pae_sha256") == pae_sha and old.get("dataset_hash") == ctx.data_hash:
+            return path
+    pae = load_model(pae_path).to(ctx.device)
+    out: dict[str, Any] = {"pae_sha256": pae_sha, "dataset_hash": ctx.data_hash, "pae_input": PAE_INPUT,
+                           "method": "rsmt", "splits": {}}
+    for split in ("train", "test"):
+        try:
+            f = ctx.frames if split == "train" else SegmentFrames(dataset, split, ctx.cfg.sequences.include_synthetic)
+        except ValueError:
+            continue
+        kv = frames_keypoint_velocity(f, ctx.kin)
+        phase, amp, freq = [], [], []
+        with torch.no_grad():
+            for off, T in zip(f.offsets.tolist(), f.segment_lengths):
+                m = pae.sequence_manifold(kv[off:off + T].to(ctx.device))
+                phase.append(m.phase.float().cpu())
+                amp.append(m.amplitude.float().cpu())
+                freq.append(m.frequency.float().cpu())
+        f.set_phases(torch.cat(phase), torch.cat(amp), torch.cat(freq))
+        out["splits"][split] = {"phase": f.phase, "amplitude": f.amplitude, "frequency": f.frequency,
+                                "segment_ids": list(f.segment_ids)}
+    with atomic_path(path) as tmp:
+        torch.save(out, tmp)
+    return path
+
+
+def _frames_with_phases(ctx: _Context) -> SegmentFrames:
+    f = ctx.frames
+    if f.phase is None:
+        compute_rsmt_phases(ctx.dataset, ctx.cfg, ctx.out_dir, frames=f)
+        if f.phase is None:
+            load_phases(f, ctx.out_dir)
+    return f
+
+
+def train_rsmt_cmoe(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
+                    frames: SegmentFrames | None = None) -> Path:
+    """Train the manifold CVAE (our CMoE class) with RSMT's loss -> ``out_dir/cmoe/model.pt``."""
+    ctx = _context(dataset, cfg, out_dir, frames)
+    c = ctx.cfg
+    spec = _spec(ctx, "cmoe", c.cmoe, c.cmoe_train,
+                 {"method": "rsmt", "weights": c.cmoe_loss_weights, "crop_frames": c.sequences.crop_frames,
+                  "foot_height_threshold": c.foot_height_threshold, "gait_balance": c.sequences.gait_balance,
+                  "include_synthetic": c.sequences.include_synthetic, "reduction": "elementwise_mean"},
+                 upstream=("pae",))
+    done = _finished(ctx, "cmoe", spec)
+    if done:
+        return done
+    f = _frames_with_phases(ctx)
+    model = _build(CMoEDecoder, c.cmoe, c.cmoe_train.seed)
+    model.fit_normalizers(*f.transitions())
+    model.to(ctx.device)
+    Lc, B, bal, dev = c.sequences.crop_frames, c.cmoe_train.batch_size, c.sequences.gait_balance, ctx.device
+    f.start_weights(Lc, bal)
+
+    def batch_fn(gen: torch.Generator, step: int) -> dict[str, Tensor]:
+        b = f.crop_batch(gen, B, Lc, bal)
+        b["seed"] = torch.tensor(_draw_seed(gen))
+        return _to(b, dev)
+
+    loss = RSMTCMoELoss(model, ctx.kin, c.cmoe_loss_weights, c.foot_height_threshold, ctx.foot_radius, ctx.dt, dev)
+    return _train_network(ctx, "cmoe", model, c.cmoe_train, spec, batch_fn, loss, on_metrics)
+
+
+def _position_scale(c: RSMTConfig, kinematics) -> float:
+    return float(c.position_scale) if c.position_scale else mean_link_length(kinematics)
+
+
+def train_rsmt_sampler(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
+                       frames: SegmentFrames | None = None) -> Path:
+    """Train the sampler (CMoE frozen, no style) with RSMT's loss and curriculum -> ``out_dir/sampler/model.pt``."""
+    ctx = _context(dataset, cfg, out_dir, frames)
+    c = ctx.cfg
+    scale = _position_scale(c, ctx.kin)
+    spec = _spec(ctx, "sampler", c.sampler, c.sampler_train,
+                 {"method": "rsmt", "weights": c.sampler_loss_weights, "sequences": _jsonable(asdict(c.sequences)),
+                  "foot_height_threshold": c.foot_height_threshold, "position_scale": scale,
+                  "distance": "l1", "reduction": "elementwise_mean"},
+                 upstream=("pae", "cmoe"))
+    done = _finished(ctx, "sampler", spec)
+    if done:
+        return done
+    f = _frames_with_phases(ctx)
+    cmoe = ctx.load("cmoe")
+    cmoe.eval()
+    cmoe.requires_grad_(False)
+    seq = c.sequences
+    lo, hi = effective_transition_range(f, seq)
+    seq_eff = dataclasses.replace(seq, transition_min=lo, transition_max=hi)
+    model = _build(InBetweenSampler, c.sampler, c.sampler_train.seed)
+    if model.num_styles:
+        raise AssertionError("the RSMT sampler must have no style conditioning")
+    gen0 = torch.Generator().manual_seed(c.sampler_train.seed)
+    model.fit_normalizers(*f.target_pairs(gen0, hi))
+    model.to(ctx.device)
+    B, bal, C, dev, steps = c.sampler_train.batch_size, seq.gait_balance, seq.context_frames, ctx.device, c.sampler_train.steps
+
+    def batch_fn(gen: torch.Generator, step: int) -> dict[str, Tensor]:
+        n = transition_length(seq_eff, step, steps, gen)
+        b = f.sampler_batch(gen, B, C, n, bal)
+        b["seed"] = torch.tensor(_draw_seed(gen))
+        return _to(b, dev)
+
+    loss = RSMTSamplerLoss(model, cmoe, ctx.kin, c.sampler_loss_weights, c.foot_height_threshold, ctx.foot_radius,
+                           ctx.dt, C, dev, scale)
+    return _train_network(ctx, "sampler", model, c.sampler_train, spec, batch_fn, loss, on_metrics)
+
+
+def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None) -> Path:
+    """Train RSMT's PAE, phases, CMoE and sampler in order; writes and returns ``out_dir/rsmt.json``.
+
+    ``on_metrics(step, record)`` gets every logged record with keys prefixed
+    by the network (``"cmoe/pos"``, ``"sampler/loss"``, ...). Resumable:
+    finished networks are skipped, an interrupted one continues from ``last.pt``.
+    """
+    from quadgen.robots import get_kinematics
+
+    out_dir = Path(out_dir)
+    t0 = time.perf_counter()
+    c = cfg.for_robot(dataset.robot).resolved(dataset.fps, dataset.gaits)
+    frames = SegmentFrames(dataset, "train", c.sequences.include_synthetic)
+    paths = {
+        "pae": train_rsmt_pae(dataset, cfg, out_dir, _prefixed(on_metrics, "pae"), frames=frames),
+    }
+    compute_rsmt_phases(dataset, cfg, out_dir, frames=frames)
+    paths["cmoe"] = train_rsmt_cmoe(dataset, cfg, out_dir, _prefixed(on_metrics, "cmoe"), frames=frames)
+    paths["sampler"] = train_rsmt_sampler(dataset, cfg, out_dir, _prefixed(on_metrics, "sampler"), frames=frames)
+    networks = {}
+    for name, p in paths.items():
+        info = model_info(p)
+        networks[name] = {"path": str(p.relative_to(out_dir)), "sha256": _sha256(p), "steps": info.get("steps"),
+                          "parameters": info.get("parameters"), "final": info.get("final", {}),
+                          "first": info.get("first", {}), "wall_s_last_session": info.get("wall_s_this_session")}
+    kin = get_kinematics(dataset.robot)
+    lo, hi = effective_transition_range(frames, c.sequences)
+    licences = sorted({s.clip.licence for s in dataset.segments if s.clip.licence})
+    doc = {
+        "format": RSMT_FORMAT,
+        "version": RSMT_VERSION,
+        "method": "RSMT (Song et al. 2023), retrained on this quadruped data set",
+        "robot": dataset.robot,
+        "fps": float(dataset.fps),
+        "gaits": list(dataset.gaits),
+        "dataset_hash": dataset.content_hash(),
+        "profile": c.profile,
+        "networks": networks,
+        "pae_input": {"kind": PAE_INPUT, "links": list(kin.link_names), "channels": c.pae.input_channels},
+        "phase_channels": c.pae.phase_channels,
+        "phase_source": "PAE on the context frames (no first-frame predictor)",
+        "style_conditioning": None,
+        "position_scale_m": _position_scale(c, kin),
+        "context_frames": c.sequences.context_frames,
+        "transition_range_trained": [lo, hi],
+        "budget": c.budget(),
+        "train_frames_per_gait": frames.frames_per_gait(),
+        "sequences": frames.length_report(lengths_needed(c.sequences, c.pae.window)),
+        "data_licences": licences,
+        "wall_s_this_call": round(time.perf_counter() - t0, 3),
+        "config": c.to_dict(),
+    }
+    return atomic_write_json(out_dir / "rsmt.json", doc)
+
+
+# ============================================================================ the trained model
+@dataclass
+class RSMTModel:
+    """The three trained RSMT networks (eval mode) and what they were trained on."""
+
+    pae: nn.Module
+    cmoe: nn.Module
+    sampler: nn.Module
+    robot: str
+    fps: float
+    gaits: tuple[str, ...]
+    path: Path | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
+    #: use :class:`quadgen.generate.FusedRollout` (same maths, faster); False: ``Sampler.rollout``.
+    fast: bool = True
+
+    def __post_init__(self) -> None:
+        from quadgen.robots import get_kinematics
+
+        for m in self.modules():
+            m.eval()
+            m.requires_grad_(False)
+        if self.sampler.num_styles:
+            raise ValueError("an RSMT sampler has no style conditioning")
+        self.kin = get_kinematics(self.robot)
+        if self.pae.cfg.input_channels != 3 * self.kin.num_links:
+            raise ValueError(f"PAE has {self.pae.cfg.input_channels} input channels; the keypoint velocities of "
+                             f"{self.robot} have {3 * self.kin.num_links}")
+        self._fused = None
+        self._warned_context: set[int] = set()
+
+    def modules(self) -> list[nn.Module]:
+        return [self.pae, self.cmoe, self.sampler]
+
+    def to(self, device: str | torch.device) -> "RSMTModel":
+        self.device = torch.device(device)
+        for m in self.modules():
+            m.to(self.device)
+        self._fused = None
+        return self
+
+    @property
+    def context_frames(self) -> int:
+        return int(self.info.get("context_frames", 10))
+
+    @property
+    def phase_channels(self) -> int:
+        return int(self.pae.cfg.phase_channels)
+
+    @torch.inference_mode()
+    def context_phases(self, context: Tensor) -> Tensor:
+        """Phase vectors (B, C, 2I) of context states (B, C, 21): the PAE on the context's keypoint velocities only."""
+        context = context.to(self.device, torch.float32)
+        return self.pae.sequence_manifold(keypoint_velocity(context, self.kin, 1.0 / self.fps)).phase
+
+    @torch.inference_mode()
+    def generate(self, context: Tensor, target: Tensor, n_frames: int, *, context_phase: Tensor | None = None,
+                 batch_size: int = 4096) -> Tensor:
+        """Generated states (B, n_frames, 21) after context states (B, C, 21), C >= 2, towards targets (B, 21)."""
+        if n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+        context = context.to(self.device, torch.float32)
+        target = target.to(self.device, torch.float32)
+        if context.dim() != 3 or context.shape[-1] != st.STATE_DIM:
+            raise ValueError(f"RSMT needs context states (B, C, {st.STATE_DIM}), got {tuple(context.shape)}")
+        B, C = context.shape[:2]
+        if C < 2:
+            raise ValueError("RSMT takes its phase from the PAE on the context frames and has no first-frame "
+                             f"predictor: give at least 2 context frames (trained with {self.context_frames}), got {C}")
+        if target.shape != (B, st.STATE_DIM):
+            raise ValueError(f"target must be ({B}, {st.STATE_DIM}), got {tuple(target.shape)}")
+        if C != self.context_frames and C not in self._warned_context:
+            self._warned_context.add(C)
+            log.warning("RSMT was trained with %d context frames, evaluated with %d", self.context_frames, C)
+        if context_phase is None:
+            context_phase = self.context_phases(context)
+        context_phase = context_phase.to(self.device, torch.float32)
+        outs = []
+        for i in range(0, B, batch_size):
+            sl = slice(i, i + batch_size)
+            outs.append(self._rollout(context[sl], context_phase[sl], target[sl], n_frames))
+        return torch.cat(outs, 0)
+
+    def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int) -> Tensor:
+        if self.fast:
+            if self._fused is None:
+                from quadgen.generate import FusedRollout
+
+                self._fused = FusedRollout(self.sampler, self.cmoe)
+            return self._fused(ctx, ctx_phase, target, n, None)
+        return self.sampler.rollout(self.cmoe, ctx, ctx_phase, target, n, style=None).states
+
+    def as_model(self):
+        """A callable ``(context (B, C, 21), target (B, 21), n_frames, gait) -> states (B, n, 21)`` for
+        :func:`quadgen.metrics.inbetween.evaluate_inbetween`; ``gait`` is ignored (RSMT has no style input)."""
+
+        def model(context: Tensor, target: Tensor, n_frames: int, gait: str | None = None) -> Tensor:
+            return self.generate(context, target, n_frames)
+
+        return model
+
+
+def load_rsmt(path_or_dir: str | Path, device: str | torch.device = "cpu") -> RSMTModel:
+    """Load the networks listed in ``rsmt.json`` (a directory holding it, or the file itself)."""
+    import json
+
+    p = Path(path_or_dir)
+    doc_path = p / "rsmt.json" if p.is_dir() else p
+    try:
+        doc = json.loads(doc_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{doc_path}: no rsmt.json here (train it with quadgen.baselines.rsmt.train_rsmt)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{doc_path}: not valid JSON ({exc})") from None
+    if doc.get("format") != RSMT_FORMAT:
+        raise ValueError(f"{doc_path}: field 'format' is {doc.get('format')!r}, expected {RSMT_FORMAT!r}")
+    nets = {}
+    for name in NETWORKS:
+        entry = doc.get("networks", {}).get(name)
+        if entry is None:
+            raise ValueError(f"{doc_path}: field 'networks.{name}' is missing")
+        nets[name] = load_model(doc_path.parent / entry["path"])
+    model = RSMTModel(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]),
+                      path=doc_path.parent, info=doc)
+    return model.to(device)

@@ -1,0 +1,385 @@
+"""Table I of the paper from in-between evaluation rows: RSMT vs ours, per gait, mean and std over seeds.
+
+Paper: "In-between Motion Generation Based Multi-Style Quadruped Robot
+Locomotion", Table I: L2 norm of global positions on the test set, for the
+last frame and the whole clip, columns gallop / tripod / trotting / pacing,
+rows RSMT (retrained on the same data) and ours.
+
+Input: the rows of :func:`quadgen.metrics.inbetween.evaluate_inbetween`, one
+list per seed and method::
+
+    build_table1({"rsmt": [rows_seed0, rows_seed1, ...], "ours": [...]}, provenance={...})
+
+Metrics: ``l2_pos_last`` ("last frame") and ``l2_pos_mean`` ("whole clip"):
+the mean over links of the Euclidean distance between generated and
+ground-truth world FK link positions, in metres, at the last generated frame
+/ averaged over the generated frames (not RSMT's normalised L2P; the paper
+does not state its units). For one transition length (``length=n``) or, by
+default, the plain mean over every length evaluated (each length weighted
+equally; a length with no test window for a gait is left out of that
+gait's mean and the lengths used are recorded per cell).
+
+Per cell: mean and sample standard deviation (n - 1) over seeds, the ratio
+``ours / RSMT`` of the means, and "ours better?" -- lower is better; the
+answer says "within seed spread" when the difference of the means is not
+larger than the sum of the two standard deviations, and "1 seed" when a
+method has a single seed (no spread known). The paper's own numbers are put
+beside, labelled :data:`PAPER_LABEL`; they are *not* measured here.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+TABLE_GAITS = ("gallop", "tripod", "trotting", "pacing")
+METHODS = ("rsmt", "ours")
+METHOD_LABELS = {"rsmt": "RSMT", "ours": "ours"}
+#: (key, label, metric column of evaluate_inbetween)
+BLOCKS = (("last_frame", "last frame", "l2_pos_last"), ("whole_clip", "whole clip", "l2_pos_mean"))
+PAPER_LABEL = "paper (reference, not measured here)"
+#: the paper's Table I (REFERENCE.md section 1.3); units not stated by the paper.
+PAPER_TABLE1: dict[str, dict[str, dict[str, float]]] = {
+    "last_frame": {
+        "rsmt": {"gallop": 0.727, "tripod": 0.471, "trotting": 0.444, "pacing": 0.437},
+        "ours": {"gallop": 0.214, "tripod": 0.465, "trotting": 0.344, "pacing": 0.329},
+    },
+    "whole_clip": {
+        "rsmt": {"gallop": 0.501, "tripod": 0.450, "trotting": 0.497, "pacing": 0.277},
+        "ours": {"gallop": 0.186, "tripod": 0.058, "trotting": 0.135, "pacing": 0.054},
+    },
+}
+
+
+# ----------------------------------------------------------------------------- statistics
+def _finite(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v))
+
+
+def mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
+    """Mean and sample standard deviation (n - 1); std None for fewer than 2 values, both None for none."""
+    vals = [float(v) for v in values]
+    if not vals:
+        return None, None
+    m = sum(vals) / len(vals)
+    if len(vals) < 2:
+        return m, None
+    return m, math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
+
+
+def _verdict(ours: dict[str, Any], rsmt: dict[str, Any]) -> tuple[str, bool | None]:
+    mo, mr = ours["mean"], rsmt["mean"]
+    if mo is None or mr is None:
+        return "n/a", None
+    lower = mo < mr
+    if mo == mr:
+        return "no (tie)", False
+    word = "yes" if lower else "no"
+    if ours["n_seeds"] < 2 or rsmt["n_seeds"] < 2:
+        return f"{word} (1 seed)", lower
+    if abs(mr - mo) <= (ours["std"] or 0.0) + (rsmt["std"] or 0.0):
+        return f"{word} (within seed spread)", lower
+    return word, lower
+
+
+# ----------------------------------------------------------------------------- building
+def _seed_values(rows: list[dict[str, Any]], metric: str, gait: str, length: int | None) -> tuple[float | None, list[int]]:
+    """One seed's value for (metric, gait): the row of ``length``, or the mean over every length with a value."""
+    sel = [r for r in rows if r.get("gait") == gait and (length is None or int(r["length"]) == int(length))]
+    good = [r for r in sel if _finite(r.get(metric)) and int(r.get("sequences", 1)) > 0]
+    if not good:
+        return None, []
+    return sum(float(r[metric]) for r in good) / len(good), sorted(int(r["length"]) for r in good)
+
+
+def _check_protocol(rows_by: Mapping[str, list[list[dict[str, Any]]]], length: int | None) -> list[str]:
+    """Differences of protocol (context frames, test windows, lengths) between methods and seeds."""
+    problems = []
+    contexts = {(m, i): sorted({int(r["context_frames"]) for r in rows if "context_frames" in r})
+                for m, seeds in rows_by.items() for i, rows in enumerate(seeds)}
+    if len({tuple(v) for v in contexts.values()}) > 1:
+        problems.append(f"context frames differ between runs: {contexts}")
+    seqs: dict[tuple[str, int], set[int]] = {}
+    lengths: dict[tuple[str, int], set[int]] = {}
+    for m, seeds in rows_by.items():
+        for i, rows in enumerate(seeds):
+            seen = set()
+            lengths[(m, i)] = {int(r["length"]) for r in rows}
+            for r in rows:
+                key = (r["gait"], int(r["length"]))
+                if key in seen:
+                    problems.append(f"{m} seed {i}: more than one row for gait {key[0]!r}, length {key[1]}")
+                seen.add(key)
+                if "sequences" in r:
+                    seqs.setdefault(key, set()).add(int(r["sequences"]))
+    for key, counts in sorted(seqs.items()):
+        if len(counts) > 1:
+            problems.append(f"gait {key[0]!r}, length {key[1]}: different numbers of test sequences between runs "
+                            f"{sorted(counts)} (not the same test windows)")
+    if length is None and len({tuple(sorted(v)) for v in lengths.values()}) > 1:
+        per_run = {f"{m}[{i}]": sorted(v) for (m, i), v in lengths.items()}
+        problems.append(f"the runs evaluated different transition lengths: {per_run}")
+    if length is not None:
+        for (m, i), v in lengths.items():
+            if int(length) not in v:
+                problems.append(f"{m} seed {i} has no row for transition length {length}")
+    return problems
+
+
+def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]]], paper_reference: bool = True, *,
+                 length: int | None = None, provenance: Mapping[str, Any] | None = None,
+                 gaits: Sequence[str] = TABLE_GAITS, strict: bool = True) -> dict[str, Any]:
+    """Table I (see the module docstring) as a JSON-ready dict; NaN / missing values are None.
+
+    ``rows_by_method_and_seed``: ``{"rsmt": [rows, ...], "ours": [rows, ...]}``,
+    one ``evaluate_inbetween`` row list per seed. ``length``: one transition
+    length, or None for the mean over all lengths. ``provenance``: run ids,
+    commits, data hashes... printed under the table. ``strict``: a protocol
+    difference between runs (context frames, number of test windows,
+    lengths) raises ``ValueError``; with ``strict=False`` it is listed in
+    ``warnings`` and printed with the table.
+    """
+    missing = [m for m in METHODS if not rows_by_method_and_seed.get(m)]
+    if missing:
+        raise ValueError(f"build_table1: no evaluation rows for {missing} (need one row list per seed for each of {METHODS})")
+    unknown = sorted(set(rows_by_method_and_seed) - set(METHODS))
+    if unknown:
+        raise ValueError(f"build_table1: unknown methods {unknown}; expected {METHODS}")
+    rows_by = {m: [list(seed) for seed in rows_by_method_and_seed[m]] for m in METHODS}
+    for m in METHODS:
+        for i, rows in enumerate(rows_by[m]):
+            if not rows:
+                raise ValueError(f"build_table1: {m} seed {i} has no rows")
+    problems = _check_protocol(rows_by, length)
+    if problems and strict:
+        raise ValueError("build_table1: the runs do not share one protocol:\n  " + "\n  ".join(problems))
+
+    all_rows = [r for m in METHODS for seed in rows_by[m] for r in seed]
+    lengths = sorted({int(r["length"]) for r in all_rows}) if length is None else [int(length)]
+    contexts = sorted({int(r["context_frames"]) for r in all_rows if "context_frames" in r})
+    blocks = []
+    for key, label, metric in BLOCKS:
+        cells: dict[str, Any] = {}
+        for g in gaits:
+            cell: dict[str, Any] = {}
+            used: set[int] = set()
+            for m in METHODS:
+                values = []
+                for rows in rows_by[m]:
+                    v, ls = _seed_values(rows, metric, g, length)
+                    if v is not None:
+                        values.append(v)
+                        used.update(ls)
+                mean, std = mean_std(values)
+                cell[m] = {"mean": mean, "std": std, "n_seeds": len(values), "values": values}
+            mo, mr = cell["ours"]["mean"], cell["rsmt"]["mean"]
+            cell["ratio_ours_over_rsmt"] = mo / mr if mo is not None and mr not in (None, 0.0) else None
+            cell["ours_better"], cell["ours_lower"] = _verdict(cell["ours"], cell["rsmt"])
+            cell["lengths"] = sorted(used)
+            if paper_reference and g in PAPER_TABLE1[key]["rsmt"]:
+                pr, po = PAPER_TABLE1[key]["rsmt"][g], PAPER_TABLE1[key]["ours"][g]
+                cell["paper"] = {"rsmt": pr, "ours": po, "ratio_ours_over_rsmt": po / pr, "ours_better": po < pr}
+                cell["agrees_with_paper"] = None if cell["ours_lower"] is None else cell["ours_lower"] == (po < pr)
+            else:
+                cell["paper"] = None
+                cell["agrees_with_paper"] = None
+            cells[g] = cell
+        blocks.append({"key": key, "label": label, "metric": metric, "cells": cells})
+
+    length_text = (f"{length} frames" if length is not None
+                   else "mean over transition lengths " + ", ".join(str(n) for n in lengths) + " frames")
+    notes = [
+        "L2 norm of global positions: mean over links of the Euclidean distance between generated and ground-truth "
+        "world link positions (forward kinematics), metres; 'last frame' at the target's time, 'whole clip' "
+        "averaged over the generated frames. Lower is better.",
+        "mean ± sample std (n-1) over seeds; ratio = mean(ours) / mean(RSMT); 'ours better?' is 'within seed "
+        "spread' when |difference of means| <= std(ours) + std(RSMT).",
+        "RSMT = RSMT (Song et al. 2023) retrained here on the same data with the same budget "
+        "(quadgen.baselines.rsmt; docs/RSMT_DIFFERENCES.md).",
+    ]
+    if paper_reference:
+        notes.append(f"'{PAPER_LABEL}': the numbers printed in the paper's Table I; its units and protocol details "
+                     "are not stated, so they are not directly comparable with the values measured here.")
+    return {
+        "title": "Table I: L2 norm of global positions on the test set",
+        "units": "m",
+        "gaits": list(gaits),
+        "length": length,
+        "length_text": length_text,
+        "lengths": lengths,
+        "context_frames": contexts,
+        "methods": {m: {"label": METHOD_LABELS[m], "seeds": len(rows_by[m])} for m in METHODS},
+        "blocks": blocks,
+        "paper_reference": ({"label": PAPER_LABEL, "source": "the paper's Table I (REFERENCE.md section 1.3)",
+                             "values": PAPER_TABLE1} if paper_reference else None),
+        "provenance": dict(provenance or {}),
+        "warnings": problems,
+        "notes": notes,
+    }
+
+
+# ----------------------------------------------------------------------------- formatting
+def _num(v: float | None, digits: int = 3) -> str:
+    return "–" if v is None else f"{v:.{digits}f}"
+
+
+def _pm(stats: dict[str, Any]) -> str:
+    if stats["mean"] is None:
+        return "–"
+    if stats["std"] is None:
+        return f"{stats['mean']:.3f}"
+    return f"{stats['mean']:.3f} ± {stats['std']:.3f}"
+
+
+def _yes_no(v: bool | None) -> str:
+    return "–" if v is None else ("yes" if v else "no")
+
+
+def _md_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _seed_text(table: dict[str, Any]) -> str:
+    return ", ".join(f"{v['label']}: {v['seeds']} seed{'s' if v['seeds'] != 1 else ''}"
+                     for v in table["methods"].values())
+
+
+def table1_markdown(table: dict[str, Any]) -> str:
+    gaits = table["gaits"]
+    measured, paper_rows, agree_rows, partial = [], [], [], []
+    for b in table["blocks"]:
+        c = b["cells"]
+        for m in METHODS:
+            measured.append([f"{b['label']}, {METHOD_LABELS[m]}"] + [_pm(c[g][m]) for g in gaits])
+        measured.append([f"{b['label']}, ratio ours/RSMT"] + [_num(c[g]["ratio_ours_over_rsmt"]) for g in gaits])
+        measured.append([f"{b['label']}, ours better?"] + [c[g]["ours_better"] for g in gaits])
+        for g in gaits:
+            if c[g]["lengths"] != table["lengths"]:
+                used = ", ".join(str(n) for n in c[g]["lengths"]) or "none"
+                partial.append(f"{b['label']}, {g}: lengths {used} only (no test window of the others)")
+        if table["paper_reference"]:
+            for m in METHODS:
+                paper_rows.append([f"{b['label']}, {METHOD_LABELS[m]}"]
+                                  + [_num(c[g]["paper"][m]) if c[g]["paper"] else "–" for g in gaits])
+            paper_rows.append([f"{b['label']}, ratio ours/RSMT"]
+                              + [_num(c[g]["paper"]["ratio_ours_over_rsmt"]) if c[g]["paper"] else "–" for g in gaits])
+            agree_rows.append([f"{b['label']}"] + [_yes_no(c[g]["agrees_with_paper"]) for g in gaits])
+    ctx = ", ".join(str(c) for c in table["context_frames"]) or "?"
+    out = [f"# {table['title']}", "",
+           f"Metres; {table['length_text']}; {ctx} context frames; mean ± std over seeds ({_seed_text(table)}). "
+           "Lower is better.", ""]
+    if table["warnings"]:
+        out += ["**Protocol warnings** (the runs are not strictly comparable):", ""]
+        out += [f"- {w}" for w in table["warnings"]] + [""]
+    out += ["## Measured here", "", _md_table([""] + gaits, measured), ""]
+    if partial:
+        out += [f"- {p}" for p in partial] + [""]
+    if table["paper_reference"]:
+        out += [f"## {PAPER_LABEL}", "", _md_table([""] + gaits, paper_rows), "",
+                "Does the measured direction (ours lower than RSMT or not) agree with the paper's?", "",
+                _md_table([""] + gaits, agree_rows), ""]
+    out += ["## Provenance", ""]
+    out += [f"- **{k}**: {v}" for k, v in table["provenance"].items()] or ["- (none given)"]
+    out += ["", "## Notes", ""] + [f"- {n}" for n in table["notes"]]
+    return "\n".join(out) + "\n"
+
+
+def table1_csv(table: dict[str, Any]) -> str:
+    cols = ["block", "metric", "gait", "lengths", "rsmt_mean", "rsmt_std", "rsmt_seeds", "ours_mean", "ours_std",
+            "ours_seeds", "ratio_ours_over_rsmt", "ours_better"]
+    if table["paper_reference"]:
+        cols += ["paper_reference_not_measured_rsmt", "paper_reference_not_measured_ours",
+                 "paper_reference_not_measured_ratio", "agrees_with_paper"]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+
+    def val(v):
+        return "" if v is None else (repr(v) if isinstance(v, float) else v)
+
+    for b in table["blocks"]:
+        for g in table["gaits"]:
+            c = b["cells"][g]
+            row = [b["label"], b["metric"], g, " ".join(str(n) for n in c["lengths"]),
+                   val(c["rsmt"]["mean"]), val(c["rsmt"]["std"]), c["rsmt"]["n_seeds"],
+                   val(c["ours"]["mean"]), val(c["ours"]["std"]), c["ours"]["n_seeds"],
+                   val(c["ratio_ours_over_rsmt"]), c["ours_better"]]
+            if table["paper_reference"]:
+                p = c["paper"] or {}
+                row += [val(p.get("rsmt")), val(p.get("ours")), val(p.get("ratio_ours_over_rsmt")),
+                        _yes_no(c["agrees_with_paper"]) if c["paper"] else ""]
+            w.writerow(row)
+    return buf.getvalue()
+
+
+_TEX_ESCAPES = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+                "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+
+
+def tex_escape(text: Any) -> str:
+    return "".join(_TEX_ESCAPES.get(ch, ch) for ch in str(text))
+
+
+def table1_tex(table: dict[str, Any]) -> str:
+    gaits = table["gaits"]
+    ncol = len(gaits) + 1
+
+    def tex_pm(stats):
+        if stats["mean"] is None:
+            return "--"
+        if stats["std"] is None:
+            return f"{stats['mean']:.3f}"
+        return f"${stats['mean']:.3f} \\pm {stats['std']:.3f}$"
+
+    lines = [r"\begin{table}[htbp]", r"\centering",
+             r"\caption{" + tex_escape(table["title"]) + " (m; " + tex_escape(table["length_text"])
+             + "; mean $\\pm$ std over seeds, " + tex_escape(_seed_text(table)) + r"). Lower is better.}",
+             r"\label{tab:table1_measured}",
+             r"\begin{tabular}{l|" + "c" * len(gaits) + "}", r"\hline",
+             "gait & " + " & ".join(tex_escape(g) for g in gaits) + r" \\", r"\hline",
+             r"\multicolumn{" + str(ncol) + r"}{l}{\textit{measured here}} \\", r"\hline"]
+    for b in table["blocks"]:
+        c = b["cells"]
+        for m in METHODS:
+            lines.append(f"{tex_escape(b['label'])}, {METHOD_LABELS[m]} & " + " & ".join(tex_pm(c[g][m]) for g in gaits)
+                         + r" \\")
+        lines.append(f"{tex_escape(b['label'])}, ours/RSMT & "
+                     + " & ".join(_num(c[g]["ratio_ours_over_rsmt"]).replace("–", "--") for g in gaits) + r" \\")
+        lines.append(f"{tex_escape(b['label'])}, ours better? & "
+                     + " & ".join(tex_escape(c[g]["ours_better"]) for g in gaits) + r" \\")
+        lines.append(r"\hline")
+    if table["paper_reference"]:
+        lines.append(r"\multicolumn{" + str(ncol) + r"}{l}{\textit{" + tex_escape(PAPER_LABEL) + r"}} \\")
+        lines.append(r"\hline")
+        for b in table["blocks"]:
+            c = b["cells"]
+            for m in METHODS:
+                lines.append(f"{tex_escape(b['label'])}, {METHOD_LABELS[m]} & "
+                             + " & ".join(_num(c[g]["paper"][m]) if c[g]["paper"] else "--" for g in gaits) + r" \\")
+            lines.append(r"\hline")
+    lines.append(r"\end{tabular}")
+    extra = []
+    if table["warnings"]:
+        extra.append(r"\textbf{Protocol warnings:} " + tex_escape("; ".join(table["warnings"])))
+    prov = "; ".join(f"{k}: {v}" for k, v in table["provenance"].items()) or "(none given)"
+    extra.append(r"Provenance: " + tex_escape(prov))
+    lines += [r"\par\smallskip\footnotesize " + e for e in extra]
+    lines.append(r"\end{table}")
+    return "\n".join(lines) + "\n"
+
+
+def write_table1(table: dict[str, Any], out_dir: str | Path) -> dict[str, Path]:
+    """Write ``table1.md``, ``table1.csv`` and ``table1.tex`` atomically; returns their paths by format."""
+    from quadgen.utils.io import atomic_write_text
+
+    out_dir = Path(out_dir)
+    return {
+        "md": atomic_write_text(out_dir / "table1.md", table1_markdown(table)),
+        "csv": atomic_write_text(out_dir / "table1.csv", table1_csv(table)),
+        "tex": atomic_write_text(out_dir / "table1.tex", table1_tex(table)),
+    }

@@ -1,0 +1,76 @@
+"""Table I from fresh runs: ours and RSMT trained, evaluated, compared; numbers match MLflow."""
+
+import csv
+import json
+from pathlib import Path
+
+import mlflow
+import pytest
+from mlflow.tracking import MlflowClient
+
+from quadgen.config import load_config
+
+TAKES = "[run02, walk00, walk03, trot, pace]"
+FAST = ["generator.pae_train.steps=40", "generator.cmoe_train.steps=50", "generator.sampler_train.steps=50",
+        "generator.phase_predictor_train.steps=20", "generator.progress=false", "rsmt.progress=false",
+        "evaluation.inbetween.lengths=[10, 20]"]
+
+
+@pytest.fixture(scope="module")
+def table1(tmp_path_factory, mocap_dir, prefect_server):
+    from flows.table1 import table1_flow
+
+    root = tmp_path_factory.mktemp("t1")
+    cfg = load_config("smoke", overrides=[f"paths.run_root={root / 'runs'}", f"paths.reports_dir={root / 'reports'}",
+                                          f"paths.data_dir={mocap_dir}", f"data.takes={TAKES}", *FAST])
+    return cfg, table1_flow(cfg)
+
+
+def test_table_files_and_structure(table1):
+    cfg, result = table1
+    md = Path(result["table"]["md"])
+    assert md.parent == cfg.reports_dir() and md.name == "table1.md"
+    text = md.read_text()
+    for gait in ("gallop", "tripod", "trotting", "pacing"):
+        assert gait in text
+    assert "RSMT" in text and "ours" in text
+    assert "paper (reference, not measured here)" in text
+    assert Path(result["table"]["tex"]).read_text().count("\\\\") >= 4
+    rows = list(csv.DictReader(open(result["table"]["csv"])))
+    assert rows, "empty csv"
+
+
+def test_numbers_equal_the_logged_mlflow_metrics(table1):
+    cfg, result = table1
+    mlflow.set_tracking_uri(cfg.tracking_uri())
+    client = MlflowClient()
+    logged = client.get_run(result["mlflow_run_id"]).data.metrics
+    prov = result["provenance"]
+    ours_eval = client.get_run(prov["mlflow_evaluation_runs_ours"][0]).data.metrics
+    rsmt_eval = client.get_run(prov["mlflow_evaluation_runs_rsmt"][0]).data.metrics
+    checked = 0
+    for gait in ("gallop", "tripod", "trotting", "pacing"):
+        for block, metric in (("last_frame", "l2_pos_last"), ("whole_clip", "l2_pos_mean")):
+            for method, source in (("ours", ours_eval), ("rsmt", rsmt_eval)):
+                key = f"{block}.{method}.{gait}"
+                per_length = [v for k, v in source.items() if k.startswith(f"{gait}.len") and k.endswith(f".{metric}")]
+                if not per_length:
+                    assert key not in logged
+                    continue
+                assert logged[key] == pytest.approx(sum(per_length) / len(per_length), rel=1e-9)
+                checked += 1
+    assert checked >= 8
+    # the files hold the same numbers
+    table_json = client.load_table(experiment_id=client.get_run(result["mlflow_run_id"]).info.experiment_id,
+                                   artifact_file="tables/table1.json", run_ids=[result["mlflow_run_id"]])
+    for _, row in table_json.iterrows():
+        if row["ours_mean"] == row["ours_mean"] and row["ours_mean"] is not None:
+            assert logged[f"{row['block']}.ours.{row['gait']}"] == pytest.approx(row["ours_mean"])
+
+
+def test_provenance_is_complete(table1):
+    _, result = table1
+    prov = result["provenance"]
+    assert prov["profile"] == "smoke" and prov["seeds"] == [0]
+    assert prov["git_commit"] and prov["data_manifest_hash"]
+    assert len(prov["mlflow_evaluation_runs_ours"]) == len(prov["mlflow_evaluation_runs_rsmt"]) == 1

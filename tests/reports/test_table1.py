@@ -1,0 +1,118 @@
+"""Table I from hand-made evaluation rows: seed statistics, ratios, paper reference, writers."""
+
+import csv
+import math
+import statistics
+
+import pytest
+
+from quadgen.reports.table1 import PAPER_LABEL, PAPER_TABLE1, TABLE_GAITS, build_table1, write_table1
+
+GAITS = TABLE_GAITS
+LENGTHS = (10, 20)
+
+
+def rows_for(base: float, seed: int, *, context: int = 10, sequences: int = 5, gallop_20_missing: bool = True):
+    """Rows like evaluate_inbetween's: value = base + 0.01 * gait index + 0.1 * length/10 + 0.03 * seed^2."""
+    rows = []
+    for gi, g in enumerate(GAITS):
+        for n in LENGTHS:
+            missing = gallop_20_missing and g == "gallop" and n == 20
+            v = base + 0.01 * gi + 0.01 * n + 0.03 * seed**2
+            rows.append({"gait": g, "length": n, "context_frames": context, "sequences": 0 if missing else sequences,
+                         "l2_pos_last": float("nan") if missing else v, "l2_pos_mean": float("nan") if missing else v / 2,
+                         "root_err_last": 0.0})
+    return rows
+
+
+def value(base, gi, n, seed):
+    return base + 0.01 * gi + 0.01 * n + 0.03 * seed**2
+
+
+@pytest.fixture
+def rows():
+    return {"rsmt": [rows_for(0.5, s) for s in range(3)], "ours": [rows_for(0.2, s) for s in range(3)]}
+
+
+def test_means_stds_ratio_exact(rows):
+    t = build_table1(rows, provenance={"rsmt_run": "abc123", "ours_run": "def_456"})
+    last, whole = t["blocks"]
+    assert (last["metric"], whole["metric"]) == ("l2_pos_last", "l2_pos_mean")
+    assert t["lengths"] == [10, 20] and t["context_frames"] == [10]
+    for gi, g in enumerate(GAITS):
+        lengths = [10] if g == "gallop" else [10, 20]
+        cell = last["cells"][g]
+        assert cell["lengths"] == lengths
+        for m, base in (("rsmt", 0.5), ("ours", 0.2)):
+            per_seed = [statistics.fmean(value(base, gi, n, s) for n in lengths) for s in range(3)]
+            assert cell[m]["values"] == pytest.approx(per_seed, rel=1e-12)
+            assert cell[m]["mean"] == pytest.approx(statistics.fmean(per_seed), rel=1e-12)
+            assert cell[m]["std"] == pytest.approx(statistics.stdev(per_seed), rel=1e-12)
+            assert cell[m]["n_seeds"] == 3
+            assert whole["cells"][g][m]["mean"] == pytest.approx(statistics.fmean(per_seed) / 2, rel=1e-12)
+        assert cell["ratio_ours_over_rsmt"] == pytest.approx(cell["ours"]["mean"] / cell["rsmt"]["mean"], rel=1e-12)
+        # ours is lower by 0.3 while each std is ~0.04: clearly better
+        assert cell["ours_better"] == "yes" and cell["ours_lower"] is True
+    # one transition length
+    t10 = build_table1(rows, length=10)
+    c = t10["blocks"][0]["cells"]["tripod"]
+    assert c["rsmt"]["values"] == pytest.approx([value(0.5, 1, 10, s) for s in range(3)], rel=1e-12)
+    assert c["lengths"] == [10] and t10["length_text"] == "10 frames"
+
+
+def test_paper_numbers_present_labelled_and_compared(rows):
+    t = build_table1(rows)
+    assert t["paper_reference"]["label"] == PAPER_LABEL == "paper (reference, not measured here)"
+    for b in t["blocks"]:
+        for g in GAITS:
+            p = b["cells"][g]["paper"]
+            assert p["rsmt"] == PAPER_TABLE1[b["key"]]["rsmt"][g] and p["ours"] == PAPER_TABLE1[b["key"]]["ours"][g]
+            assert p["ratio_ours_over_rsmt"] == pytest.approx(p["ours"] / p["rsmt"], rel=1e-12)
+            assert b["cells"][g]["agrees_with_paper"] is True  # paper: ours lower in every cell
+    assert t["blocks"][0]["cells"]["gallop"]["paper"]["rsmt"] == 0.727
+    assert t["blocks"][1]["cells"]["pacing"]["paper"]["ours"] == 0.054
+    none = build_table1(rows, paper_reference=False)
+    assert none["paper_reference"] is None and none["blocks"][0]["cells"]["gallop"]["paper"] is None
+
+
+def test_honest_verdicts():
+    # ours worse; one seed; within seed spread
+    worse = build_table1({"rsmt": [rows_for(0.2, 0)], "ours": [rows_for(0.5, 0)]})
+    cell = worse["blocks"][0]["cells"]["trotting"]
+    assert cell["ours_better"] == "no (1 seed)" and cell["agrees_with_paper"] is False
+    assert cell["rsmt"]["std"] is None
+    close = build_table1({"rsmt": [rows_for(0.21, s) for s in range(3)], "ours": [rows_for(0.2, s) for s in range(3)]})
+    assert close["blocks"][0]["cells"]["pacing"]["ours_better"] == "yes (within seed spread)"
+
+
+def test_protocol_mismatch_is_refused_or_reported(rows):
+    bad = dict(rows, ours=[rows_for(0.2, s, context=1) for s in range(3)])
+    with pytest.raises(ValueError, match="context frames differ"):
+        build_table1(bad)
+    fewer = dict(rows, ours=[rows_for(0.2, s, sequences=4) for s in range(3)])
+    t = build_table1(fewer, strict=False)
+    assert any("test sequences" in w for w in t["warnings"])
+    with pytest.raises(ValueError, match="no evaluation rows"):
+        build_table1({"rsmt": rows["rsmt"]})
+
+
+def test_writers(rows, tmp_path):
+    t = build_table1(rows, provenance={"rsmt_run": "run_a", "ours_run": "run_b", "git": "1234abc"})
+    paths = write_table1(t, tmp_path)
+    assert {p.name for p in paths.values()} == {"table1.md", "table1.csv", "table1.tex"}
+    md = paths["md"].read_text()
+    assert PAPER_LABEL in md and "run_a" in md and "ours better?" in md and "0.727" in md
+    assert "±" in md and "## Provenance" in md
+    with open(paths["csv"]) as fh:
+        recs = list(csv.DictReader(fh))
+    assert len(recs) == 2 * len(GAITS)
+    r = next(x for x in recs if x["block"] == "last frame" and x["gait"] == "tripod")
+    cell = t["blocks"][0]["cells"]["tripod"]
+    assert float(r["rsmt_mean"]) == cell["rsmt"]["mean"] and float(r["ours_std"]) == cell["ours"]["std"]
+    assert float(r["paper_reference_not_measured_rsmt"]) == 0.471 and r["lengths"] == "10 20"
+    tex = paths["tex"].read_text()
+    assert r"\begin{tabular}" in tex and r"\end{table}" in tex and r"run\_a" in tex
+    # rows: header, "measured here", 2 blocks x (RSMT, ours, ratio, better?), paper label, 2 blocks x (RSMT, ours)
+    assert tex.count(r"\\") == 1 + 1 + 2 * 4 + 1 + 2 * 2 and "paper (reference, not measured here)" in tex
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+    assert all(not math.isnan(c["rsmt"]["mean"]) for b in t["blocks"] for c in b["cells"].values())
