@@ -18,7 +18,7 @@ from prefect import task
 
 from quadgen.config import QuadgenConfig, build_component
 from quadgen.training.generator import GeneratorConfig
-from tasks import stage, tracking
+from tasks import stage, training, tracking
 
 GENERATOR_CODE = ("models", "training", "robots", "utils", "generate.py")
 
@@ -35,36 +35,20 @@ def generator_config(cfg: QuadgenConfig) -> GeneratorConfig:
 
 
 def generator_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
-    manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
-    return stage.stage_key(cfg, ("generator", "seed", "profile"), {"dataset": manifest["content_hash"]},
-                           stage.code_fingerprint(*GENERATOR_CODE))
+    return training.dataset_stage_key(cfg, ("generator", "seed", "profile"), dataset_dir, GENERATOR_CODE)
 
 
 @task(name="train_generator", cache_key_fn=stage.prefect_cache_key("generator"), persist_result=True,
       retries=1, retry_condition_fn=stage.retry_transient)
 def train_generator_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_id: str) -> str:
-    from quadgen.data.pipeline import load_dataset
     from quadgen.training.generator import train_generator
 
     gcfg = generator_config(cfg)
-
-    def build(work: Path) -> dict[str, Any]:
-        dataset = load_dataset(dataset_dir)
-        with tracking.stage_run(cfg, "generator", "train_generator", parent_run_id) as run_id:
-            tracking.log_params(tracking.flatten({"generator": gcfg.to_dict()}), run_id)
-            tracking.log_params({"dataset.content_hash": dataset.content_hash(), "dataset.dir": dataset_dir,
-                                 "output_dir": str(stage.stage_dir(cfg, "generator", key))}, run_id)
-
-            def on_metrics(step: int, record: dict[str, float]) -> None:
-                tracking.log_metrics(run_id, {k.replace("/", "."): v for k, v in record.items()
-                                              if not k.endswith("/step")}, step=step)
-
-            doc_path = train_generator(dataset, gcfg, work, on_metrics=on_metrics)
-            log_generator_models(cfg, run_id, Path(doc_path).parent, dataset)
-        return {"mlflow_run_id": run_id}
-
-    out, _, _ = stage.run_resumable_stage(cfg, "generator", key, build)
-    return str(out)
+    return training.tracked_training(
+        cfg, "generator", key, dataset_dir, parent_run_id, {"generator": gcfg.to_dict()},
+        train=lambda dataset, work, on_metrics: train_generator(dataset, gcfg, work, on_metrics=on_metrics),
+        log_outputs=lambda run_id, work, dataset: log_generator_models(cfg, run_id, work, dataset),
+    )
 
 
 def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, dataset) -> None:

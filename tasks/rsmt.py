@@ -7,14 +7,13 @@ same dataset and split, and the same in-between benchmark.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 from prefect import task
 
 from quadgen.config import QuadgenConfig, build_component
-from tasks import stage, tracking
+from tasks import stage, training, tracking
 
 RSMT_CODE = ("baselines", "models", "training", "robots", "utils", "generate.py")
 
@@ -30,39 +29,27 @@ def rsmt_config(cfg: QuadgenConfig):
 
 
 def rsmt_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
-    manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
-    return stage.stage_key(cfg, ("generator", "rsmt", "seed", "profile"), {"dataset": manifest["content_hash"]},
-                           stage.code_fingerprint(*RSMT_CODE))
+    return training.dataset_stage_key(cfg, ("generator", "rsmt", "seed", "profile"), dataset_dir, RSMT_CODE)
 
 
 @task(name="train_rsmt", cache_key_fn=stage.prefect_cache_key("rsmt"), persist_result=True,
       retries=1, retry_condition_fn=stage.retry_transient)
 def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_id: str) -> str:
     from quadgen.baselines.rsmt import train_rsmt
-    from quadgen.data.pipeline import load_dataset
 
     rcfg = rsmt_config(cfg)
 
-    def build(work: Path) -> dict[str, Any]:
-        dataset = load_dataset(dataset_dir)
-        with tracking.stage_run(cfg, "rsmt", "train_rsmt", parent_run_id) as run_id:
-            tracking.log_params(tracking.flatten({"rsmt": rcfg.to_dict()}), run_id)
-            tracking.log_params({"dataset.content_hash": dataset.content_hash(), "dataset.dir": dataset_dir,
-                                 "output_dir": str(stage.stage_dir(cfg, "rsmt", key))}, run_id)
+    def log_outputs(run_id: str, work: Path, dataset: Any) -> None:
+        tracking.log_artifact(run_id, work / "rsmt.json")
+        for net in ("pae", "cmoe", "sampler"):
+            if (work / net / "model.pt").exists():
+                tracking.log_artifact(run_id, work / net / "model.pt", f"networks/{net}")
 
-            def on_metrics(step: int, record: dict[str, float]) -> None:
-                tracking.log_metrics(run_id, {k.replace("/", "."): v for k, v in record.items()
-                                              if not k.endswith("/step")}, step=step)
-
-            doc = train_rsmt(dataset, rcfg, work, on_metrics=on_metrics)
-            tracking.log_artifact(run_id, doc)
-            for net in ("pae", "cmoe", "sampler"):
-                if (work / net / "model.pt").exists():
-                    tracking.log_artifact(run_id, work / net / "model.pt", f"networks/{net}")
-        return {"mlflow_run_id": run_id}
-
-    out, _, _ = stage.run_resumable_stage(cfg, "rsmt", key, build)
-    return str(out)
+    return training.tracked_training(
+        cfg, "rsmt", key, dataset_dir, parent_run_id, {"rsmt": rcfg.to_dict()},
+        train=lambda dataset, work, on_metrics: train_rsmt(dataset, rcfg, work, on_metrics=on_metrics),
+        log_outputs=log_outputs,
+    )
 
 
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
