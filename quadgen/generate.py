@@ -19,7 +19,6 @@ state exactly as given, then the generated frames. Every frame is marked
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 from dataclasses import dataclass, field
@@ -407,25 +406,11 @@ class FusedRollout:
 # ============================================================================ loading
 def load_generator(path_or_dir: str | Path, device: str | torch.device = "cpu") -> Generator:
     """Load the four networks listed in ``generator.json`` (a directory holding it, or the file itself)."""
-    from quadgen.training.generator import GENERATOR_FORMAT, load_model
+    from quadgen.training.generator import GENERATOR_FORMAT, read_model_doc
 
-    p = Path(path_or_dir)
-    doc_path = p / "generator.json" if p.is_dir() else p
-    try:
-        doc = json.loads(doc_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{doc_path}: no generator.json here (train it with quadgen.training.generator.train_generator)") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{doc_path}: not valid JSON ({exc})") from None
-    if doc.get("format") != GENERATOR_FORMAT:
-        raise ValueError(f"{doc_path}: field 'format' is {doc.get('format')!r}, expected {GENERATOR_FORMAT!r}")
-    root = doc_path.parent
-    nets = {}
-    for name in ("pae", "cmoe", "sampler", "phase_predictor"):
-        entry = doc.get("networks", {}).get(name)
-        if entry is None:
-            raise ValueError(f"{doc_path}: field 'networks.{name}' is missing")
-        nets[name] = load_model(root / entry["path"])
+    doc, root, nets = read_model_doc(path_or_dir, "generator.json", GENERATOR_FORMAT,
+                                     ("pae", "cmoe", "sampler", "phase_predictor"),
+                                     "quadgen.training.generator.train_generator")
     gen = Generator(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]), path=root, info=doc)
     return gen.to(device)
 

@@ -71,35 +71,33 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
-from quadgen.models.pae import PAEConfig, PeriodicAutoencoder
+from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
 from quadgen.training import losses as L
 from quadgen.training.generator import (
     CMoELoss,
-    PAELoss,
     SamplerLoss,
-    _build,
-    _build_dataclass,
+    _cmoe_extra,
+    _compute_phases,
+    _config_from_dict,
     _Context,
+    _data_licences,
     _deep_merge,
-    _draw_seed,
-    _finished,
     _jsonable,
+    _network_entries,
     _prefixed,
+    _sampler_extra,
     _seeded,
-    _sha256,
-    _spec,
-    _to,
-    _train_network,
+    _train_cmoe,
+    _train_pae,
+    _train_sampler,
     effective_transition_range,
     generator_profile,
-    load_model,
-    load_phases,
-    model_info,
+    read_model_doc,
 )
-from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, lengths_needed, transition_length
+from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed
 from quadgen.training.trainer import TrainerConfig
-from quadgen.utils.io import atomic_path, atomic_write_json
+from quadgen.utils.io import atomic_write_json
 
 log = logging.getLogger(__name__)
 
@@ -187,17 +185,9 @@ class RSMTConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "RSMTConfig":
-        d = dict(d)
         sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "pae_train": TrainerConfig,
                "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig, "sequences": SequenceConfig}
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise TypeError(f"RSMTConfig: unknown keys {unknown}")
-        for key, klass in sub.items():
-            if key in d and isinstance(d[key], Mapping):
-                d[key] = _build_dataclass(klass, d[key], key)
-        return cls(**d)
+        return _config_from_dict(cls, d, sub)
 
 
 def rsmt_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None = None,
@@ -368,25 +358,13 @@ def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Me
                    frames: SegmentFrames | None = None) -> Path:
     """Train RSMT's PAE on keypoint-velocity windows of the train split -> ``out_dir/pae/model.pt``."""
     ctx = _context(dataset, cfg, out_dir, frames)
-    c = ctx.cfg
-    spec = _spec(ctx, "pae", c.pae, c.pae_train,
-                 {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names),
-                  "pad_edges": c.sequences.pae_pad_edges, "gait_balance": c.sequences.gait_balance,
-                  "include_synthetic": c.sequences.include_synthetic})
-    done = _finished(ctx, "pae", spec)
-    if done:
-        return done
-    kv = frames_keypoint_velocity(ctx.frames, ctx.kin)
-    windows = PAEWindows(_velocity_source(ctx.frames, kv), c.pae.window, c.sequences.pae_pad_edges)
-    model = _build(PeriodicAutoencoder, c.pae, c.pae_train.seed)
-    model.input_norm.fit(kv)
-    model.to(ctx.device)
-    bal, B, dev = c.sequences.gait_balance, c.pae_train.batch_size, ctx.device
 
-    def batch_fn(gen: torch.Generator, step: int) -> dict[str, Tensor]:
-        return _to(windows.batch(gen, B, bal), dev)
+    def pae_input(ctx: _Context) -> tuple[SimpleNamespace, Tensor]:
+        kv = frames_keypoint_velocity(ctx.frames, ctx.kin)
+        return _velocity_source(ctx.frames, kv), kv
 
-    return _train_network(ctx, "pae", model, c.pae_train, spec, batch_fn, PAELoss(model), on_metrics)
+    return _train_pae(ctx, {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names)}, pae_input,
+                      on_metrics)
 
 
 def compute_rsmt_phases(dataset, cfg: RSMTConfig, out_dir: str | Path, frames: SegmentFrames | None = None) -> Path:
@@ -397,73 +375,34 @@ def compute_rsmt_phases(dataset, cfg: RSMTConfig, out_dir: str | Path, frames: S
     the PAE's and the data set's hashes.
     """
     ctx = _context(dataset, cfg, out_dir, frames)
-    pae_path = ctx.require("pae")
-    pae_sha = _sha256(pae_path)
-    path = ctx.out_dir / "phases.pt"
-    if path.exists():
-        old = torch.load(path, map_location="cpu", weights_only=False)
-        if old.get("pae_sha256") == pae_sha and old.get("dataset_hash") == ctx.data_hash:
-            return path
-    pae = load_model(pae_path).to(ctx.device)
-    out: dict[str, Any] = {"pae_sha256": pae_sha, "dataset_hash": ctx.data_hash, "pae_input": PAE_INPUT,
-                           "method": "rsmt", "splits": {}}
-    for split in ("train", "test"):
-        try:
-            f = ctx.frames if split == "train" else SegmentFrames(dataset, split, ctx.cfg.sequences.include_synthetic)
-        except ValueError:
-            continue
-        kv = frames_keypoint_velocity(f, ctx.kin)
-        phase, amp, freq = [], [], []
-        with torch.no_grad():
-            for off, T in zip(f.offsets.tolist(), f.segment_lengths):
-                m = pae.sequence_manifold(kv[off:off + T].to(ctx.device))
-                phase.append(m.phase.float().cpu())
-                amp.append(m.amplitude.float().cpu())
-                freq.append(m.frequency.float().cpu())
-        f.set_phases(torch.cat(phase), torch.cat(amp), torch.cat(freq))
-        out["splits"][split] = {"phase": f.phase, "amplitude": f.amplitude, "frequency": f.frequency,
-                                "segment_ids": list(f.segment_ids)}
-    with atomic_path(path) as tmp:
-        torch.save(out, tmp)
-    return path
+    return _compute_phases(ctx, {"pae_input": PAE_INPUT, "method": "rsmt"}, _attach_rsmt_phases)
 
 
-def _frames_with_phases(ctx: _Context) -> SegmentFrames:
-    f = ctx.frames
-    if f.phase is None:
-        compute_rsmt_phases(ctx.dataset, ctx.cfg, ctx.out_dir, frames=f)
-        if f.phase is None:
-            load_phases(f, ctx.out_dir)
-    return f
+def _attach_rsmt_phases(f: SegmentFrames, pae: nn.Module, ctx: _Context) -> None:
+    """Set the phases of ``f`` from the PAE manifold of its keypoint velocities, segment by segment."""
+    kv = frames_keypoint_velocity(f, ctx.kin)
+    phase, amp, freq = [], [], []
+    with torch.no_grad():
+        for off, T in zip(f.offsets.tolist(), f.segment_lengths):
+            m = pae.sequence_manifold(kv[off:off + T].to(ctx.device))
+            phase.append(m.phase.float().cpu())
+            amp.append(m.amplitude.float().cpu())
+            freq.append(m.frequency.float().cpu())
+    f.set_phases(torch.cat(phase), torch.cat(amp), torch.cat(freq))
 
 
 def train_rsmt_cmoe(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
                     frames: SegmentFrames | None = None) -> Path:
     """Train the manifold CVAE (our CMoE class) with RSMT's loss -> ``out_dir/cmoe/model.pt``."""
     ctx = _context(dataset, cfg, out_dir, frames)
-    c = ctx.cfg
-    spec = _spec(ctx, "cmoe", c.cmoe, c.cmoe_train,
-                 {"method": "rsmt", "weights": c.cmoe_loss_weights, "crop_frames": c.sequences.crop_frames,
-                  "foot_height_threshold": c.foot_height_threshold, "gait_balance": c.sequences.gait_balance,
-                  "include_synthetic": c.sequences.include_synthetic, "reduction": "elementwise_mean"},
-                 upstream=("pae",))
-    done = _finished(ctx, "cmoe", spec)
-    if done:
-        return done
-    f = _frames_with_phases(ctx)
-    model = _build(CMoEDecoder, c.cmoe, c.cmoe_train.seed)
-    model.fit_normalizers(*f.transitions())
-    model.to(ctx.device)
-    Lc, B, bal, dev = c.sequences.crop_frames, c.cmoe_train.batch_size, c.sequences.gait_balance, ctx.device
-    f.start_weights(Lc, bal)
 
-    def batch_fn(gen: torch.Generator, step: int) -> dict[str, Tensor]:
-        b = f.crop_batch(gen, B, Lc, bal)
-        b["seed"] = torch.tensor(_draw_seed(gen))
-        return _to(b, dev)
+    def loss_factory(model: CMoEDecoder, ctx: _Context) -> RSMTCMoELoss:
+        c = ctx.cfg
+        return RSMTCMoELoss(model, ctx.kin, c.cmoe_loss_weights, c.foot_height_threshold, ctx.foot_radius, ctx.dt,
+                            ctx.device)
 
-    loss = RSMTCMoELoss(model, ctx.kin, c.cmoe_loss_weights, c.foot_height_threshold, ctx.foot_radius, ctx.dt, dev)
-    return _train_network(ctx, "cmoe", model, c.cmoe_train, spec, batch_fn, loss, on_metrics)
+    extra = {"method": "rsmt", **_cmoe_extra(ctx.cfg), "reduction": "elementwise_mean"}
+    return _train_cmoe(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases)
 
 
 def _position_scale(c: RSMTConfig, kinematics) -> float:
@@ -476,38 +415,21 @@ def train_rsmt_sampler(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics
     ctx = _context(dataset, cfg, out_dir, frames)
     c = ctx.cfg
     scale = _position_scale(c, ctx.kin)
-    spec = _spec(ctx, "sampler", c.sampler, c.sampler_train,
-                 {"method": "rsmt", "weights": c.sampler_loss_weights, "sequences": _jsonable(asdict(c.sequences)),
-                  "foot_height_threshold": c.foot_height_threshold, "position_scale": scale,
-                  "distance": "l1", "reduction": "elementwise_mean"},
-                 upstream=("pae", "cmoe"))
-    done = _finished(ctx, "sampler", spec)
-    if done:
-        return done
-    f = _frames_with_phases(ctx)
-    cmoe = ctx.load("cmoe")
-    cmoe.eval()
-    cmoe.requires_grad_(False)
-    seq = c.sequences
-    lo, hi = effective_transition_range(f, seq)
-    seq_eff = dataclasses.replace(seq, transition_min=lo, transition_max=hi)
-    model = _build(InBetweenSampler, c.sampler, c.sampler_train.seed)
+
+    def loss_factory(model: InBetweenSampler, cmoe: nn.Module, ctx: _Context) -> RSMTSamplerLoss:
+        c = ctx.cfg
+        return RSMTSamplerLoss(model, cmoe, ctx.kin, c.sampler_loss_weights, c.foot_height_threshold, ctx.foot_radius,
+                               ctx.dt, c.sequences.context_frames, ctx.device, scale)
+
+    extra = {"method": "rsmt", **_sampler_extra(c), "position_scale": scale, "distance": "l1",
+             "reduction": "elementwise_mean"}
+    return _train_sampler(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases,
+                          check_model=_check_no_style)
+
+
+def _check_no_style(model: InBetweenSampler) -> None:
     if model.num_styles:
         raise AssertionError("the RSMT sampler must have no style conditioning")
-    gen0 = torch.Generator().manual_seed(c.sampler_train.seed)
-    model.fit_normalizers(*f.target_pairs(gen0, hi))
-    model.to(ctx.device)
-    B, bal, C, dev, steps = c.sampler_train.batch_size, seq.gait_balance, seq.context_frames, ctx.device, c.sampler_train.steps
-
-    def batch_fn(gen: torch.Generator, step: int) -> dict[str, Tensor]:
-        n = transition_length(seq_eff, step, steps, gen)
-        b = f.sampler_batch(gen, B, C, n, bal)
-        b["seed"] = torch.tensor(_draw_seed(gen))
-        return _to(b, dev)
-
-    loss = RSMTSamplerLoss(model, cmoe, ctx.kin, c.sampler_loss_weights, c.foot_height_threshold, ctx.foot_radius,
-                           ctx.dt, C, dev, scale)
-    return _train_network(ctx, "sampler", model, c.sampler_train, spec, batch_fn, loss, on_metrics)
 
 
 def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None) -> Path:
@@ -529,15 +451,10 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
     compute_rsmt_phases(dataset, cfg, out_dir, frames=frames)
     paths["cmoe"] = train_rsmt_cmoe(dataset, cfg, out_dir, _prefixed(on_metrics, "cmoe"), frames=frames)
     paths["sampler"] = train_rsmt_sampler(dataset, cfg, out_dir, _prefixed(on_metrics, "sampler"), frames=frames)
-    networks = {}
-    for name, p in paths.items():
-        info = model_info(p)
-        networks[name] = {"path": str(p.relative_to(out_dir)), "sha256": _sha256(p), "steps": info.get("steps"),
-                          "parameters": info.get("parameters"), "final": info.get("final", {}),
-                          "first": info.get("first", {}), "wall_s_last_session": info.get("wall_s_this_session")}
+    networks = _network_entries(paths, out_dir)
     kin = get_kinematics(dataset.robot)
     lo, hi = effective_transition_range(frames, c.sequences)
-    licences = sorted({s.clip.licence for s in dataset.segments if s.clip.licence})
+    licences = _data_licences(dataset)
     doc = {
         "format": RSMT_FORMAT,
         "version": RSMT_VERSION,
@@ -670,24 +587,8 @@ class RSMTModel:
 
 def load_rsmt(path_or_dir: str | Path, device: str | torch.device = "cpu") -> RSMTModel:
     """Load the networks listed in ``rsmt.json`` (a directory holding it, or the file itself)."""
-    import json
-
-    p = Path(path_or_dir)
-    doc_path = p / "rsmt.json" if p.is_dir() else p
-    try:
-        doc = json.loads(doc_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{doc_path}: no rsmt.json here (train it with quadgen.baselines.rsmt.train_rsmt)") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{doc_path}: not valid JSON ({exc})") from None
-    if doc.get("format") != RSMT_FORMAT:
-        raise ValueError(f"{doc_path}: field 'format' is {doc.get('format')!r}, expected {RSMT_FORMAT!r}")
-    nets = {}
-    for name in NETWORKS:
-        entry = doc.get("networks", {}).get(name)
-        if entry is None:
-            raise ValueError(f"{doc_path}: field 'networks.{name}' is missing")
-        nets[name] = load_model(doc_path.parent / entry["path"])
-    model = RSMTModel(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]),
-                      path=doc_path.parent, info=doc)
+    doc, root, nets = read_model_doc(path_or_dir, "rsmt.json", RSMT_FORMAT, NETWORKS,
+                                     "quadgen.baselines.rsmt.train_rsmt")
+    model = RSMTModel(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]), path=root,
+                      info=doc)
     return model.to(device)

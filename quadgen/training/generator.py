@@ -132,18 +132,23 @@ class GeneratorConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "GeneratorConfig":
         """Inverse of :meth:`to_dict` (unknown keys raise ``TypeError`` naming them)."""
-        d = dict(d)
         sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "phase_predictor": PhasePredictorConfig,
                "pae_train": TrainerConfig, "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig,
                "phase_predictor_train": TrainerConfig, "sequences": SequenceConfig}
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise TypeError(f"GeneratorConfig: unknown keys {unknown}")
-        for key, klass in sub.items():
-            if key in d and isinstance(d[key], Mapping):
-                d[key] = _build_dataclass(klass, d[key], key)
-        return cls(**d)
+        return _config_from_dict(cls, d, sub)
+
+
+def _config_from_dict(cls, d: Mapping[str, Any], sub: Mapping[str, type]):
+    """``cls(**d)`` with the nested mappings of ``sub`` (key -> dataclass) built; unknown keys raise ``TypeError``."""
+    d = dict(d)
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise TypeError(f"{cls.__name__}: unknown keys {unknown}")
+    for key, klass in sub.items():
+        if key in d and isinstance(d[key], Mapping):
+            d[key] = _build_dataclass(klass, d[key], key)
+    return cls(**d)
 
 
 def _build_dataclass(klass, values: Mapping[str, Any], where: str):
@@ -386,6 +391,35 @@ def model_info(path: str | Path) -> dict[str, Any]:
     return dict(ckpt.get("quadgen", {}))
 
 
+def read_model_doc(path_or_dir: str | Path, filename: str, fmt: str, networks: tuple[str, ...],
+                   train_hint: str) -> tuple[dict[str, Any], Path, dict[str, nn.Module]]:
+    """Read and check a run document (``generator.json``, ``rsmt.json``) and load the networks it lists.
+
+    ``path_or_dir`` is a directory holding ``filename`` or the file itself;
+    its ``format`` must be ``fmt`` and it must list every name of
+    ``networks``. Returns ``(doc, directory of the doc, {name: network})``;
+    ``train_hint`` names the function that writes the document.
+    """
+    p = Path(path_or_dir)
+    doc_path = p / filename if p.is_dir() else p
+    try:
+        doc = json.loads(doc_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{doc_path}: no {filename} here (train it with {train_hint})") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{doc_path}: not valid JSON ({exc})") from None
+    if doc.get("format") != fmt:
+        raise ValueError(f"{doc_path}: field 'format' is {doc.get('format')!r}, expected {fmt!r}")
+    root = doc_path.parent
+    nets = {}
+    for name in networks:
+        entry = doc.get("networks", {}).get(name)
+        if entry is None:
+            raise ValueError(f"{doc_path}: field 'networks.{name}' is missing")
+        nets[name] = load_model(root / entry["path"])
+    return doc, root, nets
+
+
 def _check_spec(net_dir: Path, spec: dict[str, Any]) -> None:
     """Write ``spec.json`` on the first run; refuse to continue a run made with a different spec."""
     path = net_dir / "spec.json"
@@ -591,16 +625,27 @@ def train_pae(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics: Me
               frames: SegmentFrames | None = None) -> Path:
     """Train the PAE on joint-velocity windows of the train split; returns ``out_dir/pae/model.pt``."""
     ctx = _Context(dataset, cfg, out_dir, frames)
+    return _train_pae(ctx, {}, lambda ctx: (ctx.frames, ctx.frames.joint_vel), on_metrics)
+
+
+def _pae_extra(c) -> dict[str, Any]:
+    return {"pad_edges": c.sequences.pae_pad_edges, "gait_balance": c.sequences.gait_balance,
+            "include_synthetic": c.sequences.include_synthetic}
+
+
+def _train_pae(ctx: _Context, extra_before: dict[str, Any], pae_input: Callable[[_Context], tuple[Any, Tensor]],
+               on_metrics: MetricsFn | None) -> Path:
+    """The PAE training of :func:`train_pae` on the input ``pae_input(ctx) -> (windows source, input (N, channels))``;
+    ``extra_before`` goes before the common ``spec.json`` extra entries."""
     c = ctx.cfg
-    spec = _spec(ctx, "pae", c.pae, c.pae_train, {"pad_edges": c.sequences.pae_pad_edges,
-                                                   "gait_balance": c.sequences.gait_balance,
-                                                   "include_synthetic": c.sequences.include_synthetic})
+    spec = _spec(ctx, "pae", c.pae, c.pae_train, {**extra_before, **_pae_extra(c)})
     done = _finished(ctx, "pae", spec)
     if done:
         return done
-    windows = PAEWindows(ctx.frames, c.pae.window, c.sequences.pae_pad_edges)
+    source, inputs = pae_input(ctx)
+    windows = PAEWindows(source, c.pae.window, c.sequences.pae_pad_edges)
     model = _build(PeriodicAutoencoder, c.pae, c.pae_train.seed)
-    model.input_norm.fit(ctx.frames.joint_vel)
+    model.input_norm.fit(inputs)
     model.to(ctx.device)
     bal, B, dev = c.sequences.gait_balance, c.pae_train.batch_size, ctx.device
 
@@ -614,6 +659,14 @@ def train_pae(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics: Me
 def compute_phases(dataset, cfg: GeneratorConfig, out_dir: str | Path, frames: SegmentFrames | None = None) -> Path:
     """Phase manifold of every frame of the train and test splits -> ``out_dir/phases.pt`` (cached)."""
     ctx = _Context(dataset, cfg, out_dir, frames)
+    return _compute_phases(ctx, {}, lambda f, pae, ctx: f.attach_phases(pae, ctx.device))
+
+
+def _compute_phases(ctx: _Context, header: dict[str, Any], attach: Callable[[SegmentFrames, nn.Module, _Context], Any]
+                    ) -> Path:
+    """The cached phase computation of :func:`compute_phases`; ``attach(frames, pae, ctx)`` sets the phases of
+    one split's frames, ``header`` goes into ``phases.pt`` after the hashes."""
+    dataset = ctx.dataset
     pae_path = ctx.require("pae")
     pae_sha = _sha256(pae_path)
     path = ctx.out_dir / "phases.pt"
@@ -622,13 +675,13 @@ def compute_phases(dataset, cfg: GeneratorConfig, out_dir: str | Path, frames: S
         if old.get("pae_sha256") == pae_sha and old.get("dataset_hash") == ctx.data_hash:
             return path
     pae = load_model(pae_path).to(ctx.device)
-    out: dict[str, Any] = {"pae_sha256": pae_sha, "dataset_hash": ctx.data_hash, "splits": {}}
+    out: dict[str, Any] = {"pae_sha256": pae_sha, "dataset_hash": ctx.data_hash, **header, "splits": {}}
     for split in ("train", "test"):
         try:
             f = ctx.frames if split == "train" else SegmentFrames(dataset, split, ctx.cfg.sequences.include_synthetic)
         except ValueError:
             continue
-        f.attach_phases(pae, ctx.device)
+        attach(f, pae, ctx)
         out["splits"][split] = {"phase": f.phase, "amplitude": f.amplitude, "frequency": f.frequency,
                                 "segment_ids": list(f.segment_ids)}
     with atomic_path(path) as tmp:
@@ -649,10 +702,11 @@ def load_phases(frames: SegmentFrames, out_dir: str | Path) -> SegmentFrames:
     return frames
 
 
-def _frames_with_phases(ctx: _Context) -> SegmentFrames:
+def _frames_with_phases(ctx: _Context, phases_fn: Callable[..., Path] | None = None) -> SegmentFrames:
+    """The train frames of ``ctx`` with phases: computed by ``phases_fn`` (default :func:`compute_phases`) or loaded."""
     f = ctx.frames
     if f.phase is None:
-        compute_phases(ctx.dataset, ctx.cfg, ctx.out_dir, frames=f)
+        (phases_fn or compute_phases)(ctx.dataset, ctx.cfg, ctx.out_dir, frames=f)
         if f.phase is None:
             load_phases(f, ctx.out_dir)
     return f
@@ -663,15 +717,31 @@ def train_cmoe(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics: M
                frames: SegmentFrames | None = None) -> Path:
     """Train the CMoE CVAE autoregressively on crops; returns ``out_dir/cmoe/model.pt``."""
     ctx = _Context(dataset, cfg, out_dir, frames)
+
+    def loss_factory(model: CMoEDecoder, ctx: _Context) -> CMoELoss:
+        c = ctx.cfg
+        return CMoELoss(model, ctx.kin, ctx.lower, ctx.upper, c.cmoe_loss_weights, c.foot_height_threshold,
+                        ctx.foot_radius, ctx.dt, ctx.device)
+
+    return _train_cmoe(ctx, _cmoe_extra(ctx.cfg), loss_factory, on_metrics)
+
+
+def _cmoe_extra(c) -> dict[str, Any]:
+    return {"weights": c.cmoe_loss_weights, "crop_frames": c.sequences.crop_frames,
+            "foot_height_threshold": c.foot_height_threshold, "gait_balance": c.sequences.gait_balance,
+            "include_synthetic": c.sequences.include_synthetic}
+
+
+def _train_cmoe(ctx: _Context, extra: dict[str, Any], loss_factory: Callable[[CMoEDecoder, _Context], Any],
+                on_metrics: MetricsFn | None, phases_fn: Callable[..., Path] | None = None) -> Path:
+    """The CMoE training of :func:`train_cmoe` with ``spec.json`` extra ``extra`` and the loss
+    ``loss_factory(model, ctx)``; phases from ``phases_fn`` (see :func:`_frames_with_phases`)."""
     c = ctx.cfg
-    spec = _spec(ctx, "cmoe", c.cmoe, c.cmoe_train,
-                 {"weights": c.cmoe_loss_weights, "crop_frames": c.sequences.crop_frames,
-                  "foot_height_threshold": c.foot_height_threshold, "gait_balance": c.sequences.gait_balance,
-                  "include_synthetic": c.sequences.include_synthetic}, upstream=("pae",))
+    spec = _spec(ctx, "cmoe", c.cmoe, c.cmoe_train, extra, upstream=("pae",))
     done = _finished(ctx, "cmoe", spec)
     if done:
         return done
-    f = _frames_with_phases(ctx)
+    f = _frames_with_phases(ctx, phases_fn)
     model = _build(CMoEDecoder, c.cmoe, c.cmoe_train.seed)
     model.fit_normalizers(*f.transitions())
     model.to(ctx.device)
@@ -683,9 +753,7 @@ def train_cmoe(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics: M
         b["seed"] = torch.tensor(_draw_seed(gen))
         return _to(b, dev)
 
-    loss = CMoELoss(model, ctx.kin, ctx.lower, ctx.upper, c.cmoe_loss_weights, c.foot_height_threshold,
-                    ctx.foot_radius, ctx.dt, dev)
-    return _train_network(ctx, "cmoe", model, c.cmoe_train, spec, batch_fn, loss, on_metrics)
+    return _train_network(ctx, "cmoe", model, c.cmoe_train, spec, batch_fn, loss_factory(model, ctx), on_metrics)
 
 
 # ============================================================================ 4. sampler
@@ -705,14 +773,33 @@ def train_sampler(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics
     """Train the sampler with the CMoE frozen on rollouts over the transition; returns ``out_dir/sampler/model.pt``."""
     ctx = _Context(dataset, cfg, out_dir, frames)
     c = ctx.cfg
-    spec = _spec(ctx, "sampler", c.sampler, c.sampler_train,
-                 {"weights": c.sampler_loss_weights, "sequences": _config_dict(c.sequences),
-                  "foot_height_threshold": c.foot_height_threshold, "distance": c.sampler_distance},
-                 upstream=("pae", "cmoe"))
+
+    def loss_factory(model: InBetweenSampler, cmoe: nn.Module, ctx: _Context) -> SamplerLoss:
+        c = ctx.cfg
+        return SamplerLoss(model, cmoe, ctx.kin, ctx.lower, ctx.upper, c.sampler_loss_weights,
+                           c.foot_height_threshold, ctx.foot_radius, ctx.dt, c.sequences.context_frames, ctx.device,
+                           c.sampler_distance)
+
+    return _train_sampler(ctx, {**_sampler_extra(c), "distance": c.sampler_distance}, loss_factory, on_metrics)
+
+
+def _sampler_extra(c) -> dict[str, Any]:
+    return {"weights": c.sampler_loss_weights, "sequences": _config_dict(c.sequences),
+            "foot_height_threshold": c.foot_height_threshold}
+
+
+def _train_sampler(ctx: _Context, extra: dict[str, Any],
+                   loss_factory: Callable[[InBetweenSampler, nn.Module, _Context], Any], on_metrics: MetricsFn | None,
+                   phases_fn: Callable[..., Path] | None = None,
+                   check_model: Callable[[InBetweenSampler], None] | None = None) -> Path:
+    """The sampler training of :func:`train_sampler` with ``spec.json`` extra ``extra`` and the loss
+    ``loss_factory(model, frozen cmoe, ctx)``; ``check_model(model)`` runs right after the model is built."""
+    c = ctx.cfg
+    spec = _spec(ctx, "sampler", c.sampler, c.sampler_train, extra, upstream=("pae", "cmoe"))
     done = _finished(ctx, "sampler", spec)
     if done:
         return done
-    f = _frames_with_phases(ctx)
+    f = _frames_with_phases(ctx, phases_fn)
     cmoe = ctx.load("cmoe")
     cmoe.eval()
     cmoe.requires_grad_(False)
@@ -720,6 +807,8 @@ def train_sampler(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics
     lo, hi = effective_transition_range(f, seq)
     seq_eff = dataclasses.replace(seq, transition_min=lo, transition_max=hi)
     model = _build(InBetweenSampler, c.sampler, c.sampler_train.seed)
+    if check_model is not None:
+        check_model(model)
     gen0 = torch.Generator().manual_seed(c.sampler_train.seed)
     model.fit_normalizers(*f.target_pairs(gen0, hi))
     model.to(ctx.device)
@@ -731,9 +820,8 @@ def train_sampler(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics
         b["seed"] = torch.tensor(_draw_seed(gen))
         return _to(b, dev)
 
-    loss = SamplerLoss(model, cmoe, ctx.kin, ctx.lower, ctx.upper, c.sampler_loss_weights, c.foot_height_threshold,
-                       ctx.foot_radius, ctx.dt, C, dev, c.sampler_distance)
-    return _train_network(ctx, "sampler", model, c.sampler_train, spec, batch_fn, loss, on_metrics)
+    return _train_network(ctx, "sampler", model, c.sampler_train, spec, batch_fn, loss_factory(model, cmoe, ctx),
+                          on_metrics)
 
 
 # ============================================================================ 5. phase predictor
@@ -776,6 +864,27 @@ def _prefixed(on_metrics: MetricsFn | None, name: str) -> MetricsFn | None:
     return lambda step, rec: on_metrics(step, {f"{name}/{k}": v for k, v in rec.items()})
 
 
+def _network_entries(paths: Mapping[str, Path], out_dir: Path) -> dict[str, dict[str, Any]]:
+    """The ``networks`` section of a run document: path, hash and training summary of each ``model.pt``."""
+    networks = {}
+    for name, p in paths.items():
+        info = model_info(p)
+        networks[name] = {
+            "path": str(p.relative_to(out_dir)),
+            "sha256": _sha256(p),
+            "steps": info.get("steps"),
+            "parameters": info.get("parameters"),
+            "final": info.get("final", {}),
+            "first": info.get("first", {}),
+            "wall_s_last_session": info.get("wall_s_this_session"),
+        }
+    return networks
+
+
+def _data_licences(dataset) -> list[str]:
+    return sorted({s.clip.licence for s in dataset.segments if s.clip.licence})
+
+
 def train_generator(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None) -> Path:
     """Train PAE, phases, CMoE, sampler and phase predictor in order; writes and returns ``out_dir/generator.json``.
 
@@ -795,20 +904,9 @@ def train_generator(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metri
     paths["sampler"] = train_sampler(dataset, cfg, out_dir, _prefixed(on_metrics, "sampler"), frames=frames)
     paths["phase_predictor"] = train_phase_predictor(dataset, cfg, out_dir, _prefixed(on_metrics, "phase_predictor"),
                                                      frames=frames)
-    networks = {}
-    for name, p in paths.items():
-        info = model_info(p)
-        networks[name] = {
-            "path": str(p.relative_to(out_dir)),
-            "sha256": _sha256(p),
-            "steps": info.get("steps"),
-            "parameters": info.get("parameters"),
-            "final": info.get("final", {}),
-            "first": info.get("first", {}),
-            "wall_s_last_session": info.get("wall_s_this_session"),
-        }
+    networks = _network_entries(paths, out_dir)
     lo, hi = effective_transition_range(frames, c.sequences)
-    licences = sorted({s.clip.licence for s in dataset.segments if s.clip.licence})
+    licences = _data_licences(dataset)
     doc = {
         "format": GENERATOR_FORMAT,
         "version": GENERATOR_VERSION,
