@@ -25,10 +25,8 @@ def data_prep_flow(cfg: QuadgenConfig | None = None, out_dir: str | None = None,
                    parent_run_id: str | None = None) -> dict[str, Any]:
     cfg = cfg or load_config("smoke")
     started = time.time()
-    if parent_run_id is None:
-        with tracking.flow_run(cfg, "data_prep") as run:
-            return _run(cfg, out_dir, run.info.run_id, started)
-    return _run(cfg, out_dir, parent_run_id, started)
+    with tracking.parent_run(cfg, "data_prep", parent_run_id) as run_id:
+        return _run(cfg, out_dir, run_id, started)
 
 
 def _run(cfg: QuadgenConfig, out_dir: str | None, parent_run_id: str, started: float) -> dict[str, Any]:

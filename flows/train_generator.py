@@ -21,10 +21,8 @@ from tasks import tracking
 @flow(name="generator", log_prints=True, validate_parameters=False)
 def train_generator_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
     cfg = cfg or load_config("smoke")
-    if parent_run_id is None:
-        with tracking.flow_run(cfg, "generator") as run:
-            return _run(cfg, run.info.run_id)
-    return _run(cfg, parent_run_id)
+    with tracking.parent_run(cfg, "generator", parent_run_id) as run_id:
+        return _run(cfg, run_id)
 
 
 def _run(cfg: QuadgenConfig, parent_run_id: str) -> dict[str, Any]:

@@ -94,6 +94,16 @@ def flow_run(cfg: QuadgenConfig, flow: str, run_name: str | None = None) -> Iter
 
 
 @contextlib.contextmanager
+def parent_run(cfg: QuadgenConfig, flow: str, parent_run_id: str | None) -> Iterator[str]:
+    """The run id to nest a flow's stages under: the caller's, or a new parent run of this flow."""
+    if parent_run_id:
+        yield parent_run_id
+        return
+    with flow_run(cfg, flow) as run:
+        yield run.info.run_id
+
+
+@contextlib.contextmanager
 def stage_run(cfg: QuadgenConfig, flow: str, stage: str, parent_run_id: str | None) -> Iterator[str]:
     """A nested run for one stage; yields its run id. Safe to use from worker threads."""
     configure(cfg)

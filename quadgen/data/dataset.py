@@ -455,19 +455,11 @@ class GaitDataset:
     @classmethod
     def load(cls, path: str | Path) -> "GaitDataset":
         from quadgen.data.formats import read_binary
+        from quadgen.utils.io import read_json_document
 
         root = Path(path)
         index_path = root / "index.json"
-        try:
-            index = json.loads(index_path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise FileNotFoundError(f"{index_path}: no dataset index here") from None
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{index_path}: not valid JSON ({exc})") from None
-        if index.get("format") != DATASET_FORMAT:
-            raise ValueError(f"{index_path}: field 'format' is {index.get('format')!r}, expected {DATASET_FORMAT!r}")
-        if index.get("version") != DATASET_VERSION:
-            raise ValueError(f"{index_path}: field 'version' is {index.get('version')!r}, expected {DATASET_VERSION}")
+        index = read_json_document(index_path, DATASET_FORMAT, DATASET_VERSION, missing_hint="no dataset index here")
         segments = []
         for e in index["segments"]:
             clip = read_binary(root / e["file"])

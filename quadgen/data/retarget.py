@@ -691,11 +691,9 @@ def compare_with_reference(
     dh = ours.root_pos[:n, 2] - reference_clip.root_pos[:n, 2]
     va = ours.root_lin_vel_world[:n, :2].norm(dim=-1)
     vb = reference_clip.root_lin_vel_world[:n, :2].norm(dim=-1)
-    corr = []
-    for j in range(12):
-        a, b = qa[:, j] - qa[:, j].mean(), qb[:, j] - qb[:, j].mean()
-        den = float(a.norm() * b.norm())
-        corr.append(float((a * b).sum()) / den if den > 0 else float("nan"))
+    ca, cb = qa - qa.mean(dim=0), qb - qb.mean(dim=0)
+    den = ca.norm(dim=0) * cb.norm(dim=0)
+    corr = torch.where(den > 0, (ca * cb).sum(dim=0) / den.clamp_min(1e-300), torch.nan).tolist()
     return {
         "reference": reference_clip.name,
         "take_frame_range": list(take_frame_range) if take_frame_range is not None else None,

@@ -41,9 +41,10 @@ class InbetweenExport(nn.Module):
         start = packed[:, : st.STATE_DIM]
         target = packed[:, st.STATE_DIM : 2 * st.STATE_DIM]
         onehot = packed[:, 2 * st.STATE_DIM :]
-        names = [self.gaits[int(i)] if float(row.max()) > 0 else None
-                 for i, row in zip(onehot.argmax(-1), onehot)]
-        style = names if any(n is not None for n in names) else None
-        if style is not None and any(n is None for n in names):
+        specified = onehot.max(dim=-1).values > 0
+        if not specified.any():
+            return self.generator.generate(start, target, self.n_frames, None)
+        if not specified.all():
             raise ValueError("mixed specified and unspecified styles in one batch; split the batch")
+        style = [self.gaits[i] for i in onehot.argmax(-1).tolist()]
         return self.generator.generate(start, target, self.n_frames, style)

@@ -400,16 +400,11 @@ def read_model_doc(path_or_dir: str | Path, filename: str, fmt: str, networks: t
     ``networks``. Returns ``(doc, directory of the doc, {name: network})``;
     ``train_hint`` names the function that writes the document.
     """
+    from quadgen.utils.io import read_json_document
+
     p = Path(path_or_dir)
     doc_path = p / filename if p.is_dir() else p
-    try:
-        doc = json.loads(doc_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"{doc_path}: no {filename} here (train it with {train_hint})") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{doc_path}: not valid JSON ({exc})") from None
-    if doc.get("format") != fmt:
-        raise ValueError(f"{doc_path}: field 'format' is {doc.get('format')!r}, expected {fmt!r}")
+    doc = read_json_document(doc_path, fmt, missing_hint=f"no {filename} here: train it with {train_hint}")
     root = doc_path.parent
     nets = {}
     for name in networks:

@@ -192,3 +192,25 @@ def atomic_dir(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator[
         _fsync_dir(final.parent)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def read_json_document(path: str | os.PathLike[str], fmt: str, version: int | None = None,
+                       missing_hint: str = "") -> dict[str, Any]:
+    """Read a JSON document of ours and check its ``format`` (and ``version``) fields.
+
+    Errors name the file and the field: a missing file raises FileNotFoundError
+    (with ``missing_hint`` appended), bad JSON or a wrong format/version ValueError.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: not found{f' ({missing_hint})' if missing_hint else ''}") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        found = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise ValueError(f"{path}: field 'format' is {found!r}, expected {fmt!r}")
+    if version is not None and doc.get("version") != version:
+        raise ValueError(f"{path}: field 'version' is {doc.get('version')!r}, expected {version}")
+    return doc
