@@ -1,0 +1,1 @@
+"""Policy evaluation: rollouts in any simulator backend and their metrics."""
