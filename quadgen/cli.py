@@ -99,8 +99,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_on_sigterm() -> None:
+    """SIGTERM ends the process through the normal exception path, so open MLflow
+    runs end FAILED and partial outputs stay resumable instead of dying mid-write."""
+    import signal
+    import threading
+
+    def handler(signum, frame):
+        raise SystemExit(128 + signum)
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    _raise_on_sigterm()
     from quadgen.errors import user_error_types
 
     try:

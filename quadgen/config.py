@@ -83,6 +83,45 @@ class EvaluationConfig(Section):
     table1_length: int | None = None
 
 
+ARMS = ("mocap", "generated")
+
+
+class AmpConfig(Section):
+    """AMP policy training (quadgen.rl): one policy per (gait, data arm, seed)."""
+
+    gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: list(GAITS), min_length=1)
+    #: ``mocap``: the real clips of the gait only; ``generated``: real clips plus the generator's in-between clips.
+    arms: list[Literal["mocap", "generated"]] = Field(default_factory=lambda: list(ARMS), min_length=1)
+    seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
+    num_envs: int = Field(default=16, ge=1)
+    iterations: int = Field(default=3, ge=1)
+    #: Checkpoint every this many iterations (the last good one is always kept).
+    save_interval: int = Field(default=50, ge=1)
+    #: In-between clips per gait made for the ``generated`` arm (``quadgen generate dataset``).
+    generated_per_gait: int = Field(default=8, ge=1)
+    generated_frames: tuple[int, int] = (30, 60)
+    #: Commands of a gait span the forward speeds its data covers (10-90 % quantiles), widened by this (m/s).
+    command_margin: float = Field(default=0.1, ge=0)
+    #: Policies trained at once by the local process pool (a cluster uses its own workers).
+    max_workers: int = Field(default=1, ge=1)
+    #: torch device of the policy update ("cpu", "cuda", "cuda:1").
+    device: str = "cpu"
+    #: Overrides of the environment (quadgen.sim.config.EnvConfig); ``num_envs`` comes from above.
+    env: dict[str, Any] = Field(default_factory=dict)
+    #: Overrides of PPO + AMP (quadgen.rl.config.AmpTrainConfig).
+    algorithm: dict[str, Any] = Field(default_factory=dict)
+
+
+class PolicyEvalConfig(Section):
+    """Cross-simulator evaluation of the trained policies (quadgen.evaluation)."""
+
+    simulators: list[Literal["mujoco", "pybullet"]] = Field(default_factory=lambda: ["mujoco", "pybullet"], min_length=1)
+    #: The command sweep (quadgen.evaluation.sweep.SweepConfig).
+    sweep: dict[str, Any] = Field(default_factory=dict)
+    #: Overrides of the evaluation environment (randomisation off unless set here).
+    env: dict[str, Any] = Field(default_factory=dict)
+
+
 class QuadgenConfig(Section):
     profile: Literal["smoke", "cpu", "paper"] = "smoke"
     seed: int = 0
@@ -94,6 +133,8 @@ class QuadgenConfig(Section):
     #: Overrides of the RSMT baseline (quadgen.baselines.rsmt.rsmt_profile; its budget follows the generator's).
     rsmt: dict[str, Any] = Field(default_factory=dict)
     evaluation: EvaluationConfig = EvaluationConfig()
+    amp: AmpConfig = AmpConfig()
+    policy_eval: PolicyEvalConfig = PolicyEvalConfig()
 
     # ------------------------------------------------------------- derived
     def data_dir(self) -> Path:

@@ -15,6 +15,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import os
+import socket
 import subprocess
 import tempfile
 from pathlib import Path
@@ -75,6 +77,8 @@ def prefect_flow_run_id() -> str:
 
 def base_tags(cfg: QuadgenConfig, flow: str) -> dict[str, str]:
     return {
+        "quadgen.host": socket.gethostname(),
+        "quadgen.pid": str(os.getpid()),
         "quadgen.flow": flow,
         "quadgen.profile": cfg.profile,
         "quadgen.config_hash": cfg.section_hash(),
@@ -83,9 +87,48 @@ def base_tags(cfg: QuadgenConfig, flow: str) -> dict[str, str]:
     }
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def reap_orphan_runs(cfg: QuadgenConfig) -> list[str]:
+    """End as KILLED every RUNNING quadgen run whose process on this host is gone.
+
+    A SIGKILL leaves no chance to close a run; the next flow on the store
+    closes it. Runs of live processes (a second flow at the same time) and of
+    other hosts are left alone.
+    """
+    configure(cfg)
+    client = MlflowClient()
+    prefix = f"{cfg.tracking.experiment_prefix}-"
+    exps = [e.experiment_id for e in client.search_experiments() if e.name.startswith(prefix)]
+    if not exps:
+        return []
+    host = socket.gethostname()
+    reaped = []
+    for run in client.search_runs(exps, filter_string="attributes.status = 'RUNNING'", max_results=1000):
+        tags = run.data.tags
+        pid = tags.get("quadgen.pid", "")
+        if tags.get("quadgen.host") != host or not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        if not _pid_alive(int(pid)):
+            client.set_tag(run.info.run_id, "quadgen.end_reason", "process gone (killed)")
+            client.set_terminated(run.info.run_id, status="KILLED")
+            reaped.append(run.info.run_id)
+    return reaped
+
+
 @contextlib.contextmanager
 def flow_run(cfg: QuadgenConfig, flow: str, run_name: str | None = None) -> Iterator[mlflow.ActiveRun]:
-    """The parent run of a flow run. Ends FAILED if the body raises."""
+    """The parent run of a flow run. Ends FAILED if the body raises (SIGTERM included, see
+    :func:`quadgen.cli.main`); runs of killed processes are closed as KILLED first."""
+    reap_orphan_runs(cfg)
     exp = experiment_id(cfg, flow)
     with mlflow.start_run(experiment_id=exp, run_name=run_name or f"{flow}-{cfg.profile}",
                           tags=base_tags(cfg, flow)) as run:
