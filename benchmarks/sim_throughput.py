@@ -1,0 +1,123 @@
+"""Throughput of the whole AMP environment loop against MuJoCo's stepping ceiling.
+
+One policy step of the loop = actor inference (MLP [512, 256, 128] ELU on the
+48-dim observation), ``LocomotionEnv.step`` (physics, observations, rewards,
+terminations, resets), and the AMP style reward (discriminator MLP
+[1024, 512] -> 1 on the 86-dim (s, s') pair). The ceiling is the same MuJoCo
+model stepped by ``mujoco.batch.Batch.rollout`` on every core, with no task
+code at all: physics steps/s / decimation = policy steps/s equivalent.
+
+    .venv/bin/python benchmarks/sim_throughput.py [--steps 100] [--envs 16 64 256]
+
+Prints one line per size and ``ratio: X`` (environment / ceiling at 64 envs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import torch
+from torch import nn
+
+from quadgen.robots.spec import get_robot
+from quadgen.sim.config import EnvConfig
+from quadgen.sim.env import LocomotionEnv
+from quadgen.sim.mujoco_backend import build_locomotion_model
+from quadgen.sim.observations import AMP_OBS_DIM, POLICY_OBS_DIM
+
+
+def _mlp(sizes: list[int], act: type[nn.Module]) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(act())
+    return nn.Sequential(*layers)
+
+
+def _discriminator() -> nn.Module:
+    try:  # the project's own, when it exists
+        from quadgen.rl.discriminator import Discriminator  # type: ignore
+
+        return Discriminator(AMP_OBS_DIM)
+    except Exception:
+        return _mlp([2 * AMP_OBS_DIM, 1024, 512, 1], nn.ReLU)
+
+
+def _style_reward(disc: nn.Module, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
+    if hasattr(disc, "style_reward"):
+        return disc.style_reward(s, s_next)
+    d = disc(torch.cat([s, s_next], dim=-1)).squeeze(-1)
+    return 2.0 * (1.0 - 0.25 * (d - 1.0).square()).clamp(min=0.0)
+
+
+def env_steps_per_s(num_envs: int, steps: int, threads: int) -> float:
+    cfg = EnvConfig(num_envs=num_envs, num_threads=threads)
+    env = LocomotionEnv(cfg, seed=0)
+    actor = _mlp([POLICY_OBS_DIM, 512, 256, 128, 12], nn.ELU)
+    disc = _discriminator()
+    with torch.inference_mode():
+        obs = env.get_observations()
+        amp = env.get_amp_observations()
+        for i in range(steps + 10):
+            if i == 10:  # warm-up done
+                start = time.perf_counter()
+            actions = actor(obs["policy"])
+            obs, rewards, dones, extras = env.step(actions)
+            rewards = rewards + env.style_weight * _style_reward(disc, amp, extras["amp_obs_next"])
+            amp = env.get_amp_observations()
+    elapsed = time.perf_counter() - start
+    env.close()
+    return steps * num_envs / elapsed
+
+
+def ceiling_steps_per_s(num_envs: int, steps: int, decimation: int, threads: int) -> float:
+    """Policy-step equivalents per second of bare stepping (standing robots)."""
+    robot = get_robot("aliengo")
+    model = build_locomotion_model("aliengo", 0.005)
+    batch = mujoco.batch.Batch(model, num_envs, nthread=threads)
+    qpos = batch.bind("qpos")
+    qpos[:] = model.qpos0
+    qpos[:, 2] = robot.ground_standing_height
+    qpos[:, 7:] = robot.default_joint_pos.numpy()
+    batch.bind("ctrl")[:] = robot.default_joint_pos.numpy()
+    batch.forward()
+    batch.rollout(nstep=10 * decimation, record=())
+    start = time.perf_counter()
+    batch.rollout(nstep=steps * decimation, record=())
+    return steps * num_envs / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=100, help="policy steps timed per size")
+    parser.add_argument("--envs", type=int, nargs="+", default=[16, 64, 256])
+    parser.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="simulation threads (all cores)")
+    parser.add_argument("--torch-threads", type=int, default=1, help="threads of the actor and discriminator")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="alternate env and ceiling runs this often and keep the best of each (shared machines are noisy)")
+    args = parser.parse_args()
+    torch.set_num_threads(args.torch_threads)
+    decimation = EnvConfig().decimation
+    print(f"cores {os.cpu_count()}, simulation threads {args.threads}, torch threads {args.torch_threads}, "
+          f"decimation {decimation}, best of {args.repeats}")
+    ratios = {}
+    for n in args.envs:
+        env_rate = ceiling = 0.0
+        for _ in range(args.repeats):
+            env_rate = max(env_rate, env_steps_per_s(n, args.steps, args.threads))
+            ceiling = max(ceiling, ceiling_steps_per_s(n, args.steps, decimation, args.threads))
+        ratios[n] = env_rate / ceiling
+        print(f"envs {n:4d}: env loop {env_rate:9.0f} policy steps/s | ceiling {ceiling * decimation:9.0f} "
+              f"physics steps/s = {ceiling:8.0f} policy steps/s | env/ceiling {ratios[n]:.2f}", flush=True)
+    if 64 in ratios:
+        print(f"ratio: {ratios[64]:.2f}")
+
+
+if __name__ == "__main__":
+    main()

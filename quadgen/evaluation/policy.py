@@ -1,0 +1,166 @@
+"""Run a policy with fixed commands in any simulator and record a :class:`Rollout`.
+
+:func:`rollout_policy` drives a :class:`~quadgen.sim.env.LocomotionEnv`
+(MuJoCo or PyBullet backend) for a fixed time with one fixed command per
+robot. An episode that terminates (body contact, tilt, low trunk) is marked
+not alive from that step on and is *not* reset: the robot stays where it
+fell, so the recorded arrays stay physical and the metrics ignore it.
+Time-outs do not count as falls.
+
+:func:`evaluate_policy` is the cross-simulator evaluation of one gait's
+policy: a command sweep (:mod:`quadgen.evaluation.sweep`), K episodes per
+command as K parallel robots (MuJoCo: one batched model; PyBullet: one client
+per robot), without domain randomisation, from the standing pose, then the
+metrics of :mod:`quadgen.metrics.locomotion`.
+
+A policy is any callable mapping the policy observation (N, 48) to actions
+(N, 12) (tensors), e.g. an exported actor or ``lambda obs: torch.zeros(len(obs), 12)``
+(hold the default pose).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+from dataclasses import replace
+from typing import Callable, Literal
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from quadgen.evaluation.rollout import Rollout
+from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands
+from quadgen.metrics.locomotion import GaitPattern, LocomotionMetricsConfig, locomotion_metrics
+
+Policy = Callable[[Tensor], Tensor]
+SIMULATORS = ("mujoco", "pybullet")
+
+
+@contextlib.contextmanager
+def _no_auto_reset(env):
+    """Stop ``env.step`` from resetting finished robots for the duration (``env.auto_reset``)."""
+    before = env.auto_reset
+    env.auto_reset = False
+    try:
+        yield
+    finally:
+        env.auto_reset = before
+
+
+def _np(x: Tensor, dtype=np.float32) -> np.ndarray:
+    return x.detach().to("cpu").numpy().astype(dtype, copy=True)
+
+
+def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record: bool = True,
+                   meta: dict | None = None) -> Rollout | None:
+    """Reset ``env``, pin ``commands`` (N, 3) and run ``policy`` for ``seconds``.
+
+    Returns a :class:`Rollout` of ``round(seconds / env.step_dt)`` policy
+    steps (the state reached after each step, ``time`` = seconds since the
+    start), or None when ``record`` is False (warm-ups, benchmarks).
+    """
+    commands = torch.as_tensor(commands, dtype=torch.float32)
+    if commands.shape != (env.num_envs, 3):
+        raise ValueError(f"rollout_policy: commands must be ({env.num_envs}, 3), got {tuple(commands.shape)}")
+    dt = float(env.step_dt)
+    steps = max(1, int(round(seconds / dt)))
+    names = ("base_pos_w", "base_quat_w", "base_lin_vel_b", "base_ang_vel_b", "joint_pos", "joint_vel",
+             "joint_torque")
+    rec: dict[str, list[np.ndarray]] = {k: [] for k in names + ("command", "joint_target", "foot_contact", "alive")}
+    env.reset()
+    env.set_fixed_command(commands.to(env.device))
+    alive = torch.ones(env.num_envs, dtype=torch.bool)
+    with _no_auto_reset(env), torch.no_grad():
+        obs = env.get_observations()
+        for _ in range(steps):
+            actions = policy(obs["policy"])
+            if tuple(actions.shape) != (env.num_envs, 12):
+                raise ValueError(f"rollout_policy: the policy returned shape {tuple(actions.shape)}, "
+                                 f"expected ({env.num_envs}, 12)")
+            obs, _, dones, extras = env.step(actions)
+            fell = (dones & ~extras["time_outs"]).to("cpu", torch.bool)
+            alive &= ~fell
+            if record:
+                state = env.last_state
+                for k in names:
+                    rec[k].append(_np(getattr(state, k)))
+                rec["command"].append(_np(env.command))
+                rec["joint_target"].append(_np(env.last_joint_targets))
+                rec["foot_contact"].append(_np(state.foot_contact, bool))
+                rec["alive"].append(alive.numpy().copy())
+    if not record:
+        return None
+    arrays = {k: np.stack(v) for k, v in rec.items()}
+    info = {"policy_dt": dt, "robot": env.robot.name, "num_steps": steps,
+            "simulator": type(env.backend).__name__, **(meta or {})}
+    return Rollout(time=(np.arange(1, steps + 1) * dt).astype(np.float64), meta=info, **arrays)
+
+
+def evaluation_env_config(env_cfg, num_envs: int, seconds: float):
+    """The training env config turned into an evaluation one: ``num_envs``
+    robots, no domain randomisation, standing-pose starts facing +x without
+    joint noise, episodes longer than the run (no time-outs)."""
+    return replace(
+        copy.deepcopy(env_cfg), num_envs=int(num_envs), episode_length_s=float(seconds) + 1.0,
+        randomization=replace(env_cfg.randomization, enabled=False),
+        init=replace(env_cfg.init, reference_fraction=0.0, joint_pos_noise=0.0, random_yaw=False),
+    )
+
+
+def make_backend(sim: str, env_cfg):
+    """The physics backend ``sim`` ('mujoco' or 'pybullet') for ``env_cfg``."""
+    if sim == "mujoco":
+        from quadgen.sim.mujoco_backend import MujocoBackend
+
+        return MujocoBackend(env_cfg.robot, env_cfg.num_envs, env_cfg.physics_dt, env_cfg.num_threads,
+                             body_contact_parts=tuple(env_cfg.terminations.body_contact_parts))
+    if sim == "pybullet":
+        from quadgen.sim.pybullet_backend import PybulletBackend
+
+        return PybulletBackend(env_cfg.robot, env_cfg.num_envs, env_cfg.physics_dt)
+    raise ValueError(f"evaluate_policy: unknown simulator {sim!r}; choose from {SIMULATORS}")
+
+
+def concat_rollouts(parts: list[Rollout]) -> Rollout:
+    """Rollouts of the same length side by side (episodes concatenated)."""
+    if len(parts) == 1:
+        return parts[0]
+    from quadgen.evaluation.rollout import ARRAY_FIELDS
+
+    arrays = {k: np.concatenate([getattr(p, k) for p in parts], axis=1) for k in ARRAY_FIELDS if k != "time"}
+    return Rollout(time=parts[0].time, meta=dict(parts[0].meta), **arrays)
+
+
+def evaluate_policy(policy: Policy, gait: str, sim: Literal["mujoco", "pybullet"], env_cfg, sweep_cfg: SweepConfig,
+                    reference_pattern: GaitPattern | None = None, command_ranges: CommandRanges | None = None,
+                    device: str | torch.device = "cpu") -> tuple[dict[str, float], Rollout]:
+    """Evaluate ``policy`` (trained for ``gait``) in ``sim`` over the sweep.
+
+    ``command_ranges`` default to the env config's training ranges. Robots are
+    simulated ``sweep_cfg.max_envs`` at a time. Returns the metrics of
+    :func:`quadgen.metrics.locomotion.locomotion_metrics` (plus
+    ``num_episodes``, ``num_commands``) and the whole :class:`Rollout`.
+    """
+    from quadgen.sim.env import LocomotionEnv
+
+    if sim not in SIMULATORS:
+        raise ValueError(f"evaluate_policy: unknown simulator {sim!r}; choose from {SIMULATORS}")
+    ranges = command_ranges or CommandRanges.from_command_config(env_cfg.commands)
+    commands = episode_commands(sweep_cfg, ranges)
+    parts = []
+    for chunk, start in enumerate(range(0, commands.shape[0], sweep_cfg.max_envs)):
+        cmds = commands[start:start + sweep_cfg.max_envs]
+        cfg = evaluation_env_config(env_cfg, cmds.shape[0], sweep_cfg.seconds)
+        env = LocomotionEnv(cfg, backend=make_backend(sim, cfg), device=device, seed=sweep_cfg.seed + chunk)
+        try:
+            parts.append(rollout_policy(env, policy, cmds, sweep_cfg.seconds,
+                                        meta={"simulator": sim, "gait": gait, "seed": sweep_cfg.seed,
+                                              "settle_s": sweep_cfg.settle_s}))
+        finally:
+            env.close()
+    rollout = concat_rollouts(parts)
+    metrics = locomotion_metrics(rollout, reference_pattern, cfg=LocomotionMetricsConfig(settle_s=sweep_cfg.settle_s))
+    metrics["num_episodes"] = float(rollout.num_episodes)
+    metrics["num_commands"] = float(commands.shape[0] // sweep_cfg.episodes_per_command)
+    return metrics, rollout

@@ -1,0 +1,72 @@
+"""Heading-free velocity commands: (vx, vy) in the trunk frame and a yaw rate.
+
+Each environment draws its command uniformly from the configured ranges at
+reset and again every ``resample_time_s``; :meth:`VelocityCommand.set_fixed`
+pins one command (evaluation) and stops the resampling. The policy sees the
+6-vector of the paper, "the base velocity command and angular velocity
+command": (vx, vy, 0, 0, 0, yaw_rate).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from quadgen.sim.config import CommandConfig
+
+
+class VelocityCommand:
+    def __init__(self, cfg: CommandConfig, num_envs: int, step_dt: float, generator: torch.Generator,
+                 device: torch.device | str = "cpu") -> None:
+        self.cfg = cfg
+        self.num_envs = num_envs
+        self.device = torch.device(device)
+        self.generator = generator
+        self.resample_steps = max(1, round(cfg.resample_time_s / step_dt))
+        #: (N, 3) vx, vy, yaw rate
+        self.command = torch.zeros(num_envs, 3, device=self.device)
+        self._policy = torch.zeros(num_envs, 6, device=self.device)
+        self._steps_left = torch.zeros(num_envs, dtype=torch.long, device=self.device)
+        self.fixed = False
+        lo = torch.tensor([cfg.lin_vel_x[0], cfg.lin_vel_y[0], cfg.yaw_rate[0]])
+        hi = torch.tensor([cfg.lin_vel_x[1], cfg.lin_vel_y[1], cfg.yaw_rate[1]])
+        self._low, self._span = lo.to(self.device), (hi - lo).to(self.device)
+
+    @property
+    def policy_command(self) -> Tensor:
+        """(N, 6) (vx, vy, 0, 0, 0, yaw rate)."""
+        self._policy[:, :2] = self.command[:, :2]
+        self._policy[:, 5] = self.command[:, 2]
+        return self._policy
+
+    def resample(self, env_ids: Tensor) -> None:
+        if self.fixed or env_ids.numel() == 0:
+            return
+        u = torch.rand(env_ids.numel(), 3, generator=self.generator).to(self.device)
+        cmd = self._low + u * self._span
+        small = cmd[:, :2].norm(dim=1) < self.cfg.zero_below
+        cmd[:, :2] *= (~small).unsqueeze(1)
+        self.command[env_ids] = cmd
+        self._steps_left[env_ids] = self.resample_steps
+
+    def step(self) -> None:
+        """Count down one policy step; resample environments whose timer ran out."""
+        if self.fixed:
+            return
+        self._steps_left -= 1
+        due = (self._steps_left <= 0).nonzero().squeeze(1)
+        if due.numel():
+            self.resample(due)
+
+    def set_fixed(self, command: Tensor) -> None:
+        """Pin the command: (3,) for every environment or (N, 3)."""
+        cmd = torch.as_tensor(command, dtype=torch.float32, device=self.device)
+        if cmd.shape not in ((3,), (self.num_envs, 3)):
+            raise ValueError(f"set_fixed_command: expected shape (3,) or ({self.num_envs}, 3), got {tuple(cmd.shape)}")
+        self.command[:] = cmd
+        self.fixed = True
+
+    def release(self) -> None:
+        """Back to random commands (drawn afresh)."""
+        self.fixed = False
+        self.resample(torch.arange(self.num_envs, device=self.device))

@@ -1,0 +1,121 @@
+"""Reward terms of the paper (section 1.4 of REFERENCE.md), one small function each.
+
+A term is ``term(env) -> (N,)`` and reads only what the environment exposes
+after a step: ``env.last_state`` (:class:`~quadgen.sim.state.RobotState`),
+``env.command`` (N, 3: vx, vy, yaw rate), ``env.actions`` /
+``env.last_actions`` (N, 12), ``env.joint_acc`` (N, 12), ``env.torque_limit``
+(12,), ``env.feet_first_contact`` (N, 4 bool: touchdown this step),
+``env.feet_touchdown_air_time`` (N, 4: the air time that ended) and
+``env.cfg.rewards`` (:class:`~quadgen.sim.config.RewardConfig`). Terms are
+registered by name in :data:`TASK_TERMS` or :data:`REGULARIZATION_TERMS`; the
+config maps names to scales (mjlab style). The style term is the AMP
+discriminator's and is added by the learning algorithm.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import torch
+from torch import Tensor
+
+from quadgen.sim.config import RewardConfig
+
+RewardTerm = Callable[[object], Tensor]
+TASK_TERMS: dict[str, RewardTerm] = {}
+REGULARIZATION_TERMS: dict[str, RewardTerm] = {}
+
+
+def _register(table: dict[str, RewardTerm]):
+    def deco(fn: RewardTerm) -> RewardTerm:
+        table[fn.__name__] = fn
+        return fn
+    return deco
+
+
+# ------------------------------------------------------------------- task
+@_register(TASK_TERMS)
+def track_lin_vel_xy_exp(env) -> Tensor:
+    """exp(-|v_cmd_xy - v_xy|^2 / sigma), v in the trunk frame."""
+    err = (env.command[:, :2] - env.last_state.base_lin_vel_b[:, :2]).square().sum(dim=1)
+    return torch.exp(-err / env.cfg.rewards.tracking_sigma)
+
+
+@_register(TASK_TERMS)
+def track_ang_vel_z_exp(env) -> Tensor:
+    """exp(-(w_cmd - w_z)^2 / sigma), yaw rate in the trunk frame."""
+    err = (env.command[:, 2] - env.last_state.base_ang_vel_b[:, 2]).square()
+    return torch.exp(-err / env.cfg.rewards.tracking_sigma)
+
+
+# --------------------------------------------------------- regularisation
+@_register(REGULARIZATION_TERMS)
+def torques(env) -> Tensor:
+    return env.last_state.joint_torque.square().sum(dim=1)
+
+
+@_register(REGULARIZATION_TERMS)
+def action_rate(env) -> Tensor:
+    return (env.actions - env.last_actions).square().sum(dim=1)
+
+
+@_register(REGULARIZATION_TERMS)
+def dof_acc(env) -> Tensor:
+    return env.joint_acc.square().sum(dim=1)
+
+
+@_register(REGULARIZATION_TERMS)
+def torque_limits(env) -> Tensor:
+    """sum |max(0, |tau| - soft * tau_lim)|^2."""
+    excess = env.last_state.joint_torque.abs() - env.cfg.rewards.soft_torque_limit * env.torque_limit
+    return excess.clamp(min=0.0).square().sum(dim=1)
+
+
+@_register(REGULARIZATION_TERMS)
+def feet_air_time(env) -> Tensor:
+    """sum over feet touching down this step of (t_air - target), while the robot is asked to move
+    (Rudin et al. 2022, legged_gym)."""
+    cfg = env.cfg.rewards
+    air = ((env.feet_touchdown_air_time - cfg.feet_air_time_target) * env.feet_first_contact).sum(dim=1)
+    moving = env.command[:, :2].norm(dim=1) > cfg.feet_air_time_min_command
+    return air * moving
+
+
+class RewardManager:
+    """Evaluates the configured terms and their weighted group sum."""
+
+    def __init__(self, cfg: RewardConfig, step_dt: float) -> None:
+        self.cfg = cfg
+        dt = step_dt if cfg.scale_by_dt else 1.0
+        self.task = _resolve(cfg.task_terms, TASK_TERMS, "rewards.task_terms", dt)
+        self.regularization = _resolve(cfg.regularization_terms, REGULARIZATION_TERMS,
+                                       "rewards.regularization_terms", dt)
+
+    @property
+    def term_names(self) -> list[str]:
+        return [n for n, _, _ in self.task] + [n for n, _, _ in self.regularization]
+
+    def compute(self, env) -> tuple[Tensor, dict[str, Tensor]]:
+        """(N,) reward and {"reward/<term>": mean scaled term, "reward/task", "reward/regularization"}."""
+        log: dict[str, Tensor] = {}
+        task = _group(env, self.task, log)
+        reg = _group(env, self.regularization, log)
+        log["reward/task"] = task.mean()
+        log["reward/regularization"] = reg.mean()
+        return self.cfg.task_weight * task + self.cfg.regularization_weight * reg, log
+
+
+def _resolve(scales: dict[str, float], table: dict[str, RewardTerm], key: str, dt: float):
+    unknown = sorted(set(scales) - set(table))
+    if unknown:
+        raise ValueError(f"{key}: unknown reward terms {unknown}; known: {sorted(table)}")
+    return [(name, table[name], float(scale) * dt) for name, scale in scales.items() if scale != 0.0]
+
+
+def _group(env, terms, log: dict[str, Tensor]) -> Tensor:
+    total = torch.zeros(env.num_envs, device=env.device)
+    for name, fn, scale in terms:
+        value = fn(env) * scale
+        log[f"reward/{name}"] = value.mean()
+        total = total + value
+    return total
