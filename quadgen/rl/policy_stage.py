@@ -1,0 +1,163 @@
+"""One AMP policy per (gait, data arm, seed): build its data, its environment, train, export.
+
+The library function behind ``quadgen run amp``; the Prefect task around it
+only adds caching and MLflow. A policy's directory holds::
+
+    policy.json            what was trained on what (gait, arm, seed, clip counts,
+                           command ranges, the environment config, iterations)
+    checkpoints/model_<it>.pt   rsl-rl checkpoints with the discriminator (resume point)
+    export/policy.pt       TorchScript actor (observation normaliser inside)
+    export/policy.onnx     the same actor as ONNX
+    history.json           per-iteration scalars (learning curves)
+
+Data arms (the paper's comparison): ``mocap`` uses the gait's real training
+clips only; ``generated`` adds the generator's in-between clips of the gait.
+The commands a gait is trained on span the forward speeds its data covers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+
+from quadgen.config import AmpConfig, build_component
+from quadgen.data.clip import MotionClip
+from quadgen.utils.io import atomic_write_json
+
+POLICY_DOC = "policy.json"
+POLICY_FORMAT = "quadgen.amp_policy_run"
+
+
+@dataclass(frozen=True)
+class PolicyJob:
+    gait: str
+    arm: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.gait}-{self.arm}-s{self.seed}"
+
+
+def policy_jobs(amp: AmpConfig) -> list[PolicyJob]:
+    return [PolicyJob(g, a, s) for g in amp.gaits for a in amp.arms for s in amp.seeds]
+
+
+def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, float]:
+    """The 10-90 % forward-speed range of the gait's training frames, widened by ``margin`` (m/s)."""
+    from quadgen.generate import gait_velocity_ranges
+
+    ranges = gait_velocity_ranges(dataset, ("train",))
+    if gait not in ranges:
+        raise ValueError(f"dataset has no training frames of gait {gait!r}")
+    lo, hi = ranges[gait]
+    return round(lo - margin, 4), round(hi + margin, 4)
+
+
+def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None):
+    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds."""
+    from quadgen.sim.config import EnvConfig
+
+    values = json.loads(json.dumps(amp.env))
+    values["num_envs"] = int(num_envs or amp.num_envs)
+    if gait_speed_range is not None:
+        commands = values.setdefault("commands", {})
+        commands.setdefault("lin_vel_x", list(gait_speed_range))
+    return build_component(EnvConfig, values, "amp.env")
+
+
+def train_config(amp: AmpConfig, seed: int):
+    from quadgen.rl.config import rl_train_config
+
+    values = json.loads(json.dumps(amp.algorithm))
+    values.update({"max_iterations": amp.iterations, "save_interval": amp.save_interval, "seed": seed,
+                   "device": amp.device})
+    return rl_train_config(values, "amp.algorithm")
+
+
+def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> list[MotionClip]:
+    """The generator's in-between clips of ``gait`` (AMP JSON files of ``quadgen generate dataset``)."""
+    from quadgen.data.formats import read_clip
+
+    if generated_dir is None:
+        return []
+    folder = Path(generated_dir) / gait
+    files = sorted(folder.glob("*.json")) if folder.is_dir() else []
+    return [read_clip(f, robot=robot) for f in files]
+
+
+def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu"):
+    from quadgen.rl.motion_library import MotionLibrary
+
+    extra = generated_clips(generated_dir, job.gait, dataset.robot) if job.arm == "generated" else []
+    if job.arm == "generated" and not extra:
+        raise ValueError(f"{job.name}: the generated arm needs generated clips of {job.gait!r} in {generated_dir}")
+    min_frames = 3  # two policy steps at 30 fps need at least 3 frames
+    extra = [c for c in extra if c.num_frames >= min_frames]
+    return MotionLibrary.from_dataset(dataset, job.gait, "train", extra_clips=extra, policy_dt=policy_dt,
+                                      device=device), len(extra)
+
+
+def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
+                 generated_dir: str | Path | None = None, writer=None,
+                 on_iteration: Callable[[int, dict[str, float]], None] | None = None) -> dict[str, Any]:
+    """Train (or resume) the policy of ``job`` in ``work_dir``; returns the ``policy.json`` document."""
+    from quadgen.rl.export import export_policy
+    from quadgen.rl.runner import make_runner, train
+    from quadgen.sim.env import LocomotionEnv
+
+    work = Path(work_dir)
+    speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
+    ecfg = env_config(amp, speed)
+    library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt)
+    env = LocomotionEnv(ecfg, reference=library, device="cpu", seed=job.seed)
+    try:
+        rcfg = train_config(amp, job.seed)
+        runner = make_runner(env, library, rcfg, work / "checkpoints", writer=writer)
+        result = train(runner, amp.iterations, resume_from=work / "checkpoints")
+        paths = export_policy(runner, work / "export")
+    finally:
+        env.close()
+    history = getattr(getattr(runner, "writer", None), "history", None) or getattr(writer, "history", None)
+    if history:
+        atomic_write_json(work / "history.json", {k: v for k, v in history.items()})
+    doc = {
+        "format": POLICY_FORMAT,
+        "gait": job.gait, "arm": job.arm, "seed": job.seed, "robot": ecfg.robot,
+        "expert": {"clips": library.num_clips, "generated_clips": n_generated,
+                   "seconds": round(float(library.total_duration), 3)},
+        "command_ranges": {"lin_vel_x": list(ecfg.commands.lin_vel_x), "lin_vel_y": list(ecfg.commands.lin_vel_y),
+                           "yaw_rate": list(ecfg.commands.yaw_rate)},
+        "env": json.loads(json.dumps(dataclasses.asdict(ecfg))),
+        "train": json.loads(json.dumps(dataclasses.asdict(rcfg))),
+        "iterations_done": result["iterations_done"],
+        "resumed_from": result["resumed_from"],
+        "checkpoint": Path(result["checkpoint"]).relative_to(work).as_posix() if result["checkpoint"] else None,
+        "export": {k: Path(p).relative_to(work).as_posix() for k, p in paths.items()},
+        "train_seconds": round(result["seconds"], 2),
+    }
+    atomic_write_json(work / POLICY_DOC, doc)
+    return doc
+
+
+def read_policy_doc(policy_dir: str | Path) -> dict[str, Any]:
+    from quadgen.utils.io import read_json_document
+
+    return read_json_document(Path(policy_dir) / POLICY_DOC, POLICY_FORMAT)
+
+
+def load_trained_policy(policy_dir: str | Path):
+    """(policy callable obs (N, 48) -> actions (N, 12), its document, its env config)."""
+    from quadgen.rl.export import load_policy
+    from quadgen.sim.config import EnvConfig
+
+    doc = read_policy_doc(policy_dir)
+    policy = load_policy(Path(policy_dir) / doc["export"]["torchscript"])
+    ecfg = build_component(EnvConfig, doc["env"], "env", str(Path(policy_dir) / POLICY_DOC))
+    return policy, doc, ecfg
+
+
