@@ -6,3 +6,15 @@ evaluation:
   table1_seeds: [0, 1, 2]
   inbetween:
     lengths: [10, 20, 40]
+# AMP at the scale of the lab's AlienGo setups (REFERENCE section 3): 4096
+# robots, 25000 iterations, the policy update on the GPU. MuJoCo itself runs
+# on the CPU cores (mujoco.batch); see docs/OPERATIONS.md for a GPU machine.
+amp:
+  seeds: [0, 1, 2]
+  num_envs: 4096
+  iterations: 25000
+  save_interval: 100
+  generated_per_gait: 512
+  device: cuda
+policy_eval:
+  sweep: {episodes_per_command: 4, seconds: 20.0}

@@ -8,3 +8,13 @@ seed: 0
 evaluation:
   inbetween:
     lengths: [10, 20, 40]
+# AMP: a few iterations of small policies, to run every stage end to end.
+amp:
+  num_envs: 16
+  iterations: 3
+  generated_per_gait: 8
+  algorithm:
+    policy: {actor_hidden_dims: [64, 64], critic_hidden_dims: [64, 64]}
+    amp: {disc_hidden_dims: [128, 64], num_updates: 4}
+policy_eval:
+  sweep: {vx_points: 2, vy_points: 1, yaw_points: 1, episodes_per_command: 1, seconds: 2.0, settle_s: 0.5}

@@ -19,15 +19,15 @@ from tasks import tracking
 
 
 @flow(name="table1", log_prints=True, validate_parameters=False)
-def table1_flow(cfg: QuadgenConfig | None = None) -> dict[str, Any]:
+def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
     from quadgen.reports.table1 import build_table1, write_table1
 
     cfg = cfg or load_config("smoke")
-    with tracking.flow_run(cfg, "table1") as parent:
-        parent_id = parent.info.run_id
+    with tracking.parent_run(cfg, "table1", parent_run_id) as parent_id:
         rows: dict[str, list[list[dict[str, Any]]]] = {"rsmt": [], "ours": []}
         runs: dict[str, list[str]] = {"rsmt": [], "ours": []}
         dataset_dir = ""
+        generator_dirs: dict[int, str] = {}
         for seed in cfg.evaluation.table1_seeds:
             seeded = cfg.model_copy(update={"seed": seed})
             ours = train_generator_flow(seeded, parent_run_id=parent_id)
@@ -37,6 +37,7 @@ def table1_flow(cfg: QuadgenConfig | None = None) -> dict[str, Any]:
             runs["ours"].append(ours["evaluation_run_id"])
             runs["rsmt"].append(rsmt["evaluation_run_id"])
             dataset_dir = ours["dataset_dir"]
+            generator_dirs[seed] = ours["generator_dir"]
         manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
         provenance = {
             "profile": cfg.profile,
@@ -56,7 +57,10 @@ def table1_flow(cfg: QuadgenConfig | None = None) -> dict[str, Any]:
             tracking.log_table(run_id, table_rows(table), "tables/table1.json")
             for path in paths.values():
                 tracking.log_artifact(run_id, path, "table1")
-        return {"table": {k: str(v) for k, v in paths.items()}, "mlflow_run_id": run_id, "provenance": provenance}
+        return {"table": {k: str(v) for k, v in paths.items()}, "mlflow_run_id": run_id, "provenance": provenance,
+                "table_data": table, "dataset_dir": dataset_dir, "generator_dirs": generator_dirs,
+                # the generator the AMP flow uses: the profile's own seed when Table I trained it
+                "generator_dir": generator_dirs.get(cfg.seed, generator_dirs[cfg.evaluation.table1_seeds[0]])}
 
 
 def table_metrics(table: dict[str, Any]) -> dict[str, float]:

@@ -15,7 +15,7 @@ from pathlib import Path
 from quadgen.errors import QuadgenError
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
-IMPLEMENTED_FLOWS = ("data_prep", "generator", "rsmt")
+IMPLEMENTED_FLOWS = FLOWS
 
 
 class UsageError(QuadgenError):
@@ -83,6 +83,9 @@ def build_parser() -> argparse.ArgumentParser:
     rsub = rep.add_subparsers(dest="report_command", required=True)
     t1 = rsub.add_parser("table1", help="Table I: ours vs RSMT retrained, per gait, over seeds")
     _add_config_args(t1)
+    rb = rsub.add_parser("build", help="the whole report: Table I, AMP comparison in both simulators, figures "
+                                       "(reports/<profile>/report.md and .html)")
+    _add_config_args(rb)
 
     conf = sub.add_parser("config", help="configuration commands")
     csub = conf.add_subparsers(dest="config_command", required=True)
@@ -96,6 +99,18 @@ def build_parser() -> argparse.ArgumentParser:
     eg.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
     eg.add_argument("--out", default=None, help="directory for inbetween.csv/.md (default: <generator>/evaluation)")
     _add_config_args(eg)
+    ep = esub.add_parser("policy", help="AMP policies in MuJoCo and/or PyBullet over a command sweep")
+    ep.add_argument("which", nargs="?", default="latest",
+                    help="policy dir, its policy.json, an MLflow run id, or 'latest' (the newest policy of every "
+                         "gait, arm and seed)")
+    ep.add_argument("--sim", choices=("mujoco", "pybullet", "both"), default="both")
+    ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
+    ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
+    _add_config_args(ep)
+
+    from quadgen.ops.cli import register as register_ops
+
+    register_ops(sub, _add_config_args)
     return parser
 
 
@@ -137,6 +152,13 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "config":
         return _config(args)
     if args.command == "report":
+        if args.report_command == "build":
+            from flows.report import report_flow
+
+            result = report_flow(_load(args))
+            print(Path(result["markdown"]).read_text())
+            print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
+            return 0
         from flows.table1 import table1_flow
 
         result = table1_flow(_load(args))
@@ -145,6 +167,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "evaluate":
         return _evaluate(args)
+    if hasattr(args, "ops_handler"):
+        return args.ops_handler(_load(args), args)
     raise AssertionError(args.command)
 
 
@@ -166,9 +190,27 @@ def _run_flow(args: argparse.Namespace) -> int:
         from flows.train_rsmt import train_rsmt_flow
 
         result = train_rsmt_flow(cfg)
-        result.pop("evaluation_rows", None)
+    elif args.flow == "amp":
+        from flows.train_amp import train_amp_flow
+
+        result = train_amp_flow(cfg)
+    elif args.flow == "evaluate":
+        from flows.evaluate import evaluate_flow
+
+        result = evaluate_flow(cfg)
+        result = {k: result[k] for k in ("comparison", "comparison_run_id", "mlflow_parent_run_id", "seconds")}
+        print(Path(result["comparison"]["md"]).read_text())
+    elif args.flow == "report":
+        from flows.report import report_flow
+
+        result = report_flow(cfg)
+    elif args.flow == "paper":
+        from flows.paper import paper_flow
+
+        result = paper_flow(cfg)
+        print(Path(result["report"]["markdown"]).read_text())
     result.pop("evaluation_rows", None)
-    print(json.dumps(result, indent=2))
+    print(json.dumps(result, indent=2, default=str))
     return 0
 
 
@@ -320,6 +362,8 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    if args.evaluate_command == "policy":
+        return _evaluate_policy(args)
     from quadgen.data.pipeline import load_dataset
     from quadgen.generate import load_generator
     from quadgen.locate import resolve_output
@@ -336,6 +380,40 @@ def _evaluate(args: argparse.Namespace) -> int:
     csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
     print(md_path.read_text())
     print(f"wrote {csv_path} and {md_path}")
+    return 0
+
+
+def _evaluate_policy(args: argparse.Namespace) -> int:
+    from quadgen.data.pipeline import load_dataset
+    from quadgen.evaluation.stage import evaluate_trained_policy
+    from quadgen.locate import completed_outputs, resolve_output
+    from quadgen.rl.policy_stage import POLICY_DOC, read_policy_doc
+
+    cfg = _load(args)
+    if args.which == "latest":
+        newest: dict[tuple, Path] = {}
+        for d in completed_outputs(cfg, "amp", POLICY_DOC):  # newest first
+            doc = read_policy_doc(d)
+            newest.setdefault((doc["gait"], doc["arm"], doc["seed"]), d)
+        if not newest:
+            raise UsageError(f"no trained policy under {cfg.run_root()}: run 'quadgen run amp' first")
+        policy_dirs = list(newest.values())
+    else:
+        policy_dirs = [resolve_output(cfg, args.which, "amp", POLICY_DOC)]
+    dataset = load_dataset(resolve_output(cfg, args.dataset, "dataset", "manifest.json"))
+    sims = ("mujoco", "pybullet") if args.sim == "both" else (args.sim,)
+    rows = []
+    for pdir in policy_dirs:
+        for sim in sims:
+            out = Path(args.out) / f"{pdir.name}-{sim}" if args.out else pdir / f"evaluation-{sim}"
+            r = evaluate_trained_policy(cfg, pdir, sim, dataset, out)
+            m = r["metrics"]
+            rows.append(f"| {r['gait']} | {r['arm']} | {r['seed']} | {sim} | {m['track_rmse_vx']:.3f} | "
+                        f"{m['track_rmse_yaw_rate']:.3f} | {m['survival_time_s']:.2f} | {m['fall_rate']:.2f} | "
+                        f"{m.get('footfall_similarity', float('nan')):.3f} | {out} |")
+    print("| gait | arm | seed | simulator | vx RMSE | yaw-rate RMSE | survival s | fall rate | footfall similarity | "
+          "output |\n|---|---|---|---|---|---|---|---|---|---|")
+    print("\n".join(rows))
     return 0
 
 

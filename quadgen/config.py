@@ -83,6 +83,8 @@ class EvaluationConfig(Section):
     table1_length: int | None = None
 
 
+from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig  # noqa: E402
+
 ARMS = ("mocap", "generated")
 
 
@@ -122,6 +124,15 @@ class PolicyEvalConfig(Section):
     env: dict[str, Any] = Field(default_factory=dict)
 
 
+class ReportConfig(Section):
+    """``quadgen report build``: what the report draws beyond the tables."""
+
+    #: Gaits whose generated clip and policy rollout get a filmstrip.
+    filmstrip_gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: ["trotting"])
+    #: ``auto``: MuJoCo offscreen rendering when an OpenGL backend works, else a stick figure from the FK.
+    filmstrip_method: Literal["auto", "mujoco", "stick"] = "auto"
+
+
 class QuadgenConfig(Section):
     profile: Literal["smoke", "cpu", "paper"] = "smoke"
     seed: int = 0
@@ -135,6 +146,13 @@ class QuadgenConfig(Section):
     evaluation: EvaluationConfig = EvaluationConfig()
     amp: AmpConfig = AmpConfig()
     policy_eval: PolicyEvalConfig = PolicyEvalConfig()
+    report: ReportConfig = ReportConfig()
+    #: Local Prefect and MLflow servers (``quadgen services up``).
+    services: ServicesConfig = ServicesConfig()
+    #: Scheduled flow runs that ``quadgen serve`` registers.
+    schedules: Schedules = Field(default_factory=list)
+    #: Where fan-out tasks run: local processes, or a Dask / Ray cluster.
+    cluster: ClusterConfig = ClusterConfig()
 
     # ------------------------------------------------------------- derived
     def data_dir(self) -> Path:
@@ -308,6 +326,7 @@ def _validate_component_configs(cfg: QuadgenConfig, where: str) -> None:
             generator_profile(cfg.profile if cfg.profile in PROFILES else "smoke", overrides=cfg.generator)
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{where}: key 'generator': {exc}") from None
+    _validate_amp(cfg, where)
     if cfg.rsmt:
         from quadgen.baselines.rsmt import rsmt_profile
 
@@ -317,10 +336,28 @@ def _validate_component_configs(cfg: QuadgenConfig, where: str) -> None:
             raise ConfigError(f"{where}: key 'rsmt': {exc}") from None
 
 
+def _validate_amp(cfg: QuadgenConfig, where: str) -> None:
+    """The AMP and evaluation sections build real environment / training / sweep configs."""
+    from quadgen.rl.policy_stage import env_config, train_config
+
+    try:
+        env_config(cfg.amp)
+        train_config(cfg.amp, cfg.seed)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: key 'amp': {exc}") from None
+
+
 def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any]]]:
     """Free-form config key -> (the dataclass it configures, its values)."""
     from quadgen.data.pipeline import component_configs as data_components
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
+    from quadgen.evaluation.sweep import SweepConfig
+    from quadgen.sim.config import EnvConfig
+
     return data_components(cfg) | {
         "evaluation.inbetween": (InbetweenBenchmarkConfig, cfg.evaluation.inbetween),
+        "policy_eval.sweep": (SweepConfig, cfg.policy_eval.sweep),
+        "policy_eval.env": (EnvConfig, cfg.policy_eval.env),
     }

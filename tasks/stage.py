@@ -57,8 +57,12 @@ def run_stage(
     stage: str,
     key: str,
     build: Callable[[Path], dict[str, Any]],
+    keep: int | None = 3,
 ) -> tuple[Path, dict[str, Any], bool]:
-    """Run ``build(tmp_dir)`` unless the output exists; returns (dir, summary, cached)."""
+    """Run ``build(tmp_dir)`` unless the output exists; returns (dir, summary, cached).
+
+    ``keep``: how many outputs of the stage to keep (older keys are dropped); None keeps
+    all, for stages with many outputs side by side (one per policy)."""
     out = stage_dir(cfg, stage, key)
     if is_complete(out):
         return out, json.loads((out / SUCCESS).read_text()), True
@@ -67,7 +71,8 @@ def run_stage(
         summary = build(Path(tmp)) or {}
         summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
         (Path(tmp) / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
-    _prune_siblings(out, keep=3)
+    if keep is not None:
+        _prune_siblings(out, keep=keep)
     return out, summary, False
 
 
@@ -76,6 +81,7 @@ def run_resumable_stage(
     stage: str,
     key: str,
     build: Callable[[Path], dict[str, Any]],
+    keep: int | None = 3,
 ) -> tuple[Path, dict[str, Any], bool]:
     """Like :func:`run_stage`, for long work that checkpoints as it goes.
 
@@ -95,7 +101,8 @@ def run_resumable_stage(
     if out.exists():
         shutil.rmtree(out)
     work.rename(out)
-    _prune_siblings(out, keep=3)
+    if keep is not None:
+        _prune_siblings(out, keep=keep)
     return out, summary, False
 
 

@@ -455,11 +455,22 @@ def _figure_names(figures: list[ReportFigure]) -> list[str]:
             for i, f in enumerate(figures)]
 
 
-def build_report(inputs: ReportInputs, out_dir: str | Path) -> ReportResult:
+def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping[str, Path] | None = None
+                 ) -> ReportResult:
     """Write ``report.md``, ``report.html``, ``report.json``, ``<table>.csv`` and ``figures/`` into ``out_dir``
-    (replaced as a whole, atomically); returns what was written. See the module docstring."""
+    (replaced as a whole, atomically); returns what was written. See the module docstring.
+
+    ``extra_files``: name -> file copied into the report folder as well (e.g. Table I's ``.tex``); such
+    files may already live in ``out_dir`` (a folder holding only them counts as the report's own).
+    """
     out_dir = Path(out_dir)
-    if out_dir.exists() and (not out_dir.is_dir() or (any(out_dir.iterdir()) and not (out_dir / "report.md").exists())):
+    extra = {str(k): Path(v) for k, v in (extra_files or {}).items()}
+    for name, src in extra.items():
+        if "/" in name or not src.is_file():
+            raise FileNotFoundError(f"build_report: extra file {name!r} not found at {src}")
+    only_extras = out_dir.is_dir() and all(p.name in extra for p in out_dir.iterdir())
+    if out_dir.exists() and not only_extras and (
+            not out_dir.is_dir() or (any(out_dir.iterdir()) and not (out_dir / "report.md").exists())):
         raise FileExistsError(f"build_report: {out_dir} exists and is not a previous report (no report.md); "
                               "refusing to replace it")
     figures = [ReportFigure.of(f) for f in inputs.figures]
@@ -501,6 +512,8 @@ def build_report(inputs: ReportInputs, out_dir: str | Path) -> ReportResult:
         "tables": {n: {"columns": list(t.columns), "rows": [dict(r) for r in t.rows]} for n, t in tables.items()},
     }
     with atomic_dir(out_dir) as tmp:
+        for name, src in extra.items():
+            shutil.copyfile(src, tmp / name)
         (tmp / "figures").mkdir()
         for f, rel in zip(figures, names):
             shutil.copyfile(f.path, tmp / rel)

@@ -102,6 +102,31 @@ def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, po
                                       device=device), len(extra)
 
 
+def _recording_writer(inner=None):
+    """A LogWriter that keeps every scalar (for the learning-curve figure) and forwards all to ``inner``."""
+    from quadgen.rl.runner import MemoryLogWriter
+
+    class RecordingLogWriter(MemoryLogWriter):
+        def add_scalar(self, tag, scalar_value, global_step) -> None:
+            super().add_scalar(tag, scalar_value, global_step)
+            if inner is not None:
+                inner.add_scalar(tag, scalar_value, global_step)
+
+        def flush(self) -> None:
+            if inner is not None and hasattr(inner, "flush"):
+                inner.flush()
+
+        def store_config(self, env_cfg, train_cfg) -> None:
+            if inner is not None:
+                inner.store_config(env_cfg, train_cfg)
+
+        def stop(self) -> None:
+            if inner is not None:
+                inner.stop()
+
+    return RecordingLogWriter()
+
+
 def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
                  generated_dir: str | Path | None = None, writer=None,
                  on_iteration: Callable[[int, dict[str, float]], None] | None = None) -> dict[str, Any]:
@@ -117,14 +142,14 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     env = LocomotionEnv(ecfg, reference=library, device="cpu", seed=job.seed)
     try:
         rcfg = train_config(amp, job.seed)
-        runner = make_runner(env, library, rcfg, work / "checkpoints", writer=writer)
+        recorder = _recording_writer(writer)
+        runner = make_runner(env, library, rcfg, work / "checkpoints", writer=recorder)
         result = train(runner, amp.iterations, resume_from=work / "checkpoints")
         paths = export_policy(runner, work / "export")
     finally:
         env.close()
-    history = getattr(getattr(runner, "writer", None), "history", None) or getattr(writer, "history", None)
-    if history:
-        atomic_write_json(work / "history.json", {k: v for k, v in history.items()})
+    if recorder.history:
+        atomic_write_json(work / "history.json", recorder.history)
     doc = {
         "format": POLICY_FORMAT,
         "gait": job.gait, "arm": job.arm, "seed": job.seed, "robot": ecfg.robot,

@@ -170,7 +170,17 @@ class AMPOnPolicyRunner(OnPolicyRunner):
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
              map_location: str | None = None) -> dict | None:
-        loaded = torch.load(path, weights_only=False, map_location=map_location or self.device)
+        from quadgen.training.trainer import CheckpointError
+
+        try:
+            loaded = torch.load(path, weights_only=False, map_location=map_location or self.device)
+            if not isinstance(loaded, dict) or "iter" not in loaded:
+                raise ValueError("not an rsl-rl checkpoint (no 'iter' entry)")
+        except Exception as exc:  # a truncated or overwritten file: torch raises many kinds
+            older = [p.name for p in list_checkpoints(Path(path).parent) if p != Path(path)]
+            hint = (f"delete it to resume from the previous checkpoint ({older[-1]})" if older
+                    else "delete it to start this policy afresh")
+            raise CheckpointError(f"{path}: corrupt checkpoint ({type(exc).__name__}: {exc}); {hint}") from None
         if self.alg.load(loaded, load_cfg, strict):
             self.current_learning_iteration = int(loaded.get("iterations_done", loaded["iter"] + 1))
         return loaded.get("infos")

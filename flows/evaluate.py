@@ -1,0 +1,85 @@
+"""Evaluation flow: every trained policy in every configured simulator, and the mocap-vs-generated table.
+
+``quadgen run evaluate --profile smoke`` (trains what is missing through the
+AMP flow, all cached). Writes ``<run_root>/<profile>/evaluation/comparison.{csv,md,json}``
+and logs the table with the run ids of every number to MLflow.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from prefect import flow
+
+from flows.train_amp import policy_task_runner, train_amp_flow
+from quadgen.config import QuadgenConfig, load_config
+from tasks import evaluate as e
+from tasks import tracking
+
+
+def evaluate_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None,
+                  amp: dict[str, Any] | None = None) -> dict[str, Any]:
+    cfg = cfg or load_config("smoke")
+    runner = policy_task_runner(cfg, cfg.amp.max_workers)
+    return _evaluate_flow.with_options(task_runner=runner)(cfg, parent_run_id, amp)
+
+
+@flow(name="evaluate", log_prints=True, validate_parameters=False)
+def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str, Any] | None) -> dict[str, Any]:
+    from quadgen.evaluation.stage import comparison_rows
+    from quadgen.reports.report import format_value  # one number format for every table we write
+
+    with tracking.parent_run(cfg, "evaluate", parent_run_id) as run_id:
+        started = time.time()
+        amp = amp or train_amp_flow(cfg, parent_run_id=run_id)
+        dataset_dir = amp["dataset_dir"]
+        submitted = [(name, sim, e.evaluate_policy_task.submit(
+            cfg, e.evaluation_key(cfg, policy_dir, sim, dataset_dir), policy_dir, sim, dataset_dir, run_id))
+            for name, policy_dir in amp["policies"].items() for sim in cfg.policy_eval.simulators]
+        results = [f.result() for _, _, f in submitted]
+        rows = comparison_rows(results)
+        out = cfg.stage_dir("evaluation")
+        paths = write_comparison(rows, results, out, format_value)
+        with tracking.stage_run(cfg, "evaluate", "amp_comparison", run_id) as table_run:
+            tracking.log_table(table_run, rows, "tables/amp_comparison.json")
+            for p in paths.values():
+                tracking.log_artifact(table_run, p, "amp_comparison")
+            tracking.log_metrics(table_run, comparison_metrics(rows))
+            tracking.log_dict(table_run, {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]
+                                          for r in results}, "amp_comparison/evaluation_runs.json")
+        seconds = round(time.time() - started, 2)
+        tracking.log_metrics(run_id, {"evaluate_flow_seconds": seconds})
+        return {"results": results, "comparison_rows": rows, "comparison": {k: str(v) for k, v in paths.items()},
+                "comparison_run_id": table_run, "amp": amp, "mlflow_parent_run_id": run_id, "seconds": seconds}
+
+
+def comparison_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
+    out = {}
+    for r in rows:
+        for arm in ("mocap", "generated"):
+            if r[arm] is not None:
+                out[f"{r['gait']}.{r['simulator']}.{r['metric']}.{arm}"] = float(r[arm])
+    return out
+
+
+def write_comparison(rows, results, out: Path, fmt) -> dict[str, Path]:
+    import pandas as pd
+
+    from quadgen.utils.io import atomic_write_json, atomic_write_text
+
+    out.mkdir(parents=True, exist_ok=True)
+    df = pd.DataFrame(rows)
+    header = "| gait | simulator | metric | mocap | generated | generated - mocap |\n|---|---|---|---|---|---|\n"
+    lines = []
+    for r in rows:
+        diff = None if r["mocap"] is None or r["generated"] is None else r["generated"] - r["mocap"]
+        lines.append(f"| {r['gait']} | {r['simulator']} | {r['metric']} | {fmt(r['mocap'])} | "
+                     f"{fmt(r['generated'])} | {fmt(diff)} |")
+    paths = {"csv": out / "comparison.csv", "md": out / "comparison.md", "json": out / "comparison.json"}
+    atomic_write_text(paths["csv"], df.to_csv(index=False))
+    atomic_write_text(paths["md"], header + "\n".join(lines) + "\n")
+    atomic_write_json(paths["json"], {"rows": rows, "evaluations": [
+        {k: r[k] for k in ("gait", "arm", "seed", "simulator", "dir", "mlflow_run_id")} for r in results]})
+    return paths

@@ -1,0 +1,61 @@
+"""The paper, end to end: ``quadgen run paper --profile smoke|cpu|paper``.
+
+data prep -> generator (ours) and RSMT retrained, over the Table I seeds ->
+Table I -> the generator's in-between clips -> AMP policies (gaits x arms x
+seeds, fanned out) -> evaluation in MuJoCo and PyBullet -> the report.
+
+Every stage is cached on config + code + data (``tasks.stage``): a second run
+of the same config only re-checks, a changed stage reruns only what depends
+on it. Training stages checkpoint as they go and resume after a kill; an
+interrupted run's MLflow runs end FAILED (SIGTERM, Ctrl-C) or are closed as
+KILLED by the next flow (SIGKILL). One MLflow parent run holds a nested run
+per stage.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from prefect import flow
+
+from flows.evaluate import evaluate_flow
+from flows.table1 import table1_flow
+from flows.data_prep import data_prep_flow
+from flows.train_amp import check_gaits, train_amp_flow
+from quadgen.config import QuadgenConfig, load_config
+from tasks import tracking
+from tasks.report import build_report_task
+
+
+@flow(name="paper", log_prints=True, validate_parameters=False)
+def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
+    cfg = cfg or load_config("smoke")
+    with tracking.parent_run(cfg, "paper", parent_run_id) as run_id:
+        started = time.time()
+        stamps: dict[str, float] = {}
+
+        def mark(stage: str) -> None:
+            stamps[f"seconds.{stage}"] = round(time.time() - started - sum(stamps.values()), 2)
+            print(f"[paper] {stage} done after {time.time() - started:.0f} s", flush=True)
+
+        data = data_prep_flow(cfg, parent_run_id=run_id)
+        check_gaits(cfg, data["dataset_dir"])  # fail before hours of training, not after
+        mark("data_prep")
+        table1 = table1_flow(cfg, parent_run_id=run_id)
+        mark("table1")
+        amp = train_amp_flow(cfg, parent_run_id=run_id, generator_dir=table1["generator_dir"],
+                             dataset_dir=table1["dataset_dir"])
+        mark("amp")
+        evaluation = evaluate_flow(cfg, parent_run_id=run_id, amp=amp)
+        mark("evaluate")
+        report = build_report_task(cfg, table1, evaluation, run_id)
+        mark("report")
+        seconds = round(time.time() - started, 2)
+        tracking.log_metrics(run_id, stamps | {"paper_flow_seconds": seconds})
+        return {"report": report, "table1": table1["table"], "comparison": evaluation["comparison"],
+                "policies": amp["policies"], "mlflow_parent_run_id": run_id, "seconds": seconds}
+
+
+if __name__ == "__main__":
+    print(paper_flow())

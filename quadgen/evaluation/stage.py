@@ -1,0 +1,94 @@
+"""Evaluate one trained AMP policy in one simulator: the library function behind ``quadgen evaluate policy``.
+
+Writes ``metrics.json`` (flat metrics, the policy's gait / arm / seed, the
+simulator) and ``rollout.npz`` (:class:`~quadgen.evaluation.rollout.Rollout`)
+into an output directory. The commands sweep the ranges the policy was
+trained on; the gait-fidelity reference is the footfall pattern of the gait's
+*test* clips.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from quadgen.config import QuadgenConfig, build_component
+from quadgen.utils.io import atomic_write_json
+
+
+def sweep_config(cfg: QuadgenConfig):
+    from quadgen.evaluation.sweep import SweepConfig
+
+    return build_component(SweepConfig, cfg.policy_eval.sweep, "policy_eval.sweep")
+
+
+def evaluation_env(cfg: QuadgenConfig, trained_env):
+    """The policy's training environment with the ``policy_eval.env`` overrides applied."""
+    import dataclasses
+    import json
+
+    from quadgen.config import _deep_merge
+    from quadgen.sim.config import EnvConfig
+
+    values = _deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env)
+    return build_component(EnvConfig, values, "policy_eval.env")
+
+
+def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str, dataset, out_dir: str | Path
+                            ) -> dict[str, Any]:
+    from quadgen.evaluation.policy import evaluate_policy
+    from quadgen.evaluation.sweep import CommandRanges
+    from quadgen.metrics.locomotion import reference_gait_pattern
+    from quadgen.rl.policy_stage import load_trained_policy
+
+    policy, doc, trained_env = load_trained_policy(policy_dir)
+    env_cfg = evaluation_env(cfg, trained_env)
+    ranges = CommandRanges(**{k: tuple(v) for k, v in doc["command_ranges"].items()})
+    test_clips = dataset.clips(doc["gait"], "test") or dataset.clips(doc["gait"], "train")
+    reference = reference_gait_pattern(test_clips)
+    metrics, rollout = evaluate_policy(policy, doc["gait"], sim, env_cfg, sweep_config(cfg),
+                                       reference_pattern=reference, command_ranges=ranges)
+    rollout.meta.update({"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "robot": doc["robot"],
+                         "policy_dir": str(policy_dir)})
+    out = Path(out_dir)
+    rollout.save(out / "rollout.npz")
+    result = {"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "simulator": sim,
+              "policy_dir": str(policy_dir), "metrics": metrics,
+              "reference_pattern": {"duty": [float(x) for x in reference.duty],
+                                    "phase": [float(x) for x in reference.phase]}}
+    atomic_write_json(out / "metrics.json", result)
+    return result
+
+
+#: Metrics of the AMP comparison table, with the direction that is better.
+COMPARISON_METRICS = {
+    "track_rmse_vx": False, "track_rmse_vy": False, "track_rmse_yaw_rate": False, "survival_time_s": True,
+    "fall_rate": False, "footfall_similarity": True, "torque_mean_abs": False, "power_mean_W": False,
+    "joint_limit_violation_rate": False, "torque_limit_violation_rate": False,
+}
+
+
+def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Long rows (gait, simulator, metric, mocap, generated, stds) of the mocap vs generated comparison,
+    averaged over seeds."""
+    import math
+    import statistics
+
+    groups: dict[tuple[str, str, str, str], list[float]] = {}
+    for r in results:
+        for m in COMPARISON_METRICS:
+            v = r["metrics"].get(m)
+            if v is not None and math.isfinite(float(v)):
+                groups.setdefault((r["gait"], r["simulator"], m, r["arm"]), []).append(float(v))
+    rows = []
+    keys = sorted({(g, s, m) for g, s, m, _ in groups}, key=lambda k: (k[0], k[1], list(COMPARISON_METRICS).index(k[2])))
+    for gait, sim, metric in keys:
+        row: dict[str, Any] = {"gait": gait, "simulator": sim, "metric": metric,
+                               "higher_is_better": COMPARISON_METRICS[metric]}
+        for arm in ("mocap", "generated"):
+            vals = groups.get((gait, sim, metric, arm), [])
+            row[arm] = statistics.fmean(vals) if vals else None
+            row[f"{arm}_std"] = statistics.pstdev(vals) if len(vals) > 1 else None
+            row[f"{arm}_seeds"] = len(vals)
+        rows.append(row)
+    return rows

@@ -1,0 +1,99 @@
+"""Prefect tasks of the AMP flow: one tracked, resumable, cached training per (gait, arm, seed).
+
+A policy trains in ``<run_root>/<profile>/amp/<key>.partial/`` (checkpoints
+every ``amp.save_interval`` iterations), so a killed run resumes from its
+last checkpoint with the iteration count continued; only a finished policy
+becomes ``<key>/``. Its MLflow run gets every training scalar as it happens
+(rsl-rl's scalars through :class:`quadgen.rl.mlflow_writer.MlflowLogWriter`),
+the policy document, the learning curves, and the exported TorchScript and
+ONNX policies, registered as ``<prefix>-policy-<gait>-<arm>-<profile>``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from prefect import task
+
+from quadgen.config import QuadgenConfig
+from quadgen.rl.policy_stage import PolicyJob
+from tasks import stage, tracking
+
+AMP_CODE = ("rl", "sim", "robots", "data", "utils")
+
+
+def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_dir: str | None) -> str:
+    manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
+    inputs = {"dataset": manifest["content_hash"], "job": json.dumps([job.gait, job.arm, job.seed])}
+    if job.arm == "generated" and generated_dir:
+        inputs["generated"] = Path(generated_dir).parent.name  # the generated stage's own content key
+    amp = cfg.amp.model_dump(mode="json")
+    for fanout in ("gaits", "arms", "seeds", "max_workers", "generated_per_gait", "generated_frames"):
+        amp.pop(fanout)  # which other policies run, and how many at once, does not change this one
+    inputs["amp"] = json.dumps(amp, sort_keys=True)
+    return stage.stage_key(cfg, ("profile",), inputs, stage.code_fingerprint(*AMP_CODE))
+
+
+@task(name="train_policy", cache_key_fn=stage.prefect_cache_key("amp"), persist_result=True,
+      retries=1, retry_condition_fn=stage.retry_transient, task_run_name="train_policy-{job.gait}-{job.arm}-s{job.seed}")
+def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir: str, generated_dir: str | None,
+                      parent_run_id: str) -> str:
+    from quadgen.data.pipeline import load_dataset
+    from quadgen.rl.mlflow_writer import MlflowLogWriter
+    from quadgen.rl.policy_stage import train_policy
+
+    def build(work: Path) -> dict[str, Any]:
+        dataset = load_dataset(dataset_dir)
+        with tracking.stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id) as run_id:
+            tracking.log_params({"gait": job.gait, "arm": job.arm, "seed": job.seed, "dataset_dir": dataset_dir,
+                                 "generated_dir": generated_dir or "",
+                                 "output_dir": str(stage.stage_dir(cfg, "amp", key))}
+                                | tracking.flatten({"amp": cfg.amp.model_dump(mode="json")}), run_id)
+            writer = MlflowLogWriter(run_id=run_id, tracking_uri=cfg.tracking_uri(), prefix="rl")
+            doc = train_policy(job, dataset, cfg.amp, work, generated_dir=generated_dir, writer=writer)
+            writer.stop()
+            tracking.log_metrics(run_id, {"iterations_done": doc["iterations_done"],
+                                          "expert.clips": doc["expert"]["clips"],
+                                          "expert.generated_clips": doc["expert"]["generated_clips"],
+                                          "expert.seconds": doc["expert"]["seconds"]})
+            log_policy(cfg, run_id, job, work)
+        return {"mlflow_run_id": run_id, "iterations_done": doc["iterations_done"]}
+
+    out, _, _ = stage.run_resumable_stage(cfg, "amp", key, build, keep=None)
+    return str(out)
+
+
+def log_policy(cfg: QuadgenConfig, run_id: str, job: PolicyJob, work: Path) -> None:
+    """The policy document, curves and exported files as artifacts; the TorchScript actor as a registered model."""
+    import mlflow
+    import numpy as np
+    import torch
+
+    from quadgen.rl.export import load_policy
+    from quadgen.sim.observations import POLICY_OBS_DIM
+
+    tracking.log_artifact(run_id, work / "policy.json", "policy")
+    if (work / "history.json").exists():
+        tracking.log_artifact(run_id, work / "history.json", "policy")
+    tracking.log_artifact(run_id, work / "export", "policy/export")
+    if not cfg.tracking.register_models:
+        return
+    policy = load_policy(work / "export" / "policy.pt")
+    example = np.zeros((1, POLICY_OBS_DIM), dtype=np.float32)
+
+    class PolicyModel(mlflow.pyfunc.PythonModel):
+        def load_context(self, context):
+            self.policy = load_policy(context.artifacts["torchscript"])
+
+        def predict(self, context, model_input, params=None):
+            obs = torch.as_tensor(np.asarray(model_input, dtype=np.float32))
+            return self.policy(obs).numpy()
+
+    signature = mlflow.models.infer_signature(example, policy(torch.as_tensor(example)).numpy())
+    with mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
+        mlflow.pyfunc.log_model(
+            name="policy", python_model=PolicyModel(), artifacts={"torchscript": str(work / "export" / "policy.pt")},
+            signature=signature, input_example=example, pip_requirements=["torch==2.13.0", "numpy==2.4.6"],
+            registered_model_name=f"{cfg.tracking.experiment_prefix}-policy-{job.gait}-{job.arm}-{cfg.profile}")

@@ -1,0 +1,61 @@
+"""Prefect task: the report of a profile, from Table I and the evaluation flow's outputs.
+
+Writes ``<reports_dir>/<profile>/report.{md,html,json}`` with the figures and
+tables (atomically: a failed build leaves the previous report), and logs the
+report, its tables and its provenance to MLflow.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from prefect import task
+
+from quadgen.config import QuadgenConfig
+from tasks import tracking
+
+
+@task(name="build_report", retries=1)
+def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluation: dict[str, Any],
+                      parent_run_id: str) -> dict[str, Any]:
+    from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_inputs
+    from quadgen.reports.report import build_report
+
+    amp = evaluation["amp"]
+    manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
+    with tracking.stage_run(cfg, "report", "build_report", parent_run_id) as run_id:
+        figure_dir = cfg.stage_dir("report") / "figures"
+        figures = make_figures(evaluation["results"], figure_dir, amp.get("generated_dir"), amp["policies"],
+                               filmstrip_gaits=cfg.report.filmstrip_gaits, filmstrip_method=cfg.report.filmstrip_method,
+                               robot=cfg.data.robot)
+        provenance = {
+            "git_commit": tracking.git_commit(), "config_hash": cfg.section_hash(), "profile": cfg.profile,
+            "data_manifest_hash": manifest["content_hash"],
+            "mlflow_parent_run": parent_run_id, "mlflow_report_run": run_id,
+            "mlflow_amp_comparison_run": evaluation["comparison_run_id"],
+            "mlflow_table1_run": (table1 or {}).get("mlflow_run_id"),
+            "mlflow_evaluation_runs": {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]
+                                       for r in evaluation["results"]},
+            "policies": amp["policies"],
+        }
+        notes = list(STANDING_NOTES)
+        if cfg.profile == "smoke":
+            notes.insert(0, "Smoke profile: every stage runs end to end on tiny budgets; the numbers show that the "
+                            "pipeline works, not what the method achieves.")
+        inputs = report_inputs(cfg.profile, (table1 or {}).get("table_data"), evaluation["comparison_rows"],
+                               figures, manifest, provenance, notes)
+        extra = {}
+        for name in ("table1.md", "table1.tex"):
+            src = Path((table1 or {}).get("table", {}).get(name.split(".")[1], ""))
+            if src.is_file():
+                extra[name] = src
+        result = build_report(inputs, cfg.reports_dir(), extra_files=extra)
+        tracking.log_artifact(run_id, result.out_dir, "report")
+        for name, rows in result.tables.items():
+            tracking.log_table(run_id, rows, f"tables/{name}.json")
+        tracking.log_dict(run_id, provenance, "report/provenance.json")
+        tracking.log_metrics(run_id, {"figures": len(result.figures), "tables": len(result.tables)})
+    return {"markdown": str(result.markdown), "html": str(result.html), "json": str(result.json),
+            "figures": result.figures, "tables": list(result.tables), "mlflow_run_id": run_id}

@@ -1,0 +1,212 @@
+"""Ops config models, and the local Prefect + MLflow servers started, reported and stopped for real."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import urllib.request
+from pathlib import Path
+
+import pytest
+from pydantic import TypeAdapter, ValidationError
+
+from quadgen.config import load_config
+from quadgen.ops.config import ClusterConfig, ScheduleConfig, Schedules, ServicesConfig
+from quadgen.ops.services import (
+    ServiceError,
+    _group_members,
+    format_status,
+    service_specs,
+    services_down,
+    services_status,
+    services_up,
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cfg(tmp_path: Path, *extra: str):
+    return load_config("smoke", overrides=[f"paths.run_root={tmp_path / 'runs'}", *extra])
+
+
+# ------------------------------------------------------------------ config
+def test_services_config_defaults_and_errors(tmp_path):
+    svc = ServicesConfig()
+    assert (svc.host, svc.prefect_port, svc.mlflow_port) == ("127.0.0.1", 4200, 5000)
+    assert svc.resolve_state_dir(tmp_path) == tmp_path / "services"
+    assert ServicesConfig(state_dir=str(tmp_path / "s")).resolve_state_dir(Path("/x")) == tmp_path / "s"
+    with pytest.raises(ValidationError, match="extra_forbidden|Extra inputs"):
+        ServicesConfig.model_validate({"prefect_prot": 1})
+    with pytest.raises(ValidationError, match="prefect_port"):
+        ServicesConfig.model_validate({"prefect_port": "not a port"})
+    with pytest.raises(ValidationError, match="less than or equal to 65535"):
+        ServicesConfig(mlflow_port=70000)
+    with pytest.raises(ValidationError, match="must differ"):
+        ServicesConfig(prefect_port=5000)
+    with pytest.raises(ValidationError, match="frozen"):
+        svc.host = "0.0.0.0"
+
+
+def test_schedule_config_validation():
+    ok = ScheduleConfig.model_validate({"name": "nightly", "flow": "paper", "profile": "paper", "cron": "0 3 * * *",
+                                        "overrides": ["seed=1"]})
+    assert ok.enabled and ok.interval_seconds is None
+    bad = [
+        ({"name": "x", "flow": "paper"}, "exactly one of cron or interval_seconds"),
+        ({"name": "x", "flow": "paper", "cron": "0 3 * * *", "interval_seconds": 5}, "exactly one"),
+        ({"name": "x", "flow": "train", "interval_seconds": 5}, "flow"),
+        ({"name": "x", "flow": "paper", "interval_seconds": 0}, "greater than 0"),
+        ({"name": "x", "flow": "paper", "interval_seconds": "often"}, "interval_seconds"),
+        ({"name": "x", "flow": "paper", "cron": "0 3 * *"}, "5 fields"),
+        ({"name": "x", "flow": "paper", "cron": "0 3 * * *", "overrides": ["seed"]}, "KEY=VALUE"),
+        ({"name": "a/b", "flow": "paper", "cron": "0 3 * * *"}, "no '/'"),
+        ({"name": "x", "flow": "paper", "cron": "0 3 * * *", "when": "now"}, "extra"),
+        ({"name": "x", "flow": "paper", "cron": "0 3 * * *", "profile": "huge"}, "profile"),
+    ]
+    for values, message in bad:
+        with pytest.raises(ValidationError, match=message):
+            ScheduleConfig.model_validate(values)
+    schedules = TypeAdapter(Schedules)
+    assert len(schedules.validate_python([{"name": "a", "flow": "rsmt", "interval_seconds": 60},
+                                          {"name": "b", "flow": "rsmt", "interval_seconds": 60}])) == 2
+    with pytest.raises(ValidationError, match="'a' is used twice"):
+        schedules.validate_python([{"name": "a", "flow": "rsmt", "interval_seconds": 60}] * 2)
+
+
+def test_cluster_config_validation():
+    assert ClusterConfig() == ClusterConfig(kind="local", address="", n_workers=2, threads_per_worker=1)
+    assert ClusterConfig(kind="ray", address="ray://head:10001").address == "ray://head:10001"
+    with pytest.raises(ValidationError, match="kind is 'local'"):
+        ClusterConfig(address="tcp://head:8786")
+    with pytest.raises(ValidationError, match="kind"):
+        ClusterConfig.model_validate({"kind": "slurm"})
+    with pytest.raises(ValidationError, match="n_workers"):
+        ClusterConfig.model_validate({"n_workers": 0})
+    with pytest.raises(ValidationError, match="n_workers"):
+        ClusterConfig.model_validate({"n_workers": "two"})
+    with pytest.raises(ValidationError, match="extra"):
+        ClusterConfig.model_validate({"workers": 2})
+
+
+# -------------------------------------------------------- without servers
+def test_port_taken_by_another_program_is_a_clear_error(tmp_path):
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        port = other.getsockname()[1]
+        svc = ServicesConfig(prefect_port=port, mlflow_port=_free_port())
+        cfg = _cfg(tmp_path)
+        (status,) = services_status(cfg, svc, names=["prefect"])
+        assert status.state == "stopped" and f"port {port} is in use" in status.detail
+        with pytest.raises(ServiceError, match=f"prefect: port {port} on 127.0.0.1 is in use.*services.prefect_port"):
+            services_up(cfg, svc, names=["prefect"])
+    assert not (svc.resolve_state_dir(cfg.run_root()) / "prefect.json").exists()
+
+
+def test_stale_pid_files_are_reported_and_never_signalled(tmp_path):
+    cfg = _cfg(tmp_path)
+    svc = ServicesConfig(prefect_port=_free_port(), mlflow_port=_free_port())
+    state = svc.resolve_state_dir(cfg.run_root())
+    state.mkdir(parents=True)
+    bystander = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        spec = service_specs(cfg, svc)["prefect"]
+        # A PID file naming a live process that is not the server (its PID was reused).
+        (state / "prefect.json").write_text(json.dumps({"pid": bystander.pid, "argv": spec.argv, "start_ticks": 1}))
+        # A PID file naming a process that has exited.
+        dead = subprocess.Popen([sys.executable, "-c", "pass"])
+        dead.wait()
+        (state / "mlflow.json").write_text(json.dumps({"pid": dead.pid, "argv": ["mlflow"], "start_ticks": 1}))
+        statuses = {s.name: s for s in services_status(cfg, svc)}
+        assert statuses["prefect"].state == "stale" and "another program" in statuses["prefect"].detail
+        assert statuses["mlflow"].state == "stale" and "exited" in statuses["mlflow"].detail
+        down = services_down(cfg, svc)
+        assert all("nothing was signalled" in s.detail for s in down)
+        assert bystander.poll() is None  # left alone
+        assert not (state / "prefect.json").exists() and not (state / "mlflow.json").exists()
+        assert [s.state for s in services_status(cfg, svc)] == ["stopped", "stopped"]
+    finally:
+        bystander.kill()
+        bystander.wait()
+
+
+def test_external_tracking_server_is_not_started(tmp_path):
+    url = f"http://127.0.0.1:{_free_port()}"
+    cfg = _cfg(tmp_path, f"tracking.tracking_uri={url}")
+    svc = ServicesConfig(prefect_port=_free_port(), mlflow_port=_free_port())
+    spec = service_specs(cfg, svc)["mlflow"]
+    assert spec.external and spec.argv == []
+    (status,) = services_status(cfg, svc, names=["mlflow"])
+    assert status.state == "unreachable"
+    with pytest.raises(ServiceError, match=f"tracking server {url} does not answer"):
+        services_up(cfg, svc, names=["mlflow"])
+    with pytest.raises(ServiceError, match="unknown service"):
+        services_status(cfg, svc, names=["redis"])
+
+
+# ----------------------------------------------------------- real servers
+def test_up_status_down_real_servers(tmp_path):
+    from mlflow.tracking import MlflowClient
+
+    from tasks import tracking
+
+    cfg = _cfg(tmp_path)
+    svc = ServicesConfig(prefect_port=_free_port(), mlflow_port=_free_port(), startup_timeout_s=150)
+    state = svc.resolve_state_dir(cfg.run_root())
+    # A run logged straight to the SQLite store before the server exists.
+    tracking.experiment_id(cfg, "generator")
+
+    first = {s.name: s for s in services_up(cfg, svc)}
+    try:
+        assert [first[n].state for n in ("prefect", "mlflow")] == ["running", "running"]
+        assert all(first[n].startup_s is not None for n in first)
+        with urllib.request.urlopen(f"{first['prefect'].url}/api/health", timeout=5) as r:
+            assert r.status == 200
+        with urllib.request.urlopen(f"{first['mlflow'].url}/health", timeout=5) as r:
+            assert r.status == 200
+        # The Prefect server keeps its state under the state dir, not in ~/.prefect.
+        environ = Path(f"/proc/{first['prefect'].pid}/environ").read_bytes().split(b"\0")
+        assert f"PREFECT_HOME={state / 'prefect-home'}".encode() in environ
+        assert b"PREFECT_SERVER_ANALYTICS_ENABLED=false" in environ
+        assert (state / "prefect-home" / "prefect.db").exists()
+        # The MLflow server shows the store the flows write to.
+        names = [e.name for e in MlflowClient(tracking_uri=first["mlflow"].url).search_experiments()]
+        assert "quadgen-generator" in names
+
+        again = {s.name: s for s in services_up(cfg, svc)}  # idempotent: no second copy
+        assert {n: s.pid for n, s in again.items()} == {n: s.pid for n, s in first.items()}
+        assert all(s.startup_s is None for s in again.values())
+        text = format_status(services_status(cfg, svc))
+        assert f"prefect   running      {svc.prefect_url()}  pid {first['prefect'].pid}" in text
+        assert f"mlflow    running      {svc.mlflow_url()}  pid {first['mlflow'].pid}" in text
+        # MLflow runs its web workers as children in the same process group.
+        assert len(_group_members(first["mlflow"].pid)) >= 2
+    finally:
+        down = services_down(cfg, svc)
+    assert [s.state for s in down] == ["stopped", "stopped"]
+    for s in first.values():
+        assert _group_members(s.pid) == []  # the whole process group is gone
+    assert [s.state for s in services_status(cfg, svc)] == ["stopped", "stopped"]
+    assert not list(state.glob("*.json"))
+    # Each server's output went to its log in the state dir.
+    assert f"Check out the dashboard at {svc.prefect_url()}" in (state / "prefect.log").read_text()
+    assert f"--port {svc.mlflow_port}" in (state / "mlflow.log").read_text()
+    print(f"startup: prefect {first['prefect'].startup_s} s, mlflow {first['mlflow'].startup_s} s")
+
+
+def test_services_command_status_and_errors(tmp_path, capsys):
+    from quadgen.ops.cli import main
+
+    run_root = f"paths.run_root={tmp_path}"
+    assert main(["services", "status", "--set", run_root, "--json"]) == 1  # nothing running
+    statuses = json.loads(capsys.readouterr().out)
+    assert [(s["name"], s["state"]) for s in statuses] == [("prefect", "stopped"), ("mlflow", "stopped")]
+    assert main(["services", "status", "redis", "--set", run_root]) == 2
+    assert "unknown service redis" in capsys.readouterr().err
+    assert main(["services", "down", "--set", run_root]) == 0
