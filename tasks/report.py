@@ -14,10 +14,10 @@ from typing import Any
 from prefect import task
 
 from quadgen.config import QuadgenConfig
-from tasks import tracking
+from tasks import stage, tracking
 
 
-@task(name="build_report", retries=1)
+@task(name="build_report", retries=1, retry_condition_fn=stage.retry_transient)
 def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluation: dict[str, Any],
                       parent_run_id: str) -> dict[str, Any]:
     from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_inputs
@@ -47,7 +47,7 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
         inputs = report_inputs(cfg.profile, (table1 or {}).get("table_data"), evaluation["comparison_rows"],
                                figures, manifest, provenance, notes)
         extra = {}
-        for name in ("table1.md", "table1.tex"):
+        for name in ("table1.md", "table1.csv", "table1.tex"):
             src = Path((table1 or {}).get("table", {}).get(name.split(".")[1], ""))
             if src.is_file():
                 extra[name] = src

@@ -52,12 +52,22 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
                          "policy_dir": str(policy_dir)})
     out = Path(out_dir)
     rollout.save(out / "rollout.npz")
+    import math
+
+    # JSON has no NaN: a metric without data (no settled step, a foot that never lands) is null
+    metrics = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
     result = {"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "simulator": sim,
               "policy_dir": str(policy_dir), "metrics": metrics,
-              "reference_pattern": {"duty": [float(x) for x in reference.duty],
-                                    "phase": [float(x) for x in reference.phase]}}
+              "reference_pattern": {"duty": [_finite(x) for x in reference.duty],
+                                    "phase": [_finite(x) for x in reference.phase]}}
     atomic_write_json(out / "metrics.json", result)
     return result
+
+
+def _finite(x) -> float | None:
+    import math
+
+    return float(x) if math.isfinite(float(x)) else None
 
 
 #: Metrics of the AMP comparison table, with the direction that is better.
@@ -78,7 +88,7 @@ def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for r in results:
         for m in COMPARISON_METRICS:
             v = r["metrics"].get(m)
-            if v is not None and math.isfinite(float(v)):
+            if v is not None:
                 groups.setdefault((r["gait"], r["simulator"], m, r["arm"]), []).append(float(v))
     rows = []
     keys = sorted({(g, s, m) for g, s, m, _ in groups}, key=lambda k: (k[0], k[1], list(COMPARISON_METRICS).index(k[2])))
