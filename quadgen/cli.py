@@ -121,6 +121,9 @@ def _raise_on_sigterm() -> None:
     import threading
 
     def handler(signum, frame):
+        from quadgen.utils.interrupt import request_stop
+
+        request_stop(f"signal {signum}")  # worker threads stop at their next step
         raise SystemExit(128 + signum)
 
     if threading.current_thread() is threading.main_thread():

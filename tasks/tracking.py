@@ -138,12 +138,25 @@ def flow_run(cfg: QuadgenConfig, flow: str, run_name: str | None = None) -> Iter
 
 @contextlib.contextmanager
 def parent_run(cfg: QuadgenConfig, flow: str, parent_run_id: str | None) -> Iterator[str]:
-    """The run id to nest a flow's stages under: the caller's, or a new parent run of this flow."""
-    if parent_run_id:
-        yield parent_run_id
-        return
-    with flow_run(cfg, flow) as run:
-        yield run.info.run_id
+    """The run id to nest a flow's stages under: the caller's, or a new parent run of this flow.
+
+    A signal that ends the flow (SIGTERM reaches the main thread as Prefect's
+    TerminationSignal or our SystemExit, Ctrl-C as KeyboardInterrupt) also asks
+    the tasks still running in worker threads to stop (:mod:`quadgen.utils.interrupt`).
+    """
+    try:
+        if parent_run_id:
+            yield parent_run_id
+            return
+        with flow_run(cfg, flow) as run:
+            yield run.info.run_id
+    except Exception:
+        raise
+    except BaseException as exc:
+        from quadgen.utils.interrupt import request_stop
+
+        request_stop(f"{flow} flow interrupted ({type(exc).__name__})")
+        raise
 
 
 @contextlib.contextmanager

@@ -97,6 +97,9 @@ class ProgressLogger(Logger):
         with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
             super().log(it, start_it, total_it, collect_time, learn_time, loss_dict, learning_rate, action_std,
                         rnd_weight, print_minimal, width, pad)
+        from quadgen.utils.interrupt import check
+
+        check()  # a stop request ends training here; the last checkpoint stays for the resume
         self.iterations_done = it + 1
         self._session_time += collect_time + learn_time
         self._session_iterations += 1

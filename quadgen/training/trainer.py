@@ -172,6 +172,8 @@ class Trainer:
     def fit(self) -> list[dict[str, float]]:
         from tqdm import tqdm
 
+        from quadgen.utils.interrupt import check as check_stop
+
         self.resume()
         self.model.train()
         bar = tqdm(total=self.cfg.steps, initial=self.step, desc=self.name, disable=not self.progress,
@@ -179,6 +181,7 @@ class Trainer:
         started, first_step = time.perf_counter(), self.step
         try:
             while self.step < self.cfg.steps:
+                check_stop()
                 gen = torch.Generator().manual_seed(self.cfg.seed * 1_000_003 + self.step)
                 batch = self.batch_fn(gen, self.step)
                 loss, terms = self.loss_fn(batch)

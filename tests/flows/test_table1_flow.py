@@ -10,19 +10,13 @@ from mlflow.tracking import MlflowClient
 
 from quadgen.config import load_config
 
-TAKES = "[run02, walk00, walk03, trot, pace]"
-FAST = ["generator.pae_train.steps=40", "generator.cmoe_train.steps=50", "generator.sampler_train.steps=50",
-        "generator.phase_predictor_train.steps=20", "generator.progress=false", "rsmt.progress=false",
-        "evaluation.inbetween.lengths=[10, 20]"]
-
 
 @pytest.fixture(scope="module")
-def table1(tmp_path_factory, mocap_dir, prefect_server):
+def table1(paper_run):
+    """Table I of the smoke paper flow's run root: every training is cached, the table is rebuilt."""
     from flows.table1 import table1_flow
 
-    root = tmp_path_factory.mktemp("t1")
-    cfg = load_config("smoke", overrides=[f"paths.run_root={root / 'runs'}", f"paths.reports_dir={root / 'reports'}",
-                                          f"paths.data_dir={mocap_dir}", f"data.takes={TAKES}", *FAST])
+    cfg = paper_run[0]
     return cfg, table1_flow(cfg)
 
 

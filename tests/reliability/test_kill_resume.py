@@ -85,7 +85,8 @@ def test_sigkill_then_rerun_resumes_from_the_checkpoint(tmp_path, mocap_dir):
     assert len(finished) == 1
     client = MlflowClient(f"sqlite:///{root / 'mlflow.db'}")
     steps = [m.step for m in client.get_metric_history(finished[0].info.run_id, "rl/Loss/surrogate")]
-    assert min(steps) == resumed_it and max(steps) == ITERATIONS - 1  # the count continues, nothing redone
+    # model_<k>.pt holds iterations 0..k; the resumed run continues with k + 1, nothing is redone
+    assert min(steps) == resumed_it + 1 and max(steps) == ITERATIONS - 1
 
 
 @pytest.mark.slow

@@ -1,0 +1,109 @@
+"""The paper flow end to end on the smoke profile (short budgets): every stage, one report, all in MLflow."""
+
+import json
+import math
+from pathlib import Path
+
+import mlflow
+import pytest
+from mlflow.tracking import MlflowClient
+
+
+GAITS = ("gallop", "tripod", "trotting", "pacing")
+
+
+def test_all_eight_policies_trained_and_exported(paper_run):
+    _, first, _, _ = paper_run
+    assert set(first["policies"]) == {f"{g}-{a}-s0" for g in GAITS for a in ("mocap", "generated")}
+    for name, d in first["policies"].items():
+        doc = json.loads((Path(d) / "policy.json").read_text())
+        assert doc["iterations_done"] == 2, name
+        assert (Path(d) / doc["export"]["torchscript"]).stat().st_size > 0
+        assert (Path(d) / doc["export"]["onnx"]).stat().st_size > 0
+        if doc["arm"] == "generated":
+            assert doc["expert"]["generated_clips"] > 0, name
+        else:
+            assert doc["expert"]["generated_clips"] == 0, name
+
+
+def test_report_names_only_files_that_exist(paper_run):
+    cfg, first, _, _ = paper_run
+    report = first["report"]
+    md = Path(report["markdown"])
+    assert md == cfg.reports_dir() / "report.md" and Path(report["html"]).exists()
+    text = md.read_text()
+    assert set(report["tables"]) == {"table1", "amp_comparison", "manifest", "provenance"}
+    for rel in report["figures"]:
+        assert (md.parent / rel).stat().st_size > 1000, rel
+        assert f"({rel})" in text, rel
+    for kind in ("tracking_trotting_mujoco", "tracking_trotting_pybullet", "gait_phase_mujoco",
+                 "gait_phase_pybullet", "calf_gallop_mujoco", "calf_tripod_mujoco", "filmstrip_generated_trotting",
+                 "filmstrip_policy_trotting", "learning_trotting-generated-s0"):
+        assert f"figures/{kind}.png" in report["figures"], kind
+    assert (md.parent / "table1.tex").exists()
+
+
+def test_report_numbers_equal_mlflow(paper_run):
+    cfg, first, _, _ = paper_run
+    doc = json.loads(Path(first["report"]["json"]).read_text())
+    client = MlflowClient(cfg.tracking_uri())
+    prov = {r["key"]: r["value"] for r in doc["tables"]["provenance"]["rows"]}
+    comparison = client.get_run(prov["mlflow_amp_comparison_run"]).data.metrics
+    rows = doc["tables"]["amp_comparison"]["rows"]
+    assert {(r["gait"], r["simulator"]) for r in rows} == {(g, s) for g in GAITS for s in ("mujoco", "pybullet")}
+    checked = 0
+    for r in rows:
+        for arm in ("mocap", "generated"):
+            if r[arm] is not None:
+                key = f"{r['gait']}.{r['simulator']}.{r['metric']}.{arm}"
+                assert math.isclose(r[arm], comparison[key], rel_tol=1e-9), key
+                checked += 1
+    assert checked >= 8 * 2 * 5
+    # the comparison is the mean of the evaluation runs it names
+    runs = json.loads(Path(client.download_artifacts(prov["mlflow_amp_comparison_run"],
+                                                      "amp_comparison/evaluation_runs.json")).read_text())
+    assert len(runs) == 16
+    trot = client.get_run(runs["trotting-generated-s0-pybullet"]).data.metrics
+    row = next(r for r in rows if (r["gait"], r["simulator"], r["metric"]) == ("trotting", "pybullet", "fall_rate"))
+    assert math.isclose(row["generated"], trot["fall_rate"], rel_tol=1e-9)
+    table1 = client.get_run(prov["mlflow_table1_run"]).data.metrics
+    for r in doc["tables"]["table1"]["rows"]:
+        if r["ours_mean"] is not None:
+            block = r["block"].replace(" ", "_")
+            assert math.isclose(r["ours_mean"], table1[f"{block}.ours.{r['gait']}"], rel_tol=1e-9)
+
+
+def test_mlflow_parent_nested_tags_registry(paper_run):
+    cfg, first, _, _ = paper_run
+    mlflow.set_tracking_uri(cfg.tracking_uri())
+    client = MlflowClient()
+    parent = client.get_run(first["mlflow_parent_run_id"])
+    assert parent.info.status == "FINISHED"
+    tags = parent.data.tags
+    assert tags["quadgen.profile"] == "smoke" and tags["quadgen.config_hash"] and tags["quadgen.git_commit"]
+    assert tags["prefect.flow_run_id"]
+    assert "seconds.amp" in parent.data.metrics and "paper_flow_seconds" in parent.data.metrics
+    exps = [e.experiment_id for e in client.search_experiments()]
+    everything = client.search_runs(exps, max_results=2000)
+    assert not [r.info.run_name for r in everything if r.info.status == "RUNNING"]
+    stages = [r for r in everything if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id]
+    names = {r.info.run_name for r in stages}
+    assert {"build_report", "train_policy-trotting-generated-s0", "generate_amp_clips"} <= names
+    train = next(r for r in stages if r.info.run_name == "train_policy-pacing-mocap-s0")
+    style = client.get_metric_history(train.info.run_id, "rl/Loss/amp_style_reward")
+    assert len(style) == 2 and all(math.isfinite(m.value) for m in style)
+    registered = {m.name for m in client.search_registered_models()}
+    assert {f"quadgen-policy-{g}-{a}-smoke" for g in GAITS for a in ("mocap", "generated")} <= registered
+    assert "quadgen-generator-smoke" in registered
+    model = mlflow.pyfunc.load_model(f"runs:/{train.info.run_id}/policy")
+    import numpy as np
+
+    assert model.predict(np.zeros((3, 48), dtype=np.float32)).shape == (3, 12)
+
+
+def test_second_run_is_served_from_cache(paper_run):
+    _, first, second, stamps = paper_run
+    assert second["policies"] == first["policies"]
+    for name, d in second["policies"].items():
+        assert (Path(d) / "_SUCCESS").stat().st_mtime_ns == stamps[name], name
+    assert second["seconds"] < first["seconds"]
