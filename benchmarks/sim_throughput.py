@@ -93,6 +93,30 @@ def ceiling_steps_per_s(num_envs: int, steps: int, decimation: int, threads: int
     return steps * num_envs / (time.perf_counter() - start)
 
 
+def rollout_ceiling_steps_per_s(num_envs: int, steps: int, decimation: int, threads: int) -> float:
+    """The same ceiling with ``mujoco.rollout`` (one MjData per thread, full-physics state vectors)."""
+    import mujoco.rollout
+
+    robot = get_robot("aliengo")
+    model = build_locomotion_model("aliengo", 0.005)
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.qpos0
+    data.qpos[2] = robot.ground_standing_height
+    data.qpos[7:] = robot.default_joint_pos.numpy()
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state0, spec)
+    initial = np.tile(state0, (num_envs, 1))
+    control = np.tile(robot.default_joint_pos.numpy(), (num_envs, steps * decimation, 1))
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    with mujoco.rollout.Rollout(nthread=threads) as runner:
+        runner.rollout(model, datas, initial, control[:, :10 * decimation])
+        start = time.perf_counter()
+        runner.rollout(model, datas, initial, control)
+        return steps * num_envs / (time.perf_counter() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=100, help="policy steps timed per size")
@@ -108,13 +132,16 @@ def main() -> None:
           f"decimation {decimation}, best of {args.repeats}")
     ratios = {}
     for n in args.envs:
-        env_rate = ceiling = 0.0
+        env_rate = batch = rollout = 0.0
         for _ in range(args.repeats):
             env_rate = max(env_rate, env_steps_per_s(n, args.steps, args.threads))
-            ceiling = max(ceiling, ceiling_steps_per_s(n, args.steps, decimation, args.threads))
+            batch = max(batch, ceiling_steps_per_s(n, args.steps, decimation, args.threads))
+            rollout = max(rollout, rollout_ceiling_steps_per_s(n, args.steps, decimation, args.threads))
+        ceiling = max(batch, rollout)  # the stricter of the two bare-stepping ceilings
         ratios[n] = env_rate / ceiling
-        print(f"envs {n:4d}: env loop {env_rate:9.0f} policy steps/s | ceiling {ceiling * decimation:9.0f} "
-              f"physics steps/s = {ceiling:8.0f} policy steps/s | env/ceiling {ratios[n]:.2f}", flush=True)
+        print(f"envs {n:4d}: env loop {env_rate:9.0f} policy steps/s | ceiling mujoco.rollout "
+              f"{rollout * decimation:9.0f} / mujoco.batch {batch * decimation:9.0f} physics steps/s "
+              f"(= {ceiling:8.0f} policy steps/s) | env/ceiling {ratios[n]:.2f}", flush=True)
     if 64 in ratios:
         print(f"ratio: {ratios[64]:.2f}")
 

@@ -106,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--sim", choices=("mujoco", "pybullet", "both"), default="both")
     ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
     ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
+    ep.add_argument("--command", dest="fixed_command", default=None, metavar="VX,VY,YAW",
+                    help="hold this one command instead of the sweep (m/s, m/s, rad/s), e.g. 0.5,0,0")
+    ep.add_argument("--seconds", type=float, default=None, help="episode length with --command (default: the sweep's)")
+    ep.add_argument("--episodes", type=int, default=None, help="robots with --command (default: the sweep's)")
     _add_config_args(ep)
 
     from quadgen.ops.cli import register as register_ops
@@ -405,12 +409,21 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
         policy_dirs = [resolve_output(cfg, args.which, "amp", POLICY_DOC)]
     dataset = load_dataset(resolve_output(cfg, args.dataset, "dataset", "manifest.json"))
     sims = ("mujoco", "pybullet") if args.sim == "both" else (args.sim,)
+    command = None
+    if args.fixed_command:
+        try:
+            command = tuple(float(x) for x in args.fixed_command.split(","))
+        except ValueError:
+            command = ()
+        if len(command) != 3:
+            raise UsageError(f"--command {args.fixed_command!r}: expected three numbers VX,VY,YAW, e.g. 0.5,0,0")
     rows = []
     for pdir in policy_dirs:
         for sim in sims:
             out = Path(args.out) / f"{pdir.name}-{sim}" if args.out else pdir / f"evaluation-{sim}"
-            r = evaluate_trained_policy(cfg, pdir, sim, dataset, out)
-            m = r["metrics"]
+            r = evaluate_trained_policy(cfg, pdir, sim, dataset, out, fixed_command=command, seconds=args.seconds,
+                                        episodes=args.episodes)
+            m = {k: (float("nan") if v is None else v) for k, v in r["metrics"].items()}
             rows.append(f"| {r['gait']} | {r['arm']} | {r['seed']} | {sim} | {m['track_rmse_vx']:.3f} | "
                         f"{m['track_rmse_yaw_rate']:.3f} | {m['survival_time_s']:.2f} | {m['fall_rate']:.2f} | "
                         f"{m.get('footfall_similarity', float('nan')):.3f} | {out} |")

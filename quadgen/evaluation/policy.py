@@ -118,7 +118,8 @@ def make_backend(sim: str, env_cfg):
     if sim == "pybullet":
         from quadgen.sim.pybullet_backend import PybulletBackend
 
-        return PybulletBackend(env_cfg.robot, env_cfg.num_envs, env_cfg.physics_dt)
+        return PybulletBackend(env_cfg.robot, env_cfg.num_envs, env_cfg.physics_dt,
+                               body_contact_parts=tuple(env_cfg.terminations.body_contact_parts))
     raise ValueError(f"evaluate_policy: unknown simulator {sim!r}; choose from {SIMULATORS}")
 
 

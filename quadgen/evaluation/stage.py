@@ -34,8 +34,11 @@ def evaluation_env(cfg: QuadgenConfig, trained_env):
     return build_component(EnvConfig, values, "policy_eval.env")
 
 
-def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str, dataset, out_dir: str | Path
-                            ) -> dict[str, Any]:
+def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str, dataset, out_dir: str | Path,
+                            fixed_command: tuple[float, float, float] | None = None, seconds: float | None = None,
+                            episodes: int | None = None) -> dict[str, Any]:
+    """The sweep of ``policy_eval.sweep``; or, with ``fixed_command`` (vx, vy, yaw rate), ``episodes``
+    robots (default the sweep's episodes per command) holding that command for ``seconds``."""
     from quadgen.evaluation.policy import evaluate_policy
     from quadgen.evaluation.sweep import CommandRanges
     from quadgen.metrics.locomotion import reference_gait_pattern
@@ -46,8 +49,16 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     ranges = CommandRanges(**{k: tuple(v) for k, v in doc["command_ranges"].items()})
     test_clips = dataset.clips(doc["gait"], "test") or dataset.clips(doc["gait"], "train")
     reference = reference_gait_pattern(test_clips)
-    metrics, rollout = evaluate_policy(policy, doc["gait"], sim, env_cfg, sweep_config(cfg),
-                                       reference_pattern=reference, command_ranges=ranges)
+    sweep = sweep_config(cfg)
+    if fixed_command is not None:
+        import dataclasses
+
+        sweep = dataclasses.replace(sweep, seconds=float(seconds or sweep.seconds))
+        n = int(episodes or sweep.episodes_per_command)
+        metrics, rollout = _fixed_command_run(policy, doc["gait"], sim, env_cfg, sweep, fixed_command, n, reference)
+    else:
+        metrics, rollout = evaluate_policy(policy, doc["gait"], sim, env_cfg, sweep,
+                                           reference_pattern=reference, command_ranges=ranges)
     rollout.meta.update({"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "robot": doc["robot"],
                          "policy_dir": str(policy_dir)})
     out = Path(out_dir)
@@ -64,6 +75,30 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     return result
 
 
+def _fixed_command_run(policy, gait, sim, env_cfg, sweep, command, n, reference):
+    import torch
+
+    from quadgen.evaluation.policy import evaluation_env_config, make_backend, rollout_policy
+    from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics
+    from quadgen.sim.env import LocomotionEnv
+
+    ecfg = evaluation_env_config(env_cfg, n, sweep.seconds)
+    env = LocomotionEnv(ecfg, backend=make_backend(sim, ecfg), seed=sweep.seed)
+    try:
+        commands = torch.tensor([list(command)] * n, dtype=torch.float32)
+        rollout = rollout_policy(env, policy, commands, sweep.seconds,
+                                 meta={"simulator": sim, "gait": gait, "seed": sweep.seed, "settle_s": sweep.settle_s})
+    finally:
+        env.close()
+    metrics = locomotion_metrics(rollout, reference, cfg=LocomotionMetricsConfig(settle_s=sweep.settle_s))
+    import numpy as np
+
+    alive = rollout.alive & (rollout.time[:, None] >= sweep.settle_s)
+    metrics["mean_vx"] = float(rollout.base_lin_vel_b[..., 0][alive].mean()) if alive.any() else float("nan")
+    metrics["num_episodes"] = float(n)
+    return metrics, rollout
+
+
 def _finite(x) -> float | None:
     import math
 
@@ -76,6 +111,11 @@ COMPARISON_METRICS = {
     "fall_rate": False, "footfall_similarity": True, "torque_mean_abs": False, "power_mean_W": False,
     "joint_limit_violation_rate": False, "torque_limit_violation_rate": False,
 }
+
+
+UNITS = {"track_rmse_vx": "m/s", "track_rmse_vy": "m/s", "track_rmse_yaw_rate": "rad/s", "survival_time_s": "s",
+         "fall_rate": "fraction", "footfall_similarity": "0-1", "torque_mean_abs": "N m", "power_mean_W": "W",
+         "joint_limit_violation_rate": "fraction of steps", "torque_limit_violation_rate": "fraction of steps"}
 
 
 def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -93,7 +133,7 @@ def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     keys = sorted({(g, s, m) for g, s, m, _ in groups}, key=lambda k: (k[0], k[1], list(COMPARISON_METRICS).index(k[2])))
     for gait, sim, metric in keys:
-        row: dict[str, Any] = {"gait": gait, "simulator": sim, "metric": metric,
+        row: dict[str, Any] = {"gait": gait, "simulator": sim, "metric": metric, "unit": UNITS[metric],
                                "higher_is_better": COMPARISON_METRICS[metric]}
         for arm in ("mocap", "generated"):
             vals = groups.get((gait, sim, metric, arm), [])

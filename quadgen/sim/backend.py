@@ -21,6 +21,9 @@ from torch import Tensor
 
 from quadgen.sim.state import ReferenceState, RobotState
 
+#: Robot parts a backend can report as touching the ground (``RobotState.body_contact``).
+BODY_PARTS = ("trunk", "hip", "thigh", "calf")
+
 
 @runtime_checkable
 class SimBackend(Protocol):

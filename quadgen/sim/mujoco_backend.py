@@ -53,11 +53,10 @@ from torch import Tensor
 
 from quadgen.robots.mujoco_model import MujocoJointMap, build_mujoco_spec
 from quadgen.robots.spec import get_robot
+from quadgen.sim.backend import BODY_PARTS  # noqa: F401  (re-exported: parts that may count as body contact)
 from quadgen.sim.state import ReferenceState, RobotState
 from quadgen.utils import rotations as rot
 
-#: Parts whose ground contact may count as a body contact.
-BODY_PARTS = ("trunk", "hip", "thigh", "calf")
 _CONTACT_FOUND = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
 
 

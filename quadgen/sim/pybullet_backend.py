@@ -55,7 +55,8 @@ import torch
 from torch import Tensor
 
 from quadgen.robots.pybullet_body import PybulletRobot, load_robot
-from quadgen.robots.spec import get_robot
+from quadgen.robots.spec import PART_NAMES, get_robot
+from quadgen.sim.backend import BODY_PARTS
 from quadgen.sim.state import ReferenceState, RobotState
 from quadgen.utils import rotations as rot
 
@@ -81,7 +82,12 @@ class PybulletBackend:
     """
 
     def __init__(self, robot: str = "aliengo", num_envs: int = 1, physics_dt: float = 0.005,
-                 device: str | torch.device = "cpu", num_solver_iterations: int = 50):
+                 device: str | torch.device = "cpu", num_solver_iterations: int = 50,
+                 body_contact_parts: tuple[str, ...] = ("trunk", "hip", "thigh")):
+        unknown = [p for p in body_contact_parts if p not in BODY_PARTS]
+        if unknown:
+            raise ValueError(f"PybulletBackend: body_contact_parts {unknown} not in {BODY_PARTS}")
+        self.body_contact_parts = tuple(body_contact_parts)
         if num_envs < 1:
             raise ValueError(f"PybulletBackend: num_envs must be >= 1, got {num_envs}")
         if not physics_dt > 0:
@@ -106,7 +112,7 @@ class PybulletBackend:
             raise
         first = self._robots[0]
         self._base_mass = pb.getDynamicsInfo(first.body_id, -1, physicsClientId=first.client_id)[0]
-        self._body_links = self._links_above_calves(first)
+        self._body_links = self._links_of_parts(first, self.body_contact_parts)
         self._last_torque = np.zeros((num_envs, 12))
         default = self.spec.default_joint_pos.to(torch.float32)
         start = ReferenceState(
@@ -142,22 +148,27 @@ class PybulletBackend:
         self._planes.append(plane)
 
     @staticmethod
-    def _links_above_calves(robot: PybulletRobot) -> frozenset[int]:
-        """Trunk, hip and thigh links (and anything fixed to them): a ground
-        contact of one of these is a fall (``RobotState.body_contact``)."""
+    def _links_of_parts(robot: PybulletRobot, parts: tuple[str, ...]) -> frozenset[int]:
+        """Links whose ground contact is ``body_contact`` (a fall): those of the named parts.
+
+        A link belongs to the part of the nearest leg joint above it (hip, thigh or calf
+        joint; links fixed below one, like the toes, inherit it), or to the trunk when
+        there is none. Toe links are feet, never body."""
         cid, body = robot.client_id, robot.body_id
-        calves = set(robot.joint_indices[2::3])  # a link's index is its parent joint's index
+        part_of_joint = {j: PART_NAMES[i % 3] for i, j in enumerate(robot.joint_indices)}
         parent = {j: pb.getJointInfo(body, j, physicsClientId=cid)[16]
                   for j in range(pb.getNumJoints(body, physicsClientId=cid))}
 
-        def below_calf(link: int) -> bool:
+        def part(link: int) -> str:
             while link >= 0:
-                if link in calves:
-                    return True
+                if link in part_of_joint:  # a link's index is its parent joint's index
+                    return part_of_joint[link]
                 link = parent[link]
-            return False
+            return "trunk"
 
-        return frozenset([-1] + [j for j in parent if not below_calf(j)])
+        feet = set(robot.foot_link_indices)
+        links = [-1] + [j for j in parent if j not in feet]
+        return frozenset(link for link in links if part(link) in parts)
 
     # ------------------------------------------------------------- helpers
     def _ids(self, env_ids: Tensor) -> list[int]:

@@ -107,3 +107,21 @@ def test_second_run_is_served_from_cache(paper_run):
     for name, d in second["policies"].items():
         assert (Path(d) / "_SUCCESS").stat().st_mtime_ns == stamps[name], name
     assert second["seconds"] < first["seconds"]
+
+
+def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path, capsys):
+    from quadgen.cli import main
+
+    cfg, first, _, _ = paper_run
+    policy = first["policies"]["trotting-generated-s0"]
+    rc = main(["evaluate", "policy", policy, "--command", "0.5,0,0", "--seconds", "1", "--episodes", "2",
+               "--sim", "both", "--out", str(tmp_path), "--set", f"paths.run_root={cfg.paths.run_root}",
+               "--set", f"paths.data_dir={cfg.paths.data_dir}"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    for sim in ("mujoco", "pybullet"):
+        doc = json.loads((tmp_path / f"{Path(policy).name}-{sim}" / "metrics.json").read_text())
+        assert doc["simulator"] == sim and doc["metrics"]["num_episodes"] == 2
+        assert 0 < doc["metrics"]["survival_time_s"] <= 1.0 + 1e-6
+        assert f"| trotting | generated | 0 | {sim} |" in out
+    assert main(["evaluate", "policy", policy, "--command", "fast", "--set", f"paths.run_root={cfg.paths.run_root}"]) == 2
