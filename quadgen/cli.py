@@ -101,8 +101,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(eg)
     ep = esub.add_parser("policy", help="AMP policies in MuJoCo and/or PyBullet over a command sweep")
     ep.add_argument("which", nargs="?", default="latest",
-                    help="policy dir, its policy.json, an MLflow run id, or 'latest' (the newest policy of every "
-                         "gait, arm and seed)")
+                    help="policy dir, its policy.json or exported policy.pt/.onnx, an MLflow run id, or 'latest' "
+                         "(the newest policy of every gait, arm and seed)")
     ep.add_argument("--sim", choices=("mujoco", "pybullet", "both"), default="both")
     ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
     ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
@@ -397,6 +397,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
     from quadgen.rl.policy_stage import POLICY_DOC, read_policy_doc
 
     cfg = _load(args)
+    policy_file = None
     if args.which == "latest":
         newest: dict[tuple, Path] = {}
         for d in completed_outputs(cfg, "amp", POLICY_DOC):  # newest first
@@ -406,7 +407,12 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
             raise UsageError(f"no trained policy under {cfg.run_root()}: run 'quadgen run amp' first")
         policy_dirs = list(newest.values())
     else:
-        policy_dirs = [resolve_output(cfg, args.which, "amp", POLICY_DOC)]
+        which = Path(args.which)
+        if which.is_file() and which.suffix in (".pt", ".onnx"):
+            policy_file = which
+        if which.is_file() and which.suffix in (".pt", ".onnx") and which.parent.name == "export":
+            which = which.parent.parent  # an exported policy file: its policy directory holds the env config
+        policy_dirs = [resolve_output(cfg, str(which), "amp", POLICY_DOC)]
     dataset = load_dataset(resolve_output(cfg, args.dataset, "dataset", "manifest.json"))
     sims = ("mujoco", "pybullet") if args.sim == "both" else (args.sim,)
     command = None
@@ -422,7 +428,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
         for sim in sims:
             out = Path(args.out) / f"{pdir.name}-{sim}" if args.out else pdir / f"evaluation-{sim}"
             r = evaluate_trained_policy(cfg, pdir, sim, dataset, out, fixed_command=command, seconds=args.seconds,
-                                        episodes=args.episodes)
+                                        episodes=args.episodes, policy_file=policy_file)
             m = {k: (float("nan") if v is None else v) for k, v in r["metrics"].items()}
             rows.append(f"| {r['gait']} | {r['arm']} | {r['seed']} | {sim} | {m['track_rmse_vx']:.3f} | "
                         f"{m['track_rmse_yaw_rate']:.3f} | {m['survival_time_s']:.2f} | {m['fall_rate']:.2f} | "

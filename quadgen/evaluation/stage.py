@@ -36,7 +36,7 @@ def evaluation_env(cfg: QuadgenConfig, trained_env):
 
 def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str, dataset, out_dir: str | Path,
                             fixed_command: tuple[float, float, float] | None = None, seconds: float | None = None,
-                            episodes: int | None = None) -> dict[str, Any]:
+                            episodes: int | None = None, policy_file: str | Path | None = None) -> dict[str, Any]:
     """The sweep of ``policy_eval.sweep``; or, with ``fixed_command`` (vx, vy, yaw rate), ``episodes``
     robots (default the sweep's episodes per command) holding that command for ``seconds``."""
     from quadgen.evaluation.policy import evaluate_policy
@@ -44,7 +44,7 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     from quadgen.metrics.locomotion import reference_gait_pattern
     from quadgen.rl.policy_stage import load_trained_policy
 
-    policy, doc, trained_env = load_trained_policy(policy_dir)
+    policy, doc, trained_env = load_trained_policy(policy_dir, policy_file)
     env_cfg = evaluation_env(cfg, trained_env)
     ranges = CommandRanges(**{k: tuple(v) for k, v in doc["command_ranges"].items()})
     test_clips = dataset.clips(doc["gait"], "test") or dataset.clips(doc["gait"], "train")
@@ -68,7 +68,8 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     # JSON has no NaN: a metric without data (no settled step, a foot that never lands) is null
     metrics = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
     result = {"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "simulator": sim,
-              "policy_dir": str(policy_dir), "metrics": metrics,
+              "policy_dir": str(policy_dir), "policy_file": str(policy_file or doc["export"]["torchscript"]),
+              "metrics": metrics,
               "reference_pattern": {"duty": [_finite(x) for x in reference.duty],
                                     "phase": [_finite(x) for x in reference.phase]}}
     atomic_write_json(out / "metrics.json", result)

@@ -175,13 +175,16 @@ def read_policy_doc(policy_dir: str | Path) -> dict[str, Any]:
     return read_json_document(Path(policy_dir) / POLICY_DOC, POLICY_FORMAT)
 
 
-def load_trained_policy(policy_dir: str | Path):
-    """(policy callable obs (N, 48) -> actions (N, 12), its document, its env config)."""
+def load_trained_policy(policy_dir: str | Path, policy_file: str | Path | None = None):
+    """(policy callable obs (N, 48) -> actions (N, 12), its document, its env config).
+
+    ``policy_file``: run this exported file (TorchScript ``.pt`` or ``.onnx``) instead of the directory's
+    TorchScript export."""
     from quadgen.rl.export import load_policy
     from quadgen.sim.config import EnvConfig
 
     doc = read_policy_doc(policy_dir)
-    policy = load_policy(Path(policy_dir) / doc["export"]["torchscript"])
+    policy = load_policy(Path(policy_file) if policy_file else Path(policy_dir) / doc["export"]["torchscript"])
     ecfg = build_component(EnvConfig, doc["env"], "env", str(Path(policy_dir) / POLICY_DOC))
     return policy, doc, ecfg
 

@@ -114,7 +114,8 @@ def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path,
 
     cfg, first, _, _ = paper_run
     policy = first["policies"]["trotting-generated-s0"]
-    rc = main(["evaluate", "policy", policy, "--command", "0.5,0,0", "--seconds", "1", "--episodes", "2",
+    exported = str(Path(policy) / "export" / "policy.onnx")  # an exported file finds its policy directory
+    rc = main(["evaluate", "policy", exported, "--command", "0.5,0,0", "--seconds", "1", "--episodes", "2",
                "--sim", "both", "--out", str(tmp_path), "--set", f"paths.run_root={cfg.paths.run_root}",
                "--set", f"paths.data_dir={cfg.paths.data_dir}"])
     assert rc == 0
@@ -122,6 +123,7 @@ def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path,
     for sim in ("mujoco", "pybullet"):
         doc = json.loads((tmp_path / f"{Path(policy).name}-{sim}" / "metrics.json").read_text())
         assert doc["simulator"] == sim and doc["metrics"]["num_episodes"] == 2
+        assert doc["policy_file"] == exported
         assert 0 < doc["metrics"]["survival_time_s"] <= 1.0 + 1e-6
         assert f"| trotting | generated | 0 | {sim} |" in out
     assert main(["evaluate", "policy", policy, "--command", "fast", "--set", f"paths.run_root={cfg.paths.run_root}"]) == 2
