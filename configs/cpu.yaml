@@ -18,3 +18,6 @@ amp:
     amp: {num_updates: 5}
 policy_eval:
   sweep: {episodes_per_command: 2, seconds: 20.0}
+# `quadgen serve --profile cpu` runs these (needs `quadgen services up` or another Prefect server).
+schedules:
+  - {name: nightly-cpu-paper, flow: paper, profile: cpu, cron: "0 2 * * *"}

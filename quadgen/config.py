@@ -180,10 +180,15 @@ class QuadgenConfig(Section):
         return f"sqlite:///{self.run_root() / 'mlflow.db'}"
 
     def section_hash(self, *sections: str) -> str:
-        """Stable hash of the named sections (all when none): the cache key of a stage."""
+        """Stable hash of the named sections: the cache key of a stage. With none, the hash
+        of everything that decides results (not ``services``, ``schedules``, ``cluster``:
+        where and when a flow runs does not change what it computes)."""
         payload = self.model_dump(mode="json")
         if sections:
             payload = {name: payload[name] for name in sections}
+        else:
+            for name in ("services", "schedules", "cluster"):
+                payload.pop(name, None)
         text = json.dumps(payload, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -25,7 +25,7 @@ def generated_key(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str) -> s
     spec = hashlib.sha256((Path(generator_dir) / "generator.json").read_bytes()).hexdigest()[:16]
     settings = {"per_gait": cfg.amp.generated_per_gait, "frames": list(cfg.amp.generated_frames),
                 "gaits": list(cfg.amp.gaits), "seed": cfg.seed}
-    return stage.stage_key(cfg, (), {"dataset": manifest["content_hash"], "generator": spec,
+    return stage.stage_key(cfg, ("profile",), {"dataset": manifest["content_hash"], "generator": spec,
                                      "settings": json.dumps(settings, sort_keys=True)},
                            stage.code_fingerprint(*GENERATED_CODE))
 
