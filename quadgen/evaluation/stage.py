@@ -92,8 +92,6 @@ def _fixed_command_run(policy, gait, sim, env_cfg, sweep, command, n, reference)
     finally:
         env.close()
     metrics = locomotion_metrics(rollout, reference, cfg=LocomotionMetricsConfig(settle_s=sweep.settle_s))
-    import numpy as np
-
     alive = rollout.alive & (rollout.time[:, None] >= sweep.settle_s)
     metrics["mean_vx"] = float(rollout.base_lin_vel_b[..., 0][alive].mean()) if alive.any() else float("nan")
     metrics["num_episodes"] = float(n)

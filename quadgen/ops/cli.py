@@ -135,22 +135,11 @@ def _compare(cfg, args: argparse.Namespace) -> int:
 
 # -------------------------------------------------------------- standalone
 def main(argv: list[str] | None = None) -> int:
-    """``python -m quadgen.ops.cli``: the operations commands without the rest of ``quadgen``."""
-    from quadgen.config import load_config
-    from quadgen.errors import user_error_types
+    """``python -m quadgen.ops.cli``: the same commands as ``quadgen services|serve|compare``
+    (the ``quadgen`` command line registers them; errors and exit codes are its own)."""
+    from quadgen.cli import main as quadgen_main
 
-    parser = argparse.ArgumentParser(prog="quadgen", description=__doc__.splitlines()[0])
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    try:
-        cfg = load_config(args.profile, overrides=list(args.overrides), path=args.config)
-        return args.ops_handler(cfg, args)
-    except user_error_types() as exc:
-        print(f"quadgen: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("quadgen: interrupted", file=sys.stderr)
-        return 130
+    return quadgen_main(argv)
 
 
 if __name__ == "__main__":
