@@ -16,6 +16,7 @@ from flows.train_generator import train_generator_flow
 from flows.train_rsmt import train_rsmt_flow
 from quadgen.config import QuadgenConfig, load_config
 from tasks import tracking
+from tasks.baselines import evaluate_baselines_task
 
 
 @flow(name="table1", log_prints=True, validate_parameters=False)
@@ -38,6 +39,10 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             runs["rsmt"].append(rsmt["evaluation_run_id"])
             dataset_dir = ours["dataset_dir"]
             generator_dirs[seed] = ours["generator_dir"]
+        baselines = evaluate_baselines_task(cfg, dataset_dir, parent_id)
+        for method in ("lerp", "hold"):
+            rows[method] = [baselines[method]["rows"]]
+            runs[method] = [baselines[method]["mlflow_run_id"]]
         manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
         provenance = {
             "profile": cfg.profile,
@@ -47,9 +52,13 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             "data_manifest_hash": manifest["content_hash"],
             "mlflow_evaluation_runs_ours": runs["ours"],
             "mlflow_evaluation_runs_rsmt": runs["rsmt"],
+            "mlflow_evaluation_runs_lerp": runs["lerp"],
+            "mlflow_evaluation_runs_hold": runs["hold"],
+            "mlflow_evaluation_run_ground_truth": baselines["ground_truth"]["mlflow_run_id"],
             "mlflow_parent_run": parent_id,
         }
-        table = build_table1(rows, length=cfg.evaluation.table1_length, provenance=provenance)
+        table = build_table1(rows, length=cfg.evaluation.table1_length, provenance=provenance,
+                             ground_truth=baselines["ground_truth"]["rows"])
         paths = write_table1(table, cfg.reports_dir())
         with tracking.stage_run(cfg, "table1", "table1", parent_id) as run_id:
             tracking.log_params({k: json.dumps(v) if not isinstance(v, str) else v for k, v in provenance.items()}, run_id)
@@ -67,8 +76,8 @@ def table_metrics(table: dict[str, Any]) -> dict[str, float]:
     out = {}
     for block in table["blocks"]:
         for gait, cell in block["cells"].items():
-            for method in ("rsmt", "ours"):
-                if cell[method]["mean"] is not None:
+            for method in ("hold", "lerp", "rsmt", "ours"):
+                if method in cell and cell[method]["mean"] is not None:
                     out[f"{block['key']}.{method}.{gait}"] = float(cell[method]["mean"])
             if cell.get("ratio_ours_over_rsmt") is not None:
                 out[f"{block['key']}.ratio.{gait}"] = float(cell["ratio_ours_over_rsmt"])
@@ -82,7 +91,11 @@ def table_rows(table: dict[str, Any]) -> list[dict[str, Any]]:
             rows.append({"block": block["key"], "gait": gait,
                          "rsmt_mean": cell["rsmt"]["mean"], "rsmt_std": cell["rsmt"]["std"],
                          "ours_mean": cell["ours"]["mean"], "ours_std": cell["ours"]["std"],
+                         "lerp_mean": cell.get("lerp", {}).get("mean"), "hold_mean": cell.get("hold", {}).get("mean"),
+                         "ground_truth": cell.get("ground_truth"),
                          "ratio_ours_over_rsmt": cell.get("ratio_ours_over_rsmt"),
+                         "ours_beats_lerp": cell.get("ours_beats_lerp"),
                          "ours_better": cell.get("ours_better"),
-                         "paper_rsmt": cell.get("paper", {}).get("rsmt"), "paper_ours": cell.get("paper", {}).get("ours")})
+                         "paper_rsmt": (cell.get("paper") or {}).get("rsmt"),
+                         "paper_ours": (cell.get("paper") or {}).get("ours")})
     return rows

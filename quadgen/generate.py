@@ -30,6 +30,7 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.models import state as st
+from quadgen.models.sampler import target_correction
 from quadgen.training.sequences import predictor_features
 
 log = logging.getLogger(__name__)
@@ -164,8 +165,11 @@ class Generator:
         if self.fast:
             if self._fused is None:
                 self._fused = FusedRollout(self.sampler, self.cmoe)
-            return self._fused(ctx, ctx_phase, target, n, style_idx, latent_noise, gen)
-        return self.reference_rollout(ctx, ctx_phase, target, n, style_idx, latent_noise, gen)
+            out = self._fused(ctx, ctx_phase, target, n, style_idx, latent_noise, gen)
+        else:
+            out = self.reference_rollout(ctx, ctx_phase, target, n, style_idx, latent_noise, gen)
+        # the sampler was trained through the same correction (InBetweenSampler.rollout)
+        return target_correction(out, target, self.sampler.cfg.target_correction)
 
     def reference_rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
                           latent_noise: float = 0.0, gen: torch.Generator | None = None) -> Tensor:

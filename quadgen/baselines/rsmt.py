@@ -212,7 +212,8 @@ def rsmt_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None =
         pae=PAEConfig(input_channels=0, phase_channels=10, window=g.pae.window, fps=g.pae.fps,
                       center_windows=g.pae.center_windows),
         cmoe=copy.deepcopy(g.cmoe),
-        sampler=dataclasses.replace(copy.deepcopy(g.sampler), style_names=(), style_dropout=0.0),
+        sampler=dataclasses.replace(copy.deepcopy(g.sampler), style_names=(), style_dropout=0.0,
+                                    target_correction="none"),  # RSMT has no output correction
         pae_train=copy.deepcopy(g.pae_train),
         cmoe_train=copy.deepcopy(g.cmoe_train),
         sampler_train=copy.deepcopy(g.sampler_train),

@@ -127,6 +127,10 @@ class CMoEConfig:
     expert_hidden: Sequence[int] = (512, 512)
     gate_uses_latent: bool = True  # RSMT: gate input = phase + z
     latent_every_layer: bool = True
+    #: start the experts' output layer at zero, so the untrained decoder predicts the mean
+    #: delta: its autoregressive training rollouts then cannot blow up before the first step
+    #: (wide random experts fed their own output overflow within ~20 frames).
+    zero_init_output: bool = True
 
 
 class CMoEOutput(NamedTuple):
@@ -169,6 +173,10 @@ class CMoEDecoder(nn.Module):
         self.encoder = mlp(2 * d, cfg.encoder_hidden, 2 * zd)
         self.gate = mlp(p + (zd if cfg.gate_uses_latent else 0), cfg.gate_hidden, cfg.num_experts)
         self.experts = ExpertPool(d + v + zd, cfg.expert_hidden, d, zd, cfg.num_experts, cfg.latent_every_layer)
+        if cfg.zero_init_output:
+            with torch.no_grad():
+                self.experts.layers[-1].weight.zero_()
+                self.experts.layers[-1].bias.zero_()
 
     # ------------------------------------------------------------------ statistics
     @torch.no_grad()

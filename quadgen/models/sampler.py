@@ -45,6 +45,31 @@ def tta_encoding(tta: Tensor, dim: int, basis: float = 10000.0) -> Tensor:
     return torch.stack([torch.sin(ang), torch.cos(ang)], dim=-1).flatten(-2)[..., :dim]
 
 
+TARGET_CORRECTIONS = ("none", "linear")
+
+
+def target_correction(states: Tensor, target: Tensor, mode: str = "linear") -> Tensor:
+    """Spread the last frame's miss of the target linearly back over the transition.
+
+    ``states`` (B, n, D), ``target`` (B, D): frame k (1..n) moves by
+    ``k / n * (target - states[:, -1])`` on root position, root 6D and joint
+    angles (the 6D part re-orthonormalised by :func:`state.orthonormalize_6d`),
+    so the last frame equals the target and the motion in between keeps its
+    shape up to a linear drift. Our addition (the paper's sampler only has a
+    last-frame loss); the same idea as the residual-over-interpolation of
+    Oreshkin et al. 2022 ("Motion In-betweening via Deep Delta-Interpolator"),
+    applied to the output instead of the input. Differentiable.
+    """
+    if mode == "none":
+        return states
+    if mode != "linear":
+        raise ValueError(f"target correction must be one of {TARGET_CORRECTIONS}, got {mode!r}")
+    n = states.shape[1]
+    ramp = torch.arange(1, n + 1, device=states.device, dtype=states.dtype).div(n).view(1, n, 1)
+    corrected = states + ramp * (target - states[:, -1]).unsqueeze(1)
+    return st.orthonormalize_6d(corrected)
+
+
 @dataclass
 class SamplerConfig:
     state_dim: int = st.STATE_DIM
@@ -66,6 +91,14 @@ class SamplerConfig:
     style_names: Sequence[str] = DEFAULT_STYLES  # empty: no style conditioning
     style_dim: int = 16
     style_dropout: float = 0.0  # training: replace the label by "unspecified" with this prob.
+    #: "linear": the miss at the last frame is spread back over the transition (see
+    #: :func:`target_correction`), in training and at inference; "none": raw rollout (RSMT).
+    target_correction: str = "none"
+
+    def __post_init__(self) -> None:
+        if self.target_correction not in TARGET_CORRECTIONS:
+            raise ValueError(f"SamplerConfig.target_correction must be one of {TARGET_CORRECTIONS}, "
+                             f"got {self.target_correction!r}")
 
 
 class SamplerStep(NamedTuple):
@@ -262,7 +295,8 @@ class InBetweenSampler(nn.Module):
             out, hidden = self.step(cmoe, s, p, s_target, tta, hidden, style_feat)
             steps.append(out)
             s, p = out.state, out.phase
-        return SamplerRollout(*(torch.stack(f, dim=1) for f in zip(*steps)))
+        roll = SamplerRollout(*(torch.stack(f, dim=1) for f in zip(*steps)))
+        return roll._replace(states=target_correction(roll.states, s_target, self.cfg.target_correction))
 
 
 Sampler = InBetweenSampler

@@ -189,6 +189,12 @@ def _columns(rows: Sequence[Mapping[str, Any]], first: Sequence[str] = ()) -> tu
 
 
 # ----------------------------------------------------------------------------- tables
+#: the Table I columns the report shows (every method's mean, the references and verdicts)
+TABLE1_REPORT_COLUMNS = ("block", "gait", "lengths", "hold_mean", "lerp_mean", "rsmt_mean", "rsmt_std", "ours_mean",
+                         "ours_std", "ground_truth", "ours_better", "ours_beats_lerp",
+                         "paper_reference_not_measured_rsmt", "paper_reference_not_measured_ours")
+
+
 def table1_rows(table1: Any) -> list[dict[str, Any]]:
     """Table I rows: the CSV rows of a :func:`build_table1` dict (numbers typed), or the given rows."""
     if isinstance(table1, Mapping) and "blocks" in table1:
@@ -488,7 +494,9 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
             raise ValueError("build_report: table1 has no rows")
         if isinstance(inputs.table1, Mapping):
             table1_meta = inputs.table1
-        tables["table1"] = ReportTable("table1", _columns(rows), tuple(rows))
+        cols = _columns(rows)
+        shown = tuple(c for c in TABLE1_REPORT_COLUMNS if c in cols) or cols  # the full table is in table1.csv
+        tables["table1"] = ReportTable("table1", shown, tuple(rows))
     if inputs.amp_comparison is not None:
         rows = amp_comparison_rows(inputs.amp_comparison)
         if not rows:

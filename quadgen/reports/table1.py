@@ -36,10 +36,21 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 TABLE_GAITS = ("gallop", "tripod", "trotting", "pacing")
-METHODS = ("rsmt", "ours")
-METHOD_LABELS = {"rsmt": "RSMT", "ours": "ours"}
-#: (key, label, metric column of evaluate_inbetween)
+#: every method a table may hold, in row order: the trivial baselines first (quadgen.baselines.interpolation)
+METHODS = ("hold", "lerp", "rsmt", "ours")
+#: the methods Table I cannot do without
+REQUIRED_METHODS = ("rsmt", "ours")
+METHOD_LABELS = {"hold": "hold last frame", "lerp": "linear interpolation", "rsmt": "RSMT", "ours": "ours",
+                 "ground_truth": "ground truth"}
+#: (key, label, metric column of evaluate_inbetween): Table I's two blocks
 BLOCKS = (("last_frame", "last frame", "l2_pos_last"), ("whole_clip", "whole clip", "l2_pos_mean"))
+#: what the paper claims beyond L2 (physically plausible, of the asked style), same layout
+PLAUSIBILITY_BLOCKS = (("target_reach", "target reach (root error / distance)", "target_reach"),
+                       ("style_accuracy", "style accuracy (higher is better)", "style_accuracy"),
+                       ("foot_skating", "foot skating, m/s", "foot_skating"),
+                       ("ground_penetration", "ground penetration, m", "ground_penetration"),
+                       ("joint_limits", "joint-limit violation rate", "joint_limit_violation_rate"),
+                       ("velocity_error", "speed error, m/s", "velocity_error"))
 PAPER_LABEL = "paper (reference, not measured here)"
 #: the paper's Table I (REFERENCE.md section 1.3); units not stated by the paper.
 PAPER_TABLE1: dict[str, dict[str, dict[str, float]]] = {
@@ -131,25 +142,31 @@ def _check_protocol(rows_by: Mapping[str, list[list[dict[str, Any]]]], length: i
 
 def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]]], paper_reference: bool = True, *,
                  length: int | None = None, provenance: Mapping[str, Any] | None = None,
-                 gaits: Sequence[str] = TABLE_GAITS, strict: bool = True) -> dict[str, Any]:
+                 gaits: Sequence[str] = TABLE_GAITS, strict: bool = True,
+                 ground_truth: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """Table I (see the module docstring) as a JSON-ready dict; NaN / missing values are None.
 
     ``rows_by_method_and_seed``: ``{"rsmt": [rows, ...], "ours": [rows, ...]}``,
-    one ``evaluate_inbetween`` row list per seed. ``length``: one transition
+    one ``evaluate_inbetween`` row list per seed; ``"lerp"`` and ``"hold"``
+    (the trivial baselines, one row list: they have no seed) are optional
+    rows. ``ground_truth``: the rows of the test windows themselves, printed
+    as the reference of the plausibility metrics. ``length``: one transition
     length, or None for the mean over all lengths. ``provenance``: run ids,
     commits, data hashes... printed under the table. ``strict``: a protocol
     difference between runs (context frames, number of test windows,
     lengths) raises ``ValueError``; with ``strict=False`` it is listed in
     ``warnings`` and printed with the table.
     """
-    missing = [m for m in METHODS if not rows_by_method_and_seed.get(m)]
+    missing = [m for m in REQUIRED_METHODS if not rows_by_method_and_seed.get(m)]
     if missing:
-        raise ValueError(f"build_table1: no evaluation rows for {missing} (need one row list per seed for each of {METHODS})")
+        raise ValueError(f"build_table1: no evaluation rows for {missing} "
+                         f"(need one row list per seed for each of {REQUIRED_METHODS})")
     unknown = sorted(set(rows_by_method_and_seed) - set(METHODS))
     if unknown:
-        raise ValueError(f"build_table1: unknown methods {unknown}; expected {METHODS}")
-    rows_by = {m: [list(seed) for seed in rows_by_method_and_seed[m]] for m in METHODS}
-    for m in METHODS:
+        raise ValueError(f"build_table1: unknown methods {unknown}; expected some of {METHODS}")
+    present = tuple(m for m in METHODS if rows_by_method_and_seed.get(m))
+    rows_by = {m: [list(seed) for seed in rows_by_method_and_seed[m]] for m in present}
+    for m in present:
         for i, rows in enumerate(rows_by[m]):
             if not rows:
                 raise ValueError(f"build_table1: {m} seed {i} has no rows")
@@ -157,16 +174,17 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
     if problems and strict:
         raise ValueError("build_table1: the runs do not share one protocol:\n  " + "\n  ".join(problems))
 
-    all_rows = [r for m in METHODS for seed in rows_by[m] for r in seed]
+    all_rows = [r for m in present for seed in rows_by[m] for r in seed]
     lengths = sorted({int(r["length"]) for r in all_rows}) if length is None else [int(length)]
     contexts = sorted({int(r["context_frames"]) for r in all_rows if "context_frames" in r})
     blocks = []
-    for key, label, metric in BLOCKS:
+    plausibility = []
+    for key, label, metric in BLOCKS + PLAUSIBILITY_BLOCKS:
         cells: dict[str, Any] = {}
         for g in gaits:
             cell: dict[str, Any] = {}
             used: set[int] = set()
-            for m in METHODS:
+            for m in present:
                 values = []
                 for rows in rows_by[m]:
                     v, ls = _seed_values(rows, metric, g, length)
@@ -178,8 +196,16 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
             mo, mr = cell["ours"]["mean"], cell["rsmt"]["mean"]
             cell["ratio_ours_over_rsmt"] = mo / mr if mo is not None and mr not in (None, 0.0) else None
             cell["ours_better"], cell["ours_lower"] = _verdict(cell["ours"], cell["rsmt"])
+            if "lerp" in cell:
+                ml = cell["lerp"]["mean"]
+                cell["ratio_ours_over_lerp"] = mo / ml if mo is not None and ml not in (None, 0.0) else None
+                cell["ours_beats_lerp"] = None if mo is None or ml is None else (
+                    mo > ml if metric == "style_accuracy" else mo < ml)
+            if ground_truth:
+                gv, _ = _seed_values(ground_truth, metric, g, length)
+                cell["ground_truth"] = gv
             cell["lengths"] = sorted(used)
-            if paper_reference and g in PAPER_TABLE1[key]["rsmt"]:
+            if paper_reference and key in PAPER_TABLE1 and g in PAPER_TABLE1[key]["rsmt"]:
                 pr, po = PAPER_TABLE1[key]["rsmt"][g], PAPER_TABLE1[key]["ours"][g]
                 cell["paper"] = {"rsmt": pr, "ours": po, "ratio_ours_over_rsmt": po / pr, "ours_better": po < pr}
                 cell["agrees_with_paper"] = None if cell["ours_lower"] is None else cell["ours_lower"] == (po < pr)
@@ -187,7 +213,11 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
                 cell["paper"] = None
                 cell["agrees_with_paper"] = None
             cells[g] = cell
-        blocks.append({"key": key, "label": label, "metric": metric, "cells": cells})
+        block = {"key": key, "label": label, "metric": metric, "cells": cells}
+        if (key, label, metric) in BLOCKS:
+            blocks.append(block)
+        elif any(c[m]["mean"] is not None for c in cells.values() for m in present):
+            plausibility.append(block)  # rows without the metric (older evaluations) add no block
 
     length_text = (f"{length} frames" if length is not None
                    else "mean over transition lengths " + ", ".join(str(n) for n in lengths) + " frames")
@@ -211,14 +241,25 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
         "length_text": length_text,
         "lengths": lengths,
         "context_frames": contexts,
-        "methods": {m: {"label": METHOD_LABELS[m], "seeds": len(rows_by[m])} for m in METHODS},
+        "methods": {m: {"label": METHOD_LABELS[m], "seeds": len(rows_by[m])} for m in present},
         "blocks": blocks,
+        "plausibility": plausibility,
+        "windows": _window_counts(all_rows, gaits),
         "paper_reference": ({"label": PAPER_LABEL, "source": "the paper's Table I (REFERENCE.md section 1.3)",
                              "values": PAPER_TABLE1} if paper_reference else None),
         "provenance": dict(provenance or {}),
         "warnings": problems,
         "notes": notes,
     }
+
+
+def _window_counts(rows: list[dict[str, Any]], gaits: Sequence[str]) -> dict[str, dict[int, int]]:
+    """Test windows per gait and length (the same for every method: checked by the protocol)."""
+    out: dict[str, dict[int, int]] = {g: {} for g in gaits}
+    for r in rows:
+        if r.get("gait") in out:
+            out[r["gait"]][int(r["length"])] = int(r.get("sequences", 0))
+    return out
 
 
 # ----------------------------------------------------------------------------- formatting
@@ -249,27 +290,48 @@ def _seed_text(table: dict[str, Any]) -> str:
                      for v in table["methods"].values())
 
 
+def _methods(table: dict[str, Any]) -> list[str]:
+    return [m for m in METHODS if m in table["methods"]]
+
+
+def _blocks(table: dict[str, Any], table1: bool) -> list[dict[str, Any]]:
+    """Table I's two blocks, or the plausibility blocks."""
+    return list(table["blocks"]) if table1 else list(table.get("plausibility", []))
+
+
+def _block_rows(table: dict[str, Any], b: dict[str, Any], with_verdicts: bool) -> list[list[str]]:
+    gaits, c = table["gaits"], b["cells"]
+    rows = [[f"{b['label']}, {METHOD_LABELS[m]}"] + [_pm(c[g][m]) for g in gaits] for m in _methods(table)]
+    if any(c[g].get("ground_truth") is not None for g in gaits):
+        rows.append([f"{b['label']}, {METHOD_LABELS['ground_truth']}"]
+                    + [_num(c[g].get("ground_truth")) for g in gaits])
+    if with_verdicts:
+        rows.append([f"{b['label']}, ours / RSMT"] + [_num(c[g]["ratio_ours_over_rsmt"]) for g in gaits])
+        rows.append([f"{b['label']}, ours better than RSMT?"] + [c[g]["ours_better"] for g in gaits])
+    if "lerp" in table["methods"]:
+        rows.append([f"{b['label']}, ours better than lerp?"] + [_yes_no(c[g].get("ours_beats_lerp")) for g in gaits])
+    return rows
+
+
 def table1_markdown(table: dict[str, Any]) -> str:
     gaits = table["gaits"]
-    measured, paper_rows, agree_rows, partial = [], [], [], []
-    for b in table["blocks"]:
+    measured, plausibility, paper_rows, agree_rows, partial = [], [], [], [], []
+    for b in _blocks(table, True):
         c = b["cells"]
-        for m in METHODS:
-            measured.append([f"{b['label']}, {METHOD_LABELS[m]}"] + [_pm(c[g][m]) for g in gaits])
-        measured.append([f"{b['label']}, ratio ours/RSMT"] + [_num(c[g]["ratio_ours_over_rsmt"]) for g in gaits])
-        measured.append([f"{b['label']}, ours better?"] + [c[g]["ours_better"] for g in gaits])
+        measured += _block_rows(table, b, with_verdicts=True)
         for g in gaits:
             if c[g]["lengths"] != table["lengths"]:
                 used = ", ".join(str(n) for n in c[g]["lengths"]) or "none"
                 partial.append(f"{b['label']}, {g}: lengths {used} only (no test window of the others)")
         if table["paper_reference"]:
-            for m in METHODS:
+            for m in REQUIRED_METHODS:
                 paper_rows.append([f"{b['label']}, {METHOD_LABELS[m]}"]
                                   + [_num(c[g]["paper"][m]) if c[g]["paper"] else "–" for g in gaits])
-            paper_rows.append([f"{b['label']}, ratio ours/RSMT"]
-                              + [_num(c[g]["paper"]["ratio_ours_over_rsmt"]) if c[g]["paper"] else "–" for g in gaits])
             agree_rows.append([f"{b['label']}"] + [_yes_no(c[g]["agrees_with_paper"]) for g in gaits])
+    for b in _blocks(table, False):
+        plausibility += _block_rows(table, b, with_verdicts=False)
     ctx = ", ".join(str(c) for c in table["context_frames"]) or "?"
+    windows = table.get("windows") or {}
     out = [f"# {table['title']}", "",
            f"Metres; {table['length_text']}; {ctx} context frames; mean ± std over seeds ({_seed_text(table)}). "
            "Lower is better.", ""]
@@ -277,8 +339,15 @@ def table1_markdown(table: dict[str, Any]) -> str:
         out += ["**Protocol warnings** (the runs are not strictly comparable):", ""]
         out += [f"- {w}" for w in table["warnings"]] + [""]
     out += ["## Measured here", "", _md_table([""] + gaits, measured), ""]
+    if windows:
+        out += ["Test windows per gait (length: windows): "
+                + "; ".join(f"{g} " + ", ".join(f"{n}: {k}" for n, k in sorted(windows[g].items()))
+                            for g in gaits if g in windows), ""]
     if partial:
         out += [f"- {p}" for p in partial] + [""]
+    if plausibility:
+        out += ["## Plausibility and style (same windows; lower is better unless said)", "",
+                _md_table([""] + gaits, plausibility), ""]
     if table["paper_reference"]:
         out += [f"## {PAPER_LABEL}", "", _md_table([""] + gaits, paper_rows), "",
                 "Does the measured direction (ours lower than RSMT or not) agree with the paper's?", "",
@@ -290,8 +359,11 @@ def table1_markdown(table: dict[str, Any]) -> str:
 
 
 def table1_csv(table: dict[str, Any]) -> str:
-    cols = ["block", "metric", "gait", "lengths", "rsmt_mean", "rsmt_std", "rsmt_seeds", "ours_mean", "ours_std",
-            "ours_seeds", "ratio_ours_over_rsmt", "ours_better"]
+    methods = _methods(table)
+    cols = ["block", "metric", "gait", "lengths"]
+    for m in methods:
+        cols += [f"{m}_mean", f"{m}_std", f"{m}_seeds"]
+    cols += ["ground_truth", "ratio_ours_over_rsmt", "ours_better", "ratio_ours_over_lerp", "ours_beats_lerp"]
     if table["paper_reference"]:
         cols += ["paper_reference_not_measured_rsmt", "paper_reference_not_measured_ours",
                  "paper_reference_not_measured_ratio", "agrees_with_paper"]
@@ -302,13 +374,15 @@ def table1_csv(table: dict[str, Any]) -> str:
     def val(v):
         return "" if v is None else (repr(v) if isinstance(v, float) else v)
 
-    for b in table["blocks"]:
+    for b in _blocks(table, True) + _blocks(table, False):
         for g in table["gaits"]:
             c = b["cells"][g]
-            row = [b["label"], b["metric"], g, " ".join(str(n) for n in c["lengths"]),
-                   val(c["rsmt"]["mean"]), val(c["rsmt"]["std"]), c["rsmt"]["n_seeds"],
-                   val(c["ours"]["mean"]), val(c["ours"]["std"]), c["ours"]["n_seeds"],
-                   val(c["ratio_ours_over_rsmt"]), c["ours_better"]]
+            row = [b["label"], b["metric"], g, " ".join(str(n) for n in c["lengths"])]
+            for m in methods:
+                row += [val(c[m]["mean"]), val(c[m]["std"]), c[m]["n_seeds"]]
+            beats = c.get("ours_beats_lerp")
+            row += [val(c.get("ground_truth")), val(c["ratio_ours_over_rsmt"]), c["ours_better"],
+                    val(c.get("ratio_ours_over_lerp")), "" if beats is None else _yes_no(beats)]
             if table["paper_reference"]:
                 p = c["paper"] or {}
                 row += [val(p.get("rsmt")), val(p.get("ours")), val(p.get("ratio_ours_over_rsmt")),
@@ -343,9 +417,9 @@ def table1_tex(table: dict[str, Any]) -> str:
              r"\begin{tabular}{l|" + "c" * len(gaits) + "}", r"\hline",
              "gait & " + " & ".join(tex_escape(g) for g in gaits) + r" \\", r"\hline",
              r"\multicolumn{" + str(ncol) + r"}{l}{\textit{measured here}} \\", r"\hline"]
-    for b in table["blocks"]:
+    for b in _blocks(table, True):
         c = b["cells"]
-        for m in METHODS:
+        for m in _methods(table):
             lines.append(f"{tex_escape(b['label'])}, {METHOD_LABELS[m]} & " + " & ".join(tex_pm(c[g][m]) for g in gaits)
                          + r" \\")
         lines.append(f"{tex_escape(b['label'])}, ours/RSMT & "
@@ -356,9 +430,9 @@ def table1_tex(table: dict[str, Any]) -> str:
     if table["paper_reference"]:
         lines.append(r"\multicolumn{" + str(ncol) + r"}{l}{\textit{" + tex_escape(PAPER_LABEL) + r"}} \\")
         lines.append(r"\hline")
-        for b in table["blocks"]:
+        for b in _blocks(table, True):
             c = b["cells"]
-            for m in METHODS:
+            for m in REQUIRED_METHODS:
                 lines.append(f"{tex_escape(b['label'])}, {METHOD_LABELS[m]} & "
                              + " & ".join(_num(c[g]["paper"][m]) if c[g]["paper"] else "--" for g in gaits) + r" \\")
             lines.append(r"\hline")

@@ -233,13 +233,15 @@ def _profile(name: str, seed: int) -> GeneratorConfig:
             cmoe=CMoEConfig(latent_dim=8, num_experts=4, encoder_hidden=(64, 64), gate_hidden=(32, 32),
                             expert_hidden=(64, 64)),
             sampler=SamplerConfig(encoder_hidden=64, embedding_dim=32, lstm_hidden=64, decoder_hidden=(64,),
-                                  style_dim=4, style_dropout=0.1, noise_tta_far=15.0),
+                                  style_dim=4, style_dropout=0.1, noise_tta_far=15.0, target_correction="linear"),
             phase_predictor=PhasePredictorConfig(channels=32, sequence_length=8, dropout=0.1),
             pae_train=_trainer(300, 32, 3e-3, s + 1, optimizer="adamw", weight_decay=1e-4),
             cmoe_train=_trainer(300, 32, 2e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
             sampler_train=_trainer(300, 32, 3e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
             phase_predictor_train=_trainer(200, 64, 2e-3, s + 4),
-            sequences=SequenceConfig(crop_frames=12, context_frames=4, transition_min=8, transition_max=16,
+            # the benchmark's context (10); transitions up to 20 only, to keep the smoke flow in minutes
+            # (40-frame rollouts cost ~2x a step): its 40-frame cells are extrapolation (cpu/paper train 10 -> 40)
+            sequences=SequenceConfig(crop_frames=12, context_frames=10, transition_min=10, transition_max=20,
                                      curriculum_fraction=0.5),
         )
     if name == "cpu":
@@ -249,21 +251,21 @@ def _profile(name: str, seed: int) -> GeneratorConfig:
             cmoe=CMoEConfig(latent_dim=16, num_experts=8, encoder_hidden=(256, 256), gate_hidden=(64, 64),
                             expert_hidden=(256, 256)),
             sampler=SamplerConfig(encoder_hidden=256, embedding_dim=128, lstm_hidden=256, decoder_hidden=(256, 128),
-                                  style_dim=8, style_dropout=0.1),
+                                  style_dim=8, style_dropout=0.1, target_correction="linear"),
             phase_predictor=PhasePredictorConfig(channels=128),
             pae_train=_trainer(6000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
                                schedule="cosine_restarts", restart_period=375),
             cmoe_train=_trainer(4000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
             sampler_train=_trainer(3500, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
             phase_predictor_train=_trainer(3000, 64, 1e-3, s + 4),
-            sequences=SequenceConfig(crop_frames=25, context_frames=10, transition_min=10, transition_max=30),
+            sequences=SequenceConfig(crop_frames=25, context_frames=10, transition_min=10, transition_max=40),
         )
     if name == "paper":
         return GeneratorConfig(
             profile="paper",
             pae=PAEConfig(phase_channels=5, window=61),
             cmoe=CMoEConfig(),  # latent 32, 8 experts, 512-wide (RSMT)
-            sampler=SamplerConfig(style_dropout=0.1),  # 512 -> 256 encoders, LSTM 1024 (RSMT)
+            sampler=SamplerConfig(style_dropout=0.1, target_correction="linear"),  # 512 -> 256 encoders, LSTM 1024 (RSMT)
             phase_predictor=PhasePredictorConfig(),  # 1024 channels (paper's table)
             pae_train=_trainer(30_000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
                                schedule="cosine_restarts", restart_period=1000, checkpoint_every=1000),
@@ -272,7 +274,7 @@ def _profile(name: str, seed: int) -> GeneratorConfig:
             sampler_train=_trainer(100_000, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear",
                                    checkpoint_every=2000),
             phase_predictor_train=_trainer(20_000, 32, 1e-3, s + 4, checkpoint_every=1000),
-            sequences=SequenceConfig(),  # crops 25, context 10, transitions 20 -> 40
+            sequences=SequenceConfig(transition_min=10),  # crops 25, context 10, transitions 10 -> 40
             device="auto",
         )
     raise ValueError(f"unknown generator profile {name!r}; choose one of {PROFILES}")

@@ -220,19 +220,21 @@ class Trainer:
         self.model.eval()
         return self.history
 
+    def _kept(self) -> str:
+        if Path(self.checkpoint_path).exists():
+            return f"last good checkpoint kept at {self.checkpoint_path}"
+        return "no checkpoint was written before it (nothing to resume from)"
+
     def _check(self, loss: torch.Tensor) -> None:
         value = float(loss.detach())
         if not math.isfinite(value):
-            raise TrainingDiverged(
-                f"{self.name}: loss is {value} at step {self.step}; "
-                f"last good checkpoint kept at {self.checkpoint_path}"
-            )
+            raise TrainingDiverged(f"{self.name}: loss is {value} at step {self.step}; {self._kept()}")
         if len(self._recent) >= 20:
             median = statistics.median(self._recent)
             if median > 0 and value > self.cfg.explode_factor * median:
                 raise TrainingDiverged(
                     f"{self.name}: loss exploded to {value:.4g} at step {self.step} "
-                    f"(running median {median:.4g}); last good checkpoint kept at {self.checkpoint_path}"
+                    f"(running median {median:.4g}); {self._kept()}"
                 )
 
 

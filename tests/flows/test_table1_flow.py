@@ -28,6 +28,8 @@ def test_table_files_and_structure(table1):
     for gait in ("gallop", "tripod", "trotting", "pacing"):
         assert gait in text
     assert "RSMT" in text and "ours" in text
+    assert "linear interpolation" in text and "hold last frame" in text and "ground truth" in text
+    assert "style accuracy" in text and "Test windows per gait" in text
     assert "paper (reference, not measured here)" in text
     assert Path(result["table"]["tex"]).read_text().count("\\\\") >= 4
     rows = list(csv.DictReader(open(result["table"]["csv"])))
@@ -42,10 +44,13 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
     prov = result["provenance"]
     ours_eval = client.get_run(prov["mlflow_evaluation_runs_ours"][0]).data.metrics
     rsmt_eval = client.get_run(prov["mlflow_evaluation_runs_rsmt"][0]).data.metrics
+    lerp_eval = client.get_run(prov["mlflow_evaluation_runs_lerp"][0]).data.metrics
+    hold_eval = client.get_run(prov["mlflow_evaluation_runs_hold"][0]).data.metrics
     checked = 0
     for gait in ("gallop", "tripod", "trotting", "pacing"):
         for block, metric in (("last_frame", "l2_pos_last"), ("whole_clip", "l2_pos_mean")):
-            for method, source in (("ours", ours_eval), ("rsmt", rsmt_eval)):
+            for method, source in (("ours", ours_eval), ("rsmt", rsmt_eval), ("lerp", lerp_eval),
+                                   ("hold", hold_eval)):
                 key = f"{block}.{method}.{gait}"
                 per_length = [v for k, v in source.items() if k.startswith(f"{gait}.len") and k.endswith(f".{metric}")]
                 if not per_length:
@@ -53,7 +58,7 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
                     continue
                 assert logged[key] == pytest.approx(sum(per_length) / len(per_length), rel=1e-9)
                 checked += 1
-    assert checked >= 8
+    assert checked >= 16
     # the files hold the same numbers
     table_json = client.load_table(experiment_id=client.get_run(result["mlflow_run_id"]).info.experiment_id,
                                    artifact_file="tables/table1.json", run_ids=[result["mlflow_run_id"]])

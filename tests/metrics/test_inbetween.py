@@ -9,12 +9,14 @@ import torch
 from quadgen.data.clip import MotionClip
 from quadgen.data.dataset import DatasetConfig, GaitDataset, Segment
 from quadgen.metrics.inbetween import (
+    GROUND_TRUTH,
     METRICS,
     InbetweenBenchmarkConfig,
     evaluate_inbetween,
     foot_skating_stats,
     joint_limit_frames,
     link_distances,
+    per_sequence_metrics,
     sequence_metrics,
     split_windows,
     write_tables,
@@ -140,3 +142,72 @@ def test_evaluate_inbetween_with_simple_models(tmp_path):
 
     with pytest.raises(ValueError, match="expected"):
         evaluate_inbetween(lambda c, t, n, g: torch.zeros(1, n, 21), ds, cfg)
+
+
+# ----------------------------------------------------------------------------- plausibility metrics
+def test_penetration_is_the_depth_of_the_toe_sphere_below_ground():
+    spec = get_robot(ROBOT)
+    r = spec.foot_radius
+    above = standing(6, lift=r + 0.01).unsqueeze(0)  # toe centres r + 1 cm up: sphere clear of the ground
+    sunk = standing(6, lift=r - 0.02).unsqueeze(0)  # sphere bottoms 2 cm under z = 0
+    m_above = per_sequence_metrics(above[:, 1:], above[:, 1:], above[:, :1], ROBOT)
+    m_sunk = per_sequence_metrics(sunk[:, 1:], above[:, 1:], above[:, :1], ROBOT)
+    assert float(m_above["ground_penetration"]) == pytest.approx(0.0, abs=1e-12)
+    assert float(m_sunk["ground_penetration"]) == pytest.approx(0.02, abs=1e-9)
+    assert float(m_sunk["ground_penetration_max"]) == pytest.approx(0.02, abs=1e-9)
+
+
+def test_target_reach_and_speed_error_of_still_and_exact_motion():
+    s = standing(21, speed=0.6).unsqueeze(0).repeat(2, 1, 1)
+    ctx, gt = s[:, :1], s[:, 1:]
+    still = ctx.expand(-1, 20, -1)
+    per = per_sequence_metrics(still, gt, ctx, ROBOT, dt=1 / FPS)
+    summary = sequence_metrics(still, gt, ctx[:, 0], ROBOT, dt=1 / FPS)
+    assert summary["target_reach"] == pytest.approx(1.0, rel=1e-9)  # never moved: no closer than the start
+    assert per["velocity_error"].tolist() == pytest.approx([0.6, 0.6], rel=1e-6)  # asked 0.6 m/s, went 0
+    exact = sequence_metrics(gt, gt, ctx[:, 0], ROBOT, dt=1 / FPS)
+    assert exact["target_reach"] == pytest.approx(0.0, abs=1e-12) and exact["velocity_error"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_joint_limits_are_counted_on_the_raw_output():
+    spec = get_robot(ROBOT)
+    s = standing(5).unsqueeze(0)
+    bad = s.clone()
+    bad[0, 2, 9 + 2] = float(spec.upper[2]) + 0.5  # one frame's calf past its limit
+    m = sequence_metrics(bad[:, 1:], s[:, 1:], s[:, 0], ROBOT)
+    assert m["joint_limit_violation_rate"] == pytest.approx(0.25)
+
+
+def test_bootstrap_interval_brackets_the_mean_and_is_zero_width_for_equal_windows():
+    ds = _dataset()
+    cfg = InbetweenBenchmarkConfig(lengths=(5,), context_frames=3, stride=2, bootstrap=200, style_accuracy=False)
+
+    def shifted(context, target, n, gait):  # every window off by the same 10 cm
+        out = context[:, -1:].expand(-1, n, -1).clone()
+        out[..., 0] = target[:, None, 0]
+        out[..., 1] += 0.1
+        return out
+
+    row = {(r["gait"], r["length"]): r for r in evaluate_inbetween(shifted, ds, cfg)}[("trotting", 5)]
+    assert row["l2_pos_last_ci_lo"] == pytest.approx(row["l2_pos_last"], abs=1e-6)
+    assert row["l2_pos_last_ci_hi"] == pytest.approx(row["l2_pos_last"], abs=1e-6)
+    assert row["l2_pos_mean_ci_lo"] <= row["l2_pos_mean"] <= row["l2_pos_mean_ci_hi"]
+
+
+def test_real_test_windows_score_their_own_gait_and_lerp_does_not_step(mocap_dir):
+    """The labeller on the data's own trot windows says trot; linear interpolation (feet glide, no steps)
+    is scored on the same windows. Bounds: the labeller gives these takes' trot frames 'trot' (data prep
+    test); a lerp slides its toes at the trunk's speed, far above the data's stance slip."""
+    from quadgen.baselines.interpolation import linear_interpolation
+    from quadgen.data.dataset import build_dataset
+    from quadgen.data.formats import read_clip
+
+    clips = [read_clip(p) for p in sorted((mocap_dir / "amp_a1").glob("trot*.txt"))]
+    ds = build_dataset(clips)
+    cfg = InbetweenBenchmarkConfig(lengths=(20,), context_frames=10, gaits=("trotting",), bootstrap=100)
+    gt = evaluate_inbetween(GROUND_TRUTH, ds, cfg)[0]
+    lerp = evaluate_inbetween(linear_interpolation, ds, cfg)[0]
+    assert gt["sequences"] == lerp["sequences"] > 0
+    assert gt["style_accuracy"] >= 0.9
+    assert gt["l2_pos_mean"] == 0.0 and lerp["l2_pos_last"] == pytest.approx(0.0, abs=1e-5)
+    assert lerp["foot_skating"] > gt["foot_skating"]

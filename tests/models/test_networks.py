@@ -172,7 +172,7 @@ def test_pae_learns_sine_frequency():
 # ----------------------------------------------------------------------------- CMoE
 def test_cmoe_shapes_gate_and_decode():
     torch.manual_seed(0)
-    cm = CMoE(**TINY["CMoE"])
+    cm = CMoE(**TINY["CMoE"], zero_init_output=False)
     s0, s1 = random_states(2), random_states(2)
     v = st.root_velocity(s0, s1, 1 / 30)
     cm.fit_normalizers(random_states(50), random_states(50), torch.randn(50, 3))
@@ -208,7 +208,7 @@ def test_blended_weights_equal_manual_blend():
 # ----------------------------------------------------------------------------- sampler
 def test_sampler_rollout_shapes_determinism_and_grad():
     torch.manual_seed(0)
-    cm = CMoE(**TINY["CMoE"]).eval()
+    cm = CMoE(**TINY["CMoE"], zero_init_output=False).eval()
     for p in cm.parameters():
         p.requires_grad_(False)
     sa = Sampler(**TINY["Sampler"])

@@ -116,3 +116,27 @@ def test_writers(rows, tmp_path):
     assert tex.count(r"\\") == 1 + 1 + 2 * 4 + 1 + 2 * 2 and "paper (reference, not measured here)" in tex
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
     assert all(not math.isnan(c["rsmt"]["mean"]) for b in t["blocks"] for c in b["cells"].values())
+
+
+def test_baselines_and_plausibility_rows(rows, tmp_path):
+    """Lerp / hold rows sit beside RSMT and ours; 'ours better than lerp?' follows each metric's direction."""
+    def with_extra(base_rows, style):
+        return [dict(r, style_accuracy=style, foot_skating=0.3) for r in base_rows]
+
+    table_rows = {"rsmt": [with_extra(r, 0.5) for r in rows["rsmt"]], "ours": [with_extra(r, 0.9) for r in rows["ours"]],
+                  "lerp": [with_extra(rows_for(0.25, 0), 0.95)], "hold": [with_extra(rows_for(0.9, 0), 0.1)]}
+    gt = with_extra(rows_for(0.0, 0), 1.0)
+    t = build_table1(table_rows, ground_truth=gt)
+    assert list(t["methods"]) == ["hold", "lerp", "rsmt", "ours"]
+    cell = t["blocks"][0]["cells"]["trotting"]
+    # ours (0.2 + ...) vs lerp (0.25 + ..., seed 0): seed-0 ours equals 0.2 + x, seeds 1, 2 add 0.03 and 0.12
+    assert cell["ours_beats_lerp"] is (cell["ours"]["mean"] < cell["lerp"]["mean"])
+    style = {b["key"]: b for b in t["plausibility"]}["style_accuracy"]["cells"]["trotting"]
+    assert style["ours_beats_lerp"] is False  # 0.9 < 0.95 and higher is better for style
+    assert style["ground_truth"] == pytest.approx(1.0)
+    paths = write_table1(t, tmp_path)
+    md = paths["md"].read_text()
+    assert "linear interpolation" in md and "hold last frame" in md and "ours better than lerp?" in md
+    recs = list(csv.DictReader(paths["csv"].open()))
+    assert {"lerp_mean", "hold_mean", "ground_truth", "ours_beats_lerp"} <= set(recs[0])
+    assert {r["metric"] for r in recs} == {"l2_pos_last", "l2_pos_mean", "style_accuracy", "foot_skating"}

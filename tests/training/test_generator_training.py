@@ -114,7 +114,14 @@ def test_profiles_are_consistent():
     paper = G.generator_profile("paper")
     assert paper.cmoe.latent_dim == 32 and paper.cmoe.num_experts == 8 and paper.sampler.lstm_hidden == 1024
     assert paper.sequences.crop_frames == 25 and paper.sequences.context_frames == 10
-    assert (paper.sequences.transition_min, paper.sequences.transition_max) == (20, 40)
+    # cpu and paper train what their benchmark evaluates: its context and every length it scores
+    from quadgen.config import load_config
+
+    for name in ("cpu", "paper"):
+        seq, bench = G.generator_profile(name).sequences, load_config(name).evaluation.inbetween
+        assert seq.context_frames == bench.get("context_frames", 10)
+        lengths = bench.get("lengths", (10, 20, 40))
+        assert seq.transition_min <= min(lengths) and seq.transition_max >= max(lengths)
     with pytest.raises(ValueError, match="unknown generator profile"):
         G.generator_profile("huge")
     c = G.generator_profile("smoke", overrides={"cmoe_train": {"steps": 7}, "cmoe": {"expert_hidden": [32, 32]}})

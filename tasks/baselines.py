@@ -1,0 +1,43 @@
+"""Prefect task scoring the trivial in-between baselines and the ground truth on the benchmark.
+
+Linear interpolation and hold-last-frame (:mod:`quadgen.baselines.interpolation`)
+are scored by the same :func:`quadgen.metrics.inbetween.evaluate_inbetween`
+and the same test windows as the generator and RSMT, and logged to MLflow
+like them (one run each), so every Table I row has a run id.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from prefect import task
+
+from quadgen.config import QuadgenConfig, build_component
+from tasks import stage
+from tasks.generator import log_evaluation
+
+#: method -> (callable name in quadgen.baselines.interpolation, or None for the ground truth)
+BASELINES = {"lerp": "linear_interpolation", "hold": "hold_last_frame", "ground_truth": None}
+
+
+@task(name="evaluate_baselines", retries=1, retry_condition_fn=stage.retry_transient)
+def evaluate_baselines_task(cfg: QuadgenConfig, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
+    """``{method: {"rows", "mlflow_run_id", "csv"}}`` for lerp, hold and the ground truth."""
+    from quadgen.baselines import interpolation
+    from quadgen.data.pipeline import load_dataset
+    from quadgen.metrics.inbetween import GROUND_TRUTH, InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+
+    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
+    dataset = load_dataset(dataset_dir)
+    out_dir = cfg.run_root() / cfg.profile / "baselines" / Path(dataset_dir).name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {}
+    for method, fn in BASELINES.items():
+        model = GROUND_TRUTH if fn is None else getattr(interpolation, fn)
+        rows = evaluate_inbetween(model, dataset, bcfg)
+        csv_path, md_path = write_tables(rows, out_dir, name=method, model_name=method)
+        run_id = log_evaluation(cfg, "baselines", f"evaluate_{method}", parent_run_id, rows, bcfg, str(out_dir),
+                                csv_path, md_path)
+        results[method] = {"rows": rows, "mlflow_run_id": run_id, "csv": str(csv_path)}
+    return results
