@@ -39,7 +39,8 @@ over windows (``<metric>_ci_lo`` / ``_ci_hi``):
   before this count).
 * ``style_accuracy``: fraction of generated frames that the project's gait
   labeller (:mod:`quadgen.data.gait`, contacts of the context plus the
-  generated frames) gives the requested gait.
+  generated frames) gives the requested gait, counted only where the
+  generated feet step (see :func:`style_hits`).
 * ``velocity_error`` (m/s): |mean horizontal root speed of the generated
   frames - the speed asked for|, where the speed asked for is the planar
   start-target distance over the transition's duration.
@@ -98,13 +99,18 @@ class InbetweenBenchmarkConfig:
 
 # ----------------------------------------------------------------------------- test sequences
 def split_windows(dataset, gait: str, length: int, split: str = "test", stride: int = 1,
-                  include_synthetic: bool = False, synthetic_only: bool = False) -> Tensor:
+                  include_synthetic: bool = False, synthetic_only: bool = False,
+                  with_sources: bool = False):
     """State windows (N, length, 21) float64 of one gait and split (inside segments).
 
     ``include_synthetic=False`` drops segments holding augmented frames;
     ``synthetic_only=True`` keeps only those (to report them apart).
+    ``with_sources=True`` also returns each window's source group (the data
+    folder it came from, which sets how contacts are read off it).
     """
-    out = []
+    from quadgen.data.gait import source_group
+
+    out, sources = [], []
     for seg in dataset.segments_for(gait, split):
         c = seg.clip
         synthetic = c.synthetic is not None and bool(c.synthetic.any())
@@ -112,17 +118,18 @@ def split_windows(dataset, gait: str, length: int, split: str = "test", stride: 
                 (not synthetic_only and not include_synthetic and synthetic):
             continue
         s = st.pack_state(c.root_pos, c.root_quat, c.joint_pos)
-        out.append(s.unfold(0, length, stride).transpose(1, 2))
-    if not out:
-        return torch.zeros(0, length, st.STATE_DIM, dtype=torch.float64)
-    return torch.cat(out, 0)
+        w = s.unfold(0, length, stride).transpose(1, 2)
+        out.append(w)
+        sources += [source_group(c)] * w.shape[0]
+    windows = torch.cat(out, 0) if out else torch.zeros(0, length, st.STATE_DIM, dtype=torch.float64)
+    return (windows, sources) if with_sources else windows
 
 
-def _subsample(x: Tensor, k: int) -> Tensor:
-    if x.shape[0] <= k:
-        return x
-    idx = torch.linspace(0, x.shape[0] - 1, k).round().long()
-    return x[idx]
+def _subsample(n: int, k: int) -> Tensor:
+    """Indices of at most ``k`` of ``n`` items, evenly spaced."""
+    if n <= k:
+        return torch.arange(n)
+    return torch.linspace(0, n - 1, k).round().long()
 
 
 # ----------------------------------------------------------------------------- metric functions
@@ -176,31 +183,46 @@ def planar_speed_error(pred: Tensor, start: Tensor, target: Tensor, dt: float) -
     return (speed - asked).abs()
 
 
-def style_hits(context: Tensor, pred: Tensor, gait: str, robot: str, fps: float) -> Tensor:
-    """Per sequence (B,): fraction of generated frames the gait labeller gives ``gait``.
+def style_hits(context: Tensor, pred: Tensor, gait: str, robot: str, fps: float,
+               sources: Sequence[str] | None = None) -> Tensor:
+    """Per sequence (B,): fraction of generated frames the gait labeller gives ``gait``, 0 when they do not step.
 
     Each sequence is labelled as one clip (context + generated frames, so a
-    short transition still spans a gait cycle); only the generated frames count.
+    short transition still spans a gait cycle); only the generated frames
+    count. The labeller reads gaits off contact patterns, and a pose frozen
+    mid-stride has one (a frozen trot keeps its diagonal pair down), so the
+    generated frames also have to *step*: at least three feet must be in
+    contact for between ``step_min_duty`` and ``step_max_duty`` of them (the
+    labeller's own bounds; a tripod's fourth foot stays up). ``sources``: the
+    source group of each test window, so every method's frames are read with
+    the contact rule of the data they are compared with.
     """
-    from quadgen.data.gait import clip_contacts, clip_speed, dataset_gait, label_frames
     from quadgen.data.clip import MotionClip
+    from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames
 
+    gcfg = GaitConfig()
     C = context.shape[1]
     seqs = torch.cat([context, pred], 1).to(torch.float64)
     hits = torch.zeros(seqs.shape[0], dtype=torch.float64)
     # The labeller works on one clip (its contact thresholds are per clip), so this loops over sequences.
     for i in range(seqs.shape[0]):
         pos, quat, joints = st.unpack_state(seqs[i])
+        meta = {"source_group": sources[i]} if sources is not None else {}
         clip = MotionClip(name="inbetween", robot=robot, fps=fps, root_pos=pos, root_quat=quat, joint_pos=joints,
-                          source="quadgen.generate")
-        labels = label_frames(clip_contacts(clip), fps, clip_speed(clip))[C:]
+                          source="quadgen.generate", meta=meta)
+        contacts = clip_contacts(clip, gcfg)
+        duty = contacts[C:].to(torch.float64).mean(0)
+        stepping = int(((duty >= gcfg.step_min_duty) & (duty <= gcfg.step_max_duty)).sum()) >= 3
+        if not stepping:
+            continue
+        labels = label_frames(contacts, fps, clip_speed(clip), gcfg)[C:]
         hits[i] = sum(dataset_gait(lab) == gait for lab in labels) / len(labels)
     return hits
 
 
 def per_sequence_metrics(pred: Tensor, gt: Tensor, context: Tensor, robot: str, gait: str | None = None,
                          foot_height_threshold: float = 0.03, dt: float = 1.0 / 30.0,
-                         joint_limit_tolerance: float = 1e-6) -> dict[str, Tensor]:
+                         joint_limit_tolerance: float = 1e-6, sources: Sequence[str] | None = None) -> dict[str, Tensor]:
     """Per-sequence values (B,) of generated frames ``pred`` (B, n, 21) against ``gt`` (B, n, 21).
 
     ``context`` (B, C, 21) ends with the start frame. Pooled metrics come as
@@ -230,7 +252,7 @@ def per_sequence_metrics(pred: Tensor, gt: Tensor, context: Tensor, robot: str, 
         "_foot_sum": fs, "_foot_n": fn, "_foot_gt_sum": gs, "_foot_gt_n": gn,
     }
     if gait is not None:
-        out["style_accuracy"] = style_hits(context, pred, gait, robot, 1.0 / dt)
+        out["style_accuracy"] = style_hits(context, pred, gait, robot, 1.0 / dt, sources)
     return out
 
 
@@ -304,8 +326,10 @@ def evaluate_inbetween(model: Model | None, dataset, cfg: InbetweenBenchmarkConf
     rows = []
     for gait in (cfg.gaits or dataset.gaits):
         for n in cfg.lengths:
-            w = _subsample(split_windows(dataset, gait, C + n, cfg.split, cfg.stride, cfg.include_synthetic,
-                                         synthetic_only), cfg.max_sequences)
+            w, sources = split_windows(dataset, gait, C + n, cfg.split, cfg.stride, cfg.include_synthetic,
+                                       synthetic_only, with_sources=True)
+            keep = _subsample(w.shape[0], cfg.max_sequences)
+            w, sources = w[keep], [sources[i] for i in keep.tolist()]
             row: dict[str, Any] = {"gait": gait, "length": int(n), "context_frames": C, "sequences": int(w.shape[0])}
             if w.shape[0] == 0:
                 row.update({m: float("nan") for m in METRICS})
@@ -325,7 +349,7 @@ def evaluate_inbetween(model: Model | None, dataset, cfg: InbetweenBenchmarkConf
                     raise ValueError(f"model returned {tuple(pred.shape)}, expected {(part.shape[0], n, st.STATE_DIM)}")
                 parts.append(per_sequence_metrics(pred, part[:, C:], part[:, :C], robot,
                                                   gait if cfg.style_accuracy else None, cfg.foot_height_threshold,
-                                                  dt, cfg.joint_limit_tolerance))
+                                                  dt, cfg.joint_limit_tolerance, sources[i:i + cfg.batch_size]))
             per = {k: torch.cat([p[k] for p in parts]) for k in parts[0]}
             summary = _summarise(per, cfg.bootstrap, cfg.bootstrap_seed)
             row.update({k: v for k, v in summary.items() if not k.startswith("_")})
