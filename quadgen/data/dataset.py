@@ -67,6 +67,19 @@ class DatasetConfig:
     split: SplitConfig = field(default_factory=SplitConfig)
     augment: TripodAugmentConfig = field(default_factory=TripodAugmentConfig)
     augment_splits: tuple[str, ...] = (TRAIN, TEST)
+    #: the foot the dataset's tripod holds up (the paper's: FL); a real tripod clip lifting
+    #: another front foot is replaced by its left-right mirror (:mod:`quadgen.data.mirror`).
+    #: None keeps every clip as recorded.
+    tripod_lifted_foot: str | None = "FL"
+
+    def __post_init__(self) -> None:
+        if self.tripod_lifted_foot is not None and self.tripod_lifted_foot not in FOOT_NAMES:
+            raise ValueError(f"dataset.tripod_lifted_foot must be one of {FOOT_NAMES} or null, "
+                             f"got {self.tripod_lifted_foot!r}")
+        if self.tripod_lifted_foot is not None and self.augment.enabled \
+                and self.augment.lifted_foot != self.tripod_lifted_foot:
+            raise ValueError(f"dataset.tripod_lifted_foot {self.tripod_lifted_foot!r} and augment.lifted_foot "
+                             f"{self.augment.lifted_foot!r} differ: real and synthetic tripods would lift other feet")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -77,6 +90,7 @@ class DatasetConfig:
             "split": self.split.to_dict(),
             "augment": self.augment.to_dict(),
             "augment_splits": list(self.augment_splits),
+            "tripod_lifted_foot": self.tripod_lifted_foot,
         }
 
     @classmethod
@@ -92,9 +106,10 @@ class DatasetConfig:
         ``augment`` and ``dataset`` dicts (``dataset`` may set ``gaits``,
         ``min_segment_s``, ``augment_splits``)."""
         extra = dict(dataset or {})
-        unknown = sorted(set(extra) - {"gaits", "min_segment_s", "augment_splits"})
+        known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot"}
+        unknown = sorted(set(extra) - known)
         if unknown:
-            raise ValueError(f"dataset: unknown key(s) {unknown}; known keys: ['augment_splits', 'gaits', 'min_segment_s']")
+            raise ValueError(f"dataset: unknown key(s) {unknown}; known keys: {sorted(known)}")
         return cls.from_dict({"fps": fps, "gait": gait, "split": split, "augment": augment, **extra})
 
     @classmethod
@@ -108,6 +123,7 @@ class DatasetConfig:
             split=SplitConfig.from_dict(d.get("split")),
             augment=TripodAugmentConfig.from_dict(d.get("augment")),
             augment_splits=tuple(d.get("augment_splits", (TRAIN, TEST))),
+            tripod_lifted_foot=d.get("tripod_lifted_foot", "FL"),
         )
 
 
@@ -164,8 +180,13 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
     report: dict[str, Any] = {"clips": {}, "augmentation": {"made": [], "rejected": []}}
     for clip in clips:
         c = clip if abs(clip.fps - fps) < 1e-9 else resample(clip, fps)
-        by_name[c.name] = c
         labels = label_clip(c, cfg.gait)
+        mirrored = _mirror_tripod(c, labels, cfg)
+        if mirrored is not None:
+            report["mirrored"] = report.get("mirrored", []) + [{"clip": c.name, "as": mirrored.name}]
+            c = mirrored
+            labels = label_clip(c, cfg.gait)
+        by_name[c.name] = c
         counts = Counter(labels)
         report["clips"][c.name] = {
             "source": c.source,
@@ -203,6 +224,29 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
     order = {g: i for i, g in enumerate(cfg.gaits)}
     segments.sort(key=lambda s: (order[s.gait], SPLITS.index(s.split), s.origin, s.start, s.synthetic_frames > 0))
     return GaitDataset(segments, cfg, robots[0], fps, report)
+
+
+def lifted_front_foot(clip: MotionClip, cfg: DatasetConfig) -> str:
+    """The front foot of a tripod clip with the lower contact fraction (FR or FL)."""
+    duty = clip_contacts(clip, cfg.gait).to(torch.float64).mean(0)
+    return FOOT_NAMES[int(duty[:2].argmin())]
+
+
+def _mirror_tripod(clip: MotionClip, labels: list[str], cfg: DatasetConfig) -> MotionClip | None:
+    """The clip's left-right mirror when it is a real tripod lifting the other front foot, else None."""
+    from quadgen.data.mirror import mirror_clip
+
+    want = cfg.tripod_lifted_foot
+    if want is None or "tripod" not in cfg.gaits or dominant_label(labels) != "tripod":
+        return None
+    if bool(clip.synthetic.any()) or lifted_front_foot(clip, cfg) == want:
+        return None
+    other = {"FR": "FL", "FL": "FR", "RR": "RL", "RL": "RR"}[want]
+    if lifted_front_foot(clip, cfg) != other:
+        return None
+    mirrored = mirror_clip(clip)
+    mirrored.meta["source_group"] = source_group(clip)  # contacts are read with the source's rule
+    return mirrored
 
 
 def _augment_part(sub: MotionClip, p, cfg: DatasetConfig, min_frames: int, log: dict[str, Any]) -> list[Segment]:
