@@ -106,8 +106,14 @@ class AmpConfig(Section):
     command_margin: float = Field(default=0.1, ge=0)
     #: Policies trained at once by the local process pool (a cluster uses its own workers).
     max_workers: int = Field(default=1, ge=1)
-    #: torch device of the policy update ("cpu", "cuda", "cuda:1").
+    #: torch device of the policy update ("cpu", "cuda", "cuda:1"); with ``backend: mjwarp`` also the rollouts'.
     device: str = "cpu"
+    #: Simulator of the training rollouts: ``mujoco`` (CPU cores), ``mjwarp`` (MuJoCo Warp on ``device``,
+    #: the ``gpu`` extra), ``auto`` (mjwarp on CUDA when a GPU and the extra are there, else mujoco on the
+    #: CPU, saying so). Evaluation always runs in CPU MuJoCo and PyBullet.
+    backend: Literal["mujoco", "mjwarp", "auto"] = "mujoco"
+    #: MuJoCo Warp settings (quadgen.sim.config.MjwarpConfig).
+    mjwarp: dict[str, Any] = Field(default_factory=dict)
     #: Overrides of the environment (quadgen.sim.config.EnvConfig); ``num_envs`` comes from above.
     env: dict[str, Any] = Field(default_factory=dict)
     #: Overrides of PPO + AMP (quadgen.rl.config.AmpTrainConfig).
@@ -359,10 +365,11 @@ def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any
     from quadgen.data.pipeline import component_configs as data_components
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
     from quadgen.evaluation.sweep import SweepConfig
-    from quadgen.sim.config import EnvConfig
+    from quadgen.sim.config import EnvConfig, MjwarpConfig
 
     return data_components(cfg) | {
         "evaluation.inbetween": (InbetweenBenchmarkConfig, cfg.evaluation.inbetween),
         "policy_eval.sweep": (SweepConfig, cfg.policy_eval.sweep),
         "policy_eval.env": (EnvConfig, cfg.policy_eval.env),
+        "amp.mjwarp": (MjwarpConfig, cfg.amp.mjwarp),
     }

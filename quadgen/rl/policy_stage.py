@@ -70,12 +70,13 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
     return build_component(EnvConfig, values, "amp.env")
 
 
-def train_config(amp: AmpConfig, seed: int):
+def train_config(amp: AmpConfig, seed: int, device: str | None = None):
+    """PPO + AMP settings of a policy; ``device``: where the update runs (default ``amp.device``)."""
     from quadgen.rl.config import rl_train_config
 
     values = json.loads(json.dumps(amp.algorithm))
     values.update({"max_iterations": amp.iterations, "save_interval": amp.save_interval, "seed": seed,
-                   "device": amp.device})
+                   "device": amp.device if device is None else device})
     return rl_train_config(values, "amp.algorithm")
 
 
@@ -134,14 +135,20 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     from quadgen.rl.export import export_policy
     from quadgen.rl.runner import make_runner, train
     from quadgen.sim.env import LocomotionEnv
+    from quadgen.sim.registry import make_backend, resolve_training_backend
 
     work = Path(work_dir)
     speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
     ecfg = env_config(amp, speed)
     library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt)
-    env = LocomotionEnv(ecfg, reference=library, device="cpu", seed=job.seed)
+    # mixed placement: rollouts (mjwarp) and the update on the device; evaluation stays in CPU simulators
+    backend, device, note = resolve_training_backend(amp.backend, amp.device)
+    if note:
+        print(f"[amp] {note}", flush=True)
+    env = LocomotionEnv(ecfg, backend=make_backend(backend, ecfg, device, amp.mjwarp), reference=library,
+                        device=device if backend == "mjwarp" else "cpu", seed=job.seed)
     try:
-        rcfg = train_config(amp, job.seed)
+        rcfg = train_config(amp, job.seed, device)
         recorder = _recording_writer(writer)
         runner = make_runner(env, library, rcfg, work / "checkpoints", writer=recorder)
         result = train(runner, amp.iterations, resume_from=work / "checkpoints")
@@ -153,6 +160,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     doc = {
         "format": POLICY_FORMAT,
         "gait": job.gait, "arm": job.arm, "seed": job.seed, "robot": ecfg.robot,
+        "simulator": {"backend": backend, "device": device},
         "expert": {"clips": library.num_clips, "generated_clips": n_generated,
                    "seconds": round(float(library.total_duration), 3)},
         "command_ranges": {"lin_vel_x": list(ecfg.commands.lin_vel_x), "lin_vel_y": list(ecfg.commands.lin_vel_y),

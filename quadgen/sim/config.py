@@ -172,3 +172,21 @@ class EnvConfig:
     @property
     def step_dt(self) -> float:
         return self.physics_dt * self.decimation
+
+
+@dataclass
+class MjwarpConfig:
+    """MuJoCo Warp backend settings (:class:`quadgen.sim.mjwarp_backend.MjwarpBackend`), from ``amp.mjwarp``."""
+
+    #: Contacts allocated per robot. An AlienGo lying on its side touches the ground with about 20
+    #: (mesh-plane pairs give up to 4 each); overflowing drops contacts and prints a warning.
+    nconmax: int = 64
+    #: Constraint rows allocated per robot: 4 per pyramidal condim-3 contact, plus joint limits.
+    njmax: int = 256
+    #: Replay one captured CUDA graph per policy step (CUDA only; needs Warp's memory pool).
+    cuda_graph: bool = True
+
+    def __post_init__(self) -> None:
+        if not (1 <= self.nconmax <= 4096 and 1 <= self.njmax <= 16384):
+            raise ValueError(f"mjwarp.nconmax must be in [1, 4096] and njmax in [1, 16384], "
+                             f"got {self.nconmax}, {self.njmax}")

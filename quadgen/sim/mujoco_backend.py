@@ -45,6 +45,8 @@ both in the world frame as :class:`~quadgen.sim.state.RobotState` asks.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import mujoco.batch
 import numpy as np
@@ -83,7 +85,7 @@ def build_locomotion_model(robot: str, physics_dt: float) -> mujoco.MjModel:
     for foot in spec_r.foot_links:
         spec.add_sensor(name=f"pos_{foot}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
                         objtype=mujoco.mjtObj.mjOBJ_BODY, objname=foot)
-    for body in list(spec_r.foot_links) + [b for part in BODY_PARTS for b in _part_bodies(spec, spec_r, part)]:
+    for body in list(spec_r.foot_links) + [b for part in BODY_PARTS for b in part_bodies(spec, spec_r, part)]:
         spec.add_sensor(name=f"contact_{body}", type=mujoco.mjtSensor.mjSENS_CONTACT,
                         objtype=mujoco.mjtObj.mjOBJ_BODY, objname=body,
                         reftype=mujoco.mjtObj.mjOBJ_GEOM, refname="ground",
@@ -91,7 +93,7 @@ def build_locomotion_model(robot: str, physics_dt: float) -> mujoco.MjModel:
     return spec.compile()
 
 
-def _part_bodies(spec: mujoco.MjSpec, robot, part: str) -> list[str]:
+def part_bodies(spec: mujoco.MjSpec, robot, part: str) -> list[str]:
     """Body names of one part: the trunk, or the child body of every leg's hip/thigh/calf joint."""
     if part == "trunk":
         return [robot.trunk_link]
@@ -101,6 +103,93 @@ def _part_bodies(spec: mujoco.MjSpec, robot, part: str) -> list[str]:
         joint = spec.joint(robot.joint_names[3 * leg + k])
         names.append(joint.parent.name)
     return names
+
+
+@dataclass(frozen=True)
+class SensorLayout:
+    """Where a backend on :func:`build_locomotion_model` finds the toes and contacts.
+
+    ``foot_pos_adr``: first ``sensordata`` index of the 12 toe positions;
+    ``foot_contact_adr`` (4,) and ``body_contact_adr`` (long tensors): the
+    contact sensors of the toes and of the bodies of ``body_contact_parts``;
+    ``friction_geoms``: the ground and the toe collision geoms (whose sliding
+    friction domain randomisation sets). Shared by every MuJoCo-model backend
+    (CPU MuJoCo and MuJoCo Warp) so that both read the same sensors.
+    """
+
+    foot_pos_adr: int
+    foot_contact_adr: Tensor
+    body_contact_adr: Tensor
+    friction_geoms: np.ndarray
+
+    @classmethod
+    def from_model(cls, m: mujoco.MjModel, robot: str, body_contact_parts: tuple[str, ...]) -> "SensorLayout":
+        spec_r = get_robot(robot)
+        jm = MujocoJointMap.from_model(m, spec_r.name)
+        sensor_adr = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i): int(m.sensor_adr[i]) for i in range(m.nsensor)}
+        spec = build_mujoco_spec(spec_r.name, ground=False)  # names only
+        body_names = [b for p in body_contact_parts for b in part_bodies(spec, spec_r, p)]
+        ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+        toe_geoms = [g for g in range(m.ngeom)
+                     if m.geom_bodyid[g] in set(jm.foot_body_ids.tolist()) and m.geom_contype[g]]
+        return cls(
+            foot_pos_adr=sensor_adr[f"pos_{spec_r.foot_links[0]}"],
+            foot_contact_adr=torch.tensor([sensor_adr[f"contact_{f}"] for f in spec_r.foot_links]),
+            body_contact_adr=torch.tensor([sensor_adr[f"contact_{b}"] for b in body_names]),
+            friction_geoms=np.array([ground] + toe_geoms),
+        )
+
+
+def qpos_qvel_of(state: ReferenceState, model: mujoco.MjModel, joint_map: MujocoJointMap) -> tuple[Tensor, Tensor]:
+    """(M, nq), (M, nv) float64 MuJoCo coordinates of ``state``: the free joint's angular velocity in the
+    trunk frame (MuJoCo's convention), the others as given."""
+    m = state.base_pos_w.shape[0]
+    qpos = torch.zeros(m, model.nq, dtype=torch.float64)
+    qvel = torch.zeros(m, model.nv, dtype=torch.float64)
+    quat = rot.normalize(state.base_quat_w.detach().cpu().double())
+    a, v = joint_map.root_qpos_adr, joint_map.root_qvel_adr
+    qpos[:, a:a + 3] = state.base_pos_w.detach().cpu().double()
+    qpos[:, a + 3:a + 7] = quat
+    qpos[:, torch.as_tensor(joint_map.qpos_adr)] = state.joint_pos.detach().cpu().double()
+    qvel[:, v:v + 3] = state.base_lin_vel_w.detach().cpu().double()
+    qvel[:, v + 3:v + 6] = rot.rotate_inverse(quat, state.base_ang_vel_w.detach().cpu().double())  # body frame
+    qvel[:, torch.as_tensor(joint_map.qvel_adr)] = state.joint_vel.detach().cpu().double()
+    return qpos, qvel
+
+
+def robot_state_of(qpos: Tensor, qvel: Tensor, sensordata: Tensor, torque: Tensor, joint_map: MujocoJointMap,
+                   layout: SensorLayout, failed: Tensor | None = None) -> RobotState:
+    """The :class:`RobotState` of (N, nq) / (N, nv) / (N, nsensordata) float32 MuJoCo arrays (any device;
+    the arrays are not copied, so pass copies). ``failed`` (N,) bool robots count as body contact."""
+    a, v = joint_map.root_qpos_adr, joint_map.root_qvel_adr
+    dev = qpos.device
+    quat = qpos[:, a + 3:a + 7]
+    body_contact = (sensordata[:, layout.body_contact_adr.to(dev)] > 0).any(dim=1)
+    if failed is not None:
+        body_contact |= failed.to(dev)
+    return RobotState(
+        base_pos_w=qpos[:, a:a + 3],
+        base_quat_w=quat,
+        base_lin_vel_w=qvel[:, v:v + 3],
+        base_ang_vel_w=rot.rotate(quat, qvel[:, v + 3:v + 6]),
+        joint_pos=qpos[:, torch.as_tensor(joint_map.qpos_adr, device=dev)],
+        joint_vel=qvel[:, torch.as_tensor(joint_map.qvel_adr, device=dev)],
+        joint_torque=torque,
+        foot_pos_w=sensordata[:, layout.foot_pos_adr:layout.foot_pos_adr + 12].reshape(-1, 4, 3),
+        foot_contact=sensordata[:, layout.foot_contact_adr.to(dev)] > 0,
+        body_contact=body_contact,
+    )
+
+
+def standing_state(robot: str, n: int) -> ReferenceState:
+    """``n`` robots at rest in the default pose at the resting standing height (a backend's first state)."""
+    spec = get_robot(robot)
+    return ReferenceState(
+        base_pos_w=torch.tensor([0.0, 0.0, spec.ground_standing_height]).expand(n, 3),
+        base_quat_w=torch.tensor([1.0, 0.0, 0.0, 0.0]).expand(n, 4),
+        base_lin_vel_w=torch.zeros(n, 3), base_ang_vel_w=torch.zeros(n, 3),
+        joint_pos=spec.default_joint_pos.float().expand(n, 12), joint_vel=torch.zeros(n, 12),
+    )
 
 
 class MujocoBackend:
@@ -130,21 +219,10 @@ class MujocoBackend:
         self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=0 if num_threads is None else int(num_threads))
 
         m, jm = self.model, self.joint_map
-        self._qpos_adr = torch.as_tensor(jm.qpos_adr, dtype=torch.long)
-        self._qvel_adr = torch.as_tensor(jm.qvel_adr, dtype=torch.long)
-        self._root_q = jm.root_qpos_adr
         self._root_v = jm.root_qvel_adr
         self._trunk = jm.trunk_body_id
-        sensor_adr = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i): int(m.sensor_adr[i]) for i in range(m.nsensor)}
-        self._foot_pos_adr = sensor_adr[f"pos_{self.spec.foot_links[0]}"]
-        self._foot_contact_adr = torch.tensor([sensor_adr[f"contact_{f}"] for f in self.spec.foot_links])
-        spec = build_mujoco_spec(self.robot, ground=False)  # names only
-        body_names = [b for p in body_contact_parts for b in _part_bodies(spec, self.spec, p)]
-        self._body_contact_adr = torch.tensor([sensor_adr[f"contact_{b}"] for b in body_names])
-        ground = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "ground")
-        toe_geoms = [g for g in range(m.ngeom)
-                     if m.geom_bodyid[g] in set(jm.foot_body_ids.tolist()) and m.geom_contype[g]]
-        self._friction_geoms = np.array([ground] + toe_geoms)
+        self._layout = layout = SensorLayout.from_model(m, self.robot, body_contact_parts)
+        self._friction_geoms = layout.friction_geoms
 
         # live views of the batch's state rows (writes are the next call's state)
         self._qpos = self.batch.bind("qpos")
@@ -160,32 +238,16 @@ class MujocoBackend:
             for name in ("geom_friction", "body_mass", "actuator_gainprm", "actuator_biasprm"):
                 self.batch.expand(name)
 
-        q0 = self.spec.default_joint_pos
-        n = self.num_envs
-        standing = ReferenceState(
-            base_pos_w=torch.tensor([0.0, 0.0, self.spec.ground_standing_height]).expand(n, 3),
-            base_quat_w=torch.tensor([1.0, 0.0, 0.0, 0.0]).expand(n, 4),
-            base_lin_vel_w=torch.zeros(n, 3), base_ang_vel_w=torch.zeros(n, 3),
-            joint_pos=q0.float().expand(n, 12), joint_vel=torch.zeros(n, 12),
-        )
         self.batch.reset()
-        self.reset_to(torch.arange(n), standing)
+        self.reset_to(torch.arange(self.num_envs), standing_state(self.robot, self.num_envs))
 
     # ---------------------------------------------------------------- physics
     def reset_to(self, env_ids: Tensor, state: ReferenceState) -> None:
         ids = _ids(env_ids)
         if ids.size == 0:
             return
-        qpos = np.zeros((ids.size, self.model.nq))
-        qvel = np.zeros((ids.size, self.model.nv))
-        quat = rot.normalize(state.base_quat_w.double())
-        a, v = self._root_q, self._root_v
-        qpos[:, a:a + 3] = _np(state.base_pos_w)
-        qpos[:, a + 3:a + 7] = _np(quat)
-        qpos[:, self.joint_map.qpos_adr] = _np(state.joint_pos)
-        qvel[:, v:v + 3] = _np(state.base_lin_vel_w)
-        qvel[:, v + 3:v + 6] = _np(rot.rotate_inverse(quat, state.base_ang_vel_w.double()))  # body frame
-        qvel[:, self.joint_map.qvel_adr] = _np(state.joint_vel)
+        qpos, qvel = qpos_qvel_of(state, self.model, self.joint_map)
+        qpos, qvel = qpos.numpy(), qvel.numpy()
         # a reset discards every state component (warm start, time, forces)
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._qpos[ids] = qpos
@@ -215,26 +277,11 @@ class MujocoBackend:
         return self.state()
 
     def state(self) -> RobotState:
-        qpos = torch.from_numpy(np.array(self._qpos, dtype=np.float32))
-        qvel = torch.from_numpy(np.array(self._qvel, dtype=np.float32))
-        sens = torch.from_numpy(np.array(self._sensordata, dtype=np.float32))
-        a, v = self._root_q, self._root_v
-        quat = qpos[:, a + 3:a + 7]
-        body_contact = (sens[:, self._body_contact_adr] > 0).any(dim=1)
-        if self._failed.any():
-            body_contact |= torch.from_numpy(self._failed)
-        return RobotState(
-            base_pos_w=qpos[:, a:a + 3],
-            base_quat_w=quat,
-            base_lin_vel_w=qvel[:, v:v + 3],
-            base_ang_vel_w=rot.rotate(quat, qvel[:, v + 3:v + 6]),
-            joint_pos=qpos[:, self._qpos_adr],
-            joint_vel=qvel[:, self._qvel_adr],
-            joint_torque=self._torque.clone(),
-            foot_pos_w=sens[:, self._foot_pos_adr:self._foot_pos_adr + 12].reshape(-1, 4, 3),
-            foot_contact=sens[:, self._foot_contact_adr] > 0,
-            body_contact=body_contact,
-        )
+        return robot_state_of(torch.from_numpy(np.array(self._qpos, dtype=np.float32)),
+                              torch.from_numpy(np.array(self._qvel, dtype=np.float32)),
+                              torch.from_numpy(np.array(self._sensordata, dtype=np.float32)),
+                              self._torque.clone(), self.joint_map, self._layout,
+                              torch.from_numpy(self._failed) if self._failed.any() else None)
 
     # ---------------------------------------------------- domain randomisation
     def set_pd_gains(self, env_ids: Tensor, kp: Tensor, kd: Tensor) -> None:
