@@ -50,7 +50,8 @@ from quadgen.sim.mujoco_backend import (SensorLayout, build_locomotion_model, qp
                                         standing_state)
 from quadgen.sim.state import ReferenceState, RobotState
 
-wp.config.quiet = True
+# Warp logs every kernel module it loads at INFO level (hundreds of lines per run); keep warnings
+wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
 
 #: Model fields domain randomisation changes per robot, plus the constants MuJoCo derives from the trunk mass
 #: (``set_const`` writes them per world only where they have a world dimension).
@@ -249,7 +250,8 @@ class MjwarpBackend:
         array = getattr(self.wp_model, name)
         if array.shape[0] != self.num_envs:
             with self._on_torch_stream():
-                tiled = wp.to_torch(array).expand(self.num_envs, *array.shape[1:]).contiguous()
+                view = wp.to_torch(array)
+                tiled = view.expand(self.num_envs, *view.shape[1:]).contiguous()
                 array = wp.from_torch(tiled, dtype=array.dtype)
             setattr(self.wp_model, name, array)
             self._graphs.clear()  # captured graphs point at the old array
