@@ -119,6 +119,7 @@ class MjwarpBackend:
         self._torque = wp.to_torch(self._torque_sum)
         self._mask = wp.to_torch(self._reset_mask)
         self._graphs: dict[int, object] = {}
+        self._capture_stream = None
         self._failed = torch.zeros(n, dtype=torch.bool, device=self.device)
         #: count of robots whose state became non-finite (they are reported as body contact)
         self.num_failures = 0
@@ -150,12 +151,12 @@ class MjwarpBackend:
             raise ValueError(f"MjwarpBackend.step: joint_targets shape {tuple(joint_targets.shape)}, "
                              f"expected ({self.num_envs}, 12)")
         decimation = int(decimation)
+        graph = self._graph(decimation)  # captured outside torch's stream (see _graph)
         with self._on_torch_stream():
             before_q, before_v = self._qpos.clone(), self._qvel.clone()
             self._ctrl.copy_(joint_targets.detach().to(self.device, torch.float32))
-            graph = self._graph(decimation)
             if graph is not None:
-                wp.capture_launch(graph)
+                wp.capture_launch(graph)  # on torch's current stream, ordered with the copy above
             else:
                 self._policy_step(decimation)
             bad = ~(torch.isfinite(self._qpos).all(dim=1) & torch.isfinite(self._qvel).all(dim=1))
@@ -238,10 +239,13 @@ class MjwarpBackend:
             return None
         if decimation not in self._graphs:
             torch.cuda.synchronize(self.device)
-            # captured on Warp's own stream (a graph cannot be captured on the legacy default stream) and
-            # replayed on torch's; the first launch inside the capture also compiles the kernels
-            with wp.ScopedDevice(self.wp_device), wp.ScopedCapture() as capture:
+            # captured on a Warp stream of its own (torch's default stream is the legacy one, where CUDA
+            # cannot capture) and replayed on torch's; the capture also loads (compiles) the kernels
+            if self._capture_stream is None:
+                self._capture_stream = wp.Stream(self.wp_device)
+            with wp.ScopedCapture(device=self.wp_device, stream=self._capture_stream) as capture:
                 self._policy_step(decimation)
+            wp.synchronize_stream(self._capture_stream)
             self._graphs[decimation] = capture.graph
         return self._graphs[decimation]
 
