@@ -73,8 +73,8 @@ class RobotSpec:
     Tensors are float64, shape (12,), canonical joint order. Specs are cached
     and shared: treat the tensors as read-only (``.clone()`` before editing).
     ``standing_height`` is the height of the trunk link origin over the ground
-    when the robot holds ``default_joint_pos`` with a level trunk and the toe
-    points (centres of the toe spheres, what FK calls ``foot_pos``) at z = 0;
+    when the robot holds ``default_joint_pos`` with a level trunk and the lowest
+    toe point (centre of a toe sphere, what FK calls ``foot_pos``) at z = 0;
     with the spheres *resting* on z = 0 the trunk is ``foot_radius`` higher,
     see :attr:`ground_standing_height`.
     """
@@ -147,7 +147,8 @@ def _finish(
         raise ValueError(f"{urdf.path}: every actuated joint needs <limit effort velocity>")
     kin = RobotKinematics(urdf, joint_names, foot_links, base_rotation)
     toes = kin.foot_positions_base(q0)
-    standing_height = float(-toes[:, 2].mean())
+    # the lowest toe: with unequal front and rear legs no toe starts inside the ground
+    standing_height = float(-toes[:, 2].min())
     radius = min(urdf.sphere_radius(f) for f in foot_links)
     return RobotSpec(
         name=name, urdf_path=urdf.path, trunk_link=trunk,
@@ -159,6 +160,10 @@ def _finish(
 
 
 _IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+
+#: (hip, thigh, calf) per leg in the order FR, FL, RR, RL: legged_gym's A1
+#: default_joint_angles (thigh 0.8 front, 1.0 rear; calf -1.5).
+STANDING_POSE = [0.0, 0.8, -1.5] * 2 + [0.0, 1.0, -1.5] * 2
 
 # AlienGo thigh limit. The URDF makes the thigh 'continuous'. Unitree's own
 # description package (unitree_ros, robots/aliengo_description/xacro/const.xacro)
@@ -181,13 +186,15 @@ def _aliengo() -> RobotSpec:
         lower[i], upper[i] = ALIENGO_THIGH_LIMITS
     return _finish(
         "aliengo", urdf, "trunk", names, [f"{leg}_toe" for leg in LEG_NAMES], lower, upper,
-        # Standing pose (hip, thigh, calf) = (0, 0.8, -1.5) on every leg: the
-        # front-leg A1 stance of legged_gym (Rudin et al. 2022) on the
-        # geometrically similar 0.25 m + 0.25 m AlienGo leg: knees behind the
-        # toes, toes 1.8 cm behind the hips, 0.365 m from the trunk origin
-        # down to the toe centres. (The AlienGo clips crouch more: mean thigh
-        # ~1.0, calf ~-1.9.)
-        [0.0, 0.8, -1.5] * 4,
+        # Standing pose (hip, thigh, calf): legged_gym's A1 stance (Rudin et
+        # al. 2022, a1_config.py: thigh 0.8 in front, 1.0 behind, calf -1.5)
+        # on the geometrically similar 0.25 m + 0.25 m AlienGo leg. The rear
+        # thigh 1.0 puts the rear toes under the hips' load line: with 0.8 on
+        # all legs the trunk held at Kp 40 sagged 10 cm nose-up until the rear
+        # thighs touched the ground (and PyBullet tipped over after 3-4 s);
+        # with 1.0 behind it stays level (tests/sim/test_default_pose.py).
+        # (The AlienGo clips crouch more: mean thigh ~1.0, calf ~-1.9.)
+        STANDING_POSE,
         # PD gains of the AlienGo AMP setups (REFERENCE.md section 3).
         kp=40.0, kd=1.2,
         base_rotation=torch.tensor(_IDENTITY_Q, dtype=torch.float64),
@@ -200,9 +207,8 @@ def _a1() -> RobotSpec:
     return _finish(
         "a1", urdf, "trunk", names, [f"{leg}_toe" for leg in LEG_NAMES],
         _urdf_limits(urdf, names, "lower"), _urdf_limits(urdf, names, "upper"),
-        # legged_gym's A1 stance (front legs; it uses thigh 1.0 behind) on
-        # 0.2 m + 0.2 m legs, 0.292 m to the toe centres.
-        [0.0, 0.8, -1.5] * 4,
+        # legged_gym's A1 stance, rear thighs 1.0 as for the AlienGo.
+        STANDING_POSE,
         # Kp 20, Kd 0.5: the A1 gains of legged_gym (Rudin et al. 2022,
         # "Learning to Walk in Minutes Using Massively Parallel Deep RL"),
         # half the AlienGo's for a robot of about 60 % of its mass and torque.

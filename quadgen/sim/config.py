@@ -86,14 +86,23 @@ class RewardConfig:
 @dataclass
 class TerminationConfig:
     body_contact: bool = True
-    #: Parts whose ground contact ends an episode (any of trunk, hip, thigh, calf). Not the thighs by
-    #: default: at Kp 40 the AlienGo holding its default pose sags until a rear thigh brushes the ground
-    #: within ~1 s, which would end every early episode before the policy learns to push up.
-    body_contact_parts: tuple[str, ...] = ("trunk", "hip")
+    #: Parts whose ground contact ends an episode (any of trunk, hip, thigh, calf). AMP for hardware
+    #: (Escontrela et al. 2022, legged_gym/envs/a1/a1_amp_config.py) terminates on contacts of the
+    #: base, every thigh and every calf; with the rear thigh at 1.0 the default pose stands clear of
+    #: the ground at Kp 40 (tests/sim/test_default_pose.py), so nothing forces an exception any more.
+    body_contact_parts: tuple[str, ...] = ("trunk", "hip", "thigh", "calf")
     #: Angle between the trunk's z axis and the world's z axis (rad).
     max_tilt_rad: float = 1.0
     #: Trunk origin height (m) below which an episode ends.
     min_base_height: float = 0.15
+
+    def __post_init__(self) -> None:
+        from quadgen.sim.backend import BODY_PARTS
+
+        self.body_contact_parts = tuple(self.body_contact_parts)
+        unknown = [p for p in self.body_contact_parts if p not in BODY_PARTS]
+        if unknown:
+            raise ValueError(f"terminations.body_contact_parts {unknown}: choose from {BODY_PARTS}")
 
 
 @dataclass

@@ -112,9 +112,11 @@ def test_mujoco_standing_pose_touches_ground():
     model = mjm.build_mujoco_model("aliengo")
     data = mujoco.MjData(model)
     mjm.set_state(model, data, [0, 0, spec.ground_standing_height], [1.0, 0, 0, 0], spec.default_joint_pos)
-    assert np.allclose(mjm.foot_positions(model, data)[:, 2], spec.foot_radius, atol=1e-9)
+    toes_z = mjm.foot_positions(model, data)[:, 2]
+    # thighs 0.8 in front, 1.0 behind: the front legs reach lowest and rest on the plane, the rear toes ~1 cm up
+    assert np.allclose(toes_z[:2], spec.foot_radius, atol=1e-9) and (toes_z[2:] > spec.foot_radius + 0.005).all()
     mjm.set_state(model, data, [0, 0, spec.ground_standing_height - 0.002], [1.0, 0, 0, 0], spec.default_joint_pos)
-    assert data.ncon == 4
+    assert data.ncon == 2
 
 
 def test_batching_dtypes_and_base_frame():

@@ -92,7 +92,8 @@ def test_standing_height_puts_toes_on_ground(name):
     s, k = get_robot(name), get_kinematics(name)
     ident = torch.tensor([1.0, 0, 0, 0], dtype=torch.float64)
     out = k.forward(torch.tensor([0.3, -0.2, s.standing_height], dtype=torch.float64), ident, s.default_joint_pos)
-    assert out.foot_pos[:, 2].abs().max() < 1e-3
+    # the lowest toe on the ground, none below it (front and rear legs stand at different angles)
+    assert abs(out.foot_pos[:, 2].min()) < 1e-9 and out.foot_pos[:, 2].max() < 0.02
     assert s.ground_standing_height == pytest.approx(s.standing_height + s.foot_radius)
     assert 0.2 < s.standing_height < 0.5
 
