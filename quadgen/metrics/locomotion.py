@@ -278,6 +278,36 @@ def reference_gait_pattern(clips: Iterable["MotionClip"] | "MotionClip", smooth_
     return GaitPattern(duty=duty_sum / weight, phase=phase, period_s=float(period))
 
 
+def swing_durations(contacts: np.ndarray | torch.Tensor) -> np.ndarray:
+    """Durations (frames) of the completed swings in contacts (T, 4) bool: each touchdown
+    minus the lift-off of the same foot before it (a swing cut off by either end is left out)."""
+    c = torch.as_tensor(np.asarray(contacts), dtype=torch.bool)
+    T = c.shape[0]
+    lift = torch.zeros_like(c)
+    lift[1:] = c[:-1] & ~c[1:]
+    down = torch.zeros_like(c)
+    down[1:] = ~c[:-1] & c[1:]
+    idx = torch.arange(T).view(T, 1).expand_as(c)
+    last_lift = torch.cummax(torch.where(lift, idx, torch.full_like(idx, -1)), dim=0).values
+    done = down & (last_lift >= 0)
+    return (idx - last_lift)[done].numpy()
+
+
+def mean_swing_time(clips: Iterable["MotionClip"], smooth_s: float = 0.05) -> float:
+    """Mean duration (s) of the completed swings of the clips' feet (contacts cleaned as
+    :func:`reference_gait_pattern` cleans them); nan when no foot completes a swing.
+    The gait's own ``feet_air_time`` target: a 0.5 s target (legged_gym's) asks a
+    0.25 s trot swing to stay up twice as long."""
+    total, count = 0.0, 0
+    for clip in clips:
+        frames = int(round(smooth_s * clip.fps))
+        frames = frames + 1 - frames % 2 if frames > 1 else 1
+        d = swing_durations(smooth_contacts(clip_contacts(clip), frames))
+        total += float(d.sum()) / clip.fps
+        count += int(d.size)
+    return total / count if count else math.nan
+
+
 # --------------------------------------------------------- effort, limits
 def effort(rollout: "Rollout") -> dict[str, float]:
     """Mean |tau| over joints (N m), mean total mechanical power sum_j |tau_j qdot_j|

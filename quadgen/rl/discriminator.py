@@ -10,8 +10,10 @@ Motion Priors Make Good Substitutes for Complex Reward Functions"):
   2017) plus ``w_gp * mean ||grad_x D(x)||^2`` on expert inputs, where x is
   the *normalised* concatenated input the MLP sees (as in the reference
   stack, so the penalty does not depend on the scale of each feature);
-* style reward ``2 * max(0, 1 - 0.25 (d - 1)^2)``: 2 for d = 1 (looks
-  expert), 0 for d <= -1 (looks like the policy).
+* unit style reward ``max(0, 1 - 0.25 (d - 1)^2)``: 1 for d = 1 (looks
+  expert), 0 for d <= -1 (looks like the policy). Its coefficient (AMP for
+  hardware's ``amp_reward_coef`` 2, the paper's table 1) is
+  ``RewardConfig.style_reward_scale``, folded into the environment's ``style_weight``.
 
 The observation normaliser is rsl-rl's running mean/std
 (:class:`rsl_rl.modules.EmpiricalNormalization`), updated only in training
@@ -45,8 +47,8 @@ def gradient_penalty(disc: Callable[[Tensor], Tensor], inputs: Tensor, weight: f
 
 
 def style_reward_from_logits(d: Tensor) -> Tensor:
-    """``2 * max(0, 1 - 0.25 (d - 1)^2)``."""
-    return 2.0 * torch.clamp(1.0 - 0.25 * (d - 1.0).square(), min=0.0)
+    """``max(0, 1 - 0.25 (d - 1)^2)`` (unit: the coefficient is the reward config's)."""
+    return torch.clamp(1.0 - 0.25 * (d - 1.0).square(), min=0.0)
 
 
 @dataclass

@@ -58,8 +58,13 @@ def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, 
     return round(lo - margin, 4), round(hi + margin, 4)
 
 
-def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None):
-    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds."""
+def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None,
+               swing_time_s: float | None = None):
+    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds
+    and, unless ``amp.env.rewards.feet_air_time_target`` is given, the gait's swing time as the
+    ``feet_air_time`` target."""
+    import math
+
     from quadgen.sim.config import EnvConfig
 
     values = json.loads(json.dumps(amp.env))
@@ -67,6 +72,8 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
     if gait_speed_range is not None:
         commands = values.setdefault("commands", {})
         commands.setdefault("lin_vel_x", list(gait_speed_range))
+    if swing_time_s is not None and math.isfinite(swing_time_s) and swing_time_s > 0:
+        values.setdefault("rewards", {}).setdefault("feet_air_time_target", round(float(swing_time_s), 4))
     return build_component(EnvConfig, values, "amp.env")
 
 
@@ -136,8 +143,10 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     from quadgen.sim.env import LocomotionEnv
 
     work = Path(work_dir)
+    from quadgen.metrics.locomotion import mean_swing_time
+
     speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
-    ecfg = env_config(amp, speed)
+    ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")))
     library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt)
     env = LocomotionEnv(ecfg, reference=library, device="cpu", seed=job.seed)
     try:

@@ -9,6 +9,7 @@ AlienGo (REFERENCE.md section 3) and the paper's reward (section 1.4).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 
 def _check_range(name: str, lo_hi: tuple[float, float]) -> None:
@@ -36,11 +37,8 @@ class CommandConfig:
             raise ValueError(f"commands.resample_time_s must be positive, got {self.resample_time_s}")
 
 
-def _task_terms() -> dict[str, float]:
-    return {"track_lin_vel_xy_exp": 1.0, "track_ang_vel_z_exp": 0.5}
-
-
 def _regularization_terms() -> dict[str, float]:
+    """The paper's regularisation (REFERENCE.md section 1.4): legged_gym's terms and scales."""
     return {
         "torques": -1e-5,
         "action_rate": -0.01,
@@ -50,37 +48,110 @@ def _regularization_terms() -> dict[str, float]:
     }
 
 
+#: Named reward balances; every field left unset (None) in :class:`RewardConfig` comes from its preset.
+#:
+#: ``amp_for_hardware`` (the default): Escontrela et al. 2022, AMP_for_hardware
+#: ``legged_gym/envs/a1/a1_amp_config.py`` and ``rsl_rl/algorithms/amp_discriminator.py``:
+#: reward = (1 - lerp) * amp_reward_coef * max(0, 1 - (d - 1)^2 / 4) + lerp * r_task with
+#: ``amp_task_reward_lerp = 0.3``, ``amp_reward_coef = 2.0``, and tracking scales
+#: ``tracking_lin_vel = 1.5 / (0.005 * 6)``, ``tracking_ang_vel = 0.5 / (0.005 * 6)`` which legged_gym
+#: multiplies by its dt (0.005 * 6), i.e. 1.5 and 0.5 per policy step (``scale_task_by_dt`` False with
+#: those per-step values gives the same at any dt). AMP_for_hardware sets every regularisation scale
+#: to 0; the paper's regularisation terms are kept here, multiplied by dt as legged_gym does.
+#:
+#: ``paper``: the paper's "0.2 task + 0.8 style + 0.5 regularisation" with its table's term scales
+#: (tracking 1.0 and 0.5, style 1.0), regularisation multiplied by dt as in legged_gym.
+REWARD_PRESETS: dict[str, dict] = {
+    "amp_for_hardware": {
+        "combination": "lerp", "task_lerp": 0.3, "style_reward_scale": 2.0,
+        "task_weight": 0.3, "style_weight": 0.7, "regularization_weight": 0.3,
+        "task_terms": {"track_lin_vel_xy_exp": 1.5, "track_ang_vel_z_exp": 0.5},
+        "scale_task_by_dt": False, "scale_regularization_by_dt": True,
+    },
+    "paper": {
+        "combination": "weighted", "task_lerp": 0.2, "style_reward_scale": 1.0,
+        "task_weight": 0.2, "style_weight": 0.8, "regularization_weight": 0.5,
+        "task_terms": {"track_lin_vel_xy_exp": 1.0, "track_ang_vel_z_exp": 0.5},
+        "scale_task_by_dt": False, "scale_regularization_by_dt": True,
+    },
+}
+
+
 @dataclass
 class RewardConfig:
-    """Reward = task_weight * sum(task terms) + regularization_weight * sum(reg terms).
+    """How task, style and regularisation rewards combine, and the term scales.
 
-    The style term (weight ``style_weight``) comes from the AMP discriminator
-    and is added by the learning algorithm, not by the environment. Term
-    scales: term name -> scale (the paper's values); a term missing from the
-    mapping is not computed.
+    ``combination``:
+
+    * ``lerp`` (AMP for hardware): r = (1 - task_lerp) * style_reward_scale * r_style
+      + task_lerp * (sum task terms + sum regularisation terms);
+    * ``weighted`` (the paper): r = task_weight * sum task terms + style_weight * style_reward_scale
+      * r_style + regularization_weight * sum regularisation terms;
+
+    with r_style = max(0, 1 - (d - 1)^2 / 4) in [0, 1] from the AMP discriminator (added by the
+    learning algorithm, which reads the environment's ``style_weight`` = :attr:`style_coefficient`).
+    Term scales: term name -> scale; a term missing from the mapping is not computed. Every field
+    left ``None`` takes the value of ``preset`` (:data:`REWARD_PRESETS`).
     """
 
-    task_weight: float = 0.2
-    style_weight: float = 0.8
-    regularization_weight: float = 0.5
-    task_terms: dict[str, float] = field(default_factory=_task_terms)
+    preset: Literal["amp_for_hardware", "paper"] = "amp_for_hardware"
+    combination: Literal["lerp", "weighted"] | None = None
+    task_lerp: float | None = None
+    #: The discriminator reward's coefficient (AMP for hardware's amp_reward_coef 2; the paper's table 1).
+    style_reward_scale: float | None = None
+    task_weight: float | None = None
+    style_weight: float | None = None
+    regularization_weight: float | None = None
+    task_terms: dict[str, float] | None = None
     regularization_terms: dict[str, float] = field(default_factory=_regularization_terms)
+    #: Multiply the task terms / the regularisation terms by the policy step (legged_gym's convention).
+    scale_task_by_dt: bool | None = None
+    scale_regularization_by_dt: bool | None = None
     #: exp(-err / sigma): 0.25 gives the paper's exp(-4 err).
     tracking_sigma: float = 0.25
     #: torque_limits penalises |tau| above this fraction of the limit. The
     #: simulator clips torques at the limit, so 1.0 would make the term zero.
     soft_torque_limit: float = 0.9
-    #: feet_air_time rewards (t_air - target) at each touchdown ...
+    #: feet_air_time rewards (t_air - target) at each touchdown; the AMP stage sets it to the gait's
+    #: own swing time (its training clips' mean air time) unless given: legged_gym's 0.5 s works
+    #: against a 0.25 s trot swing.
     feet_air_time_target: float = 0.5
     #: ... only while the commanded |v_xy| exceeds this (legged_gym: 0.1).
     feet_air_time_min_command: float = 0.1
-    #: Multiply every term by the policy step (legged_gym's convention). Off:
-    #: the paper gives plain scales and the AMP style reward is not dt-scaled.
-    scale_by_dt: bool = False
 
     def __post_init__(self) -> None:
+        if self.preset not in REWARD_PRESETS:
+            raise ValueError(f"rewards.preset {self.preset!r}: choose from {sorted(REWARD_PRESETS)}")
+        for name, value in REWARD_PRESETS[self.preset].items():
+            if getattr(self, name) is None:
+                setattr(self, name, dict(value) if isinstance(value, dict) else value)
+        for name in ("task_lerp", "style_reward_scale", "task_weight", "style_weight", "regularization_weight"):
+            setattr(self, name, float(getattr(self, name)))
+        if self.combination not in ("lerp", "weighted"):
+            raise ValueError(f"rewards.combination must be 'lerp' or 'weighted', got {self.combination!r}")
+        if not 0.0 <= self.task_lerp <= 1.0:
+            raise ValueError(f"rewards.task_lerp must be in [0, 1], got {self.task_lerp}")
+        if self.style_reward_scale < 0 or self.style_weight < 0:
+            raise ValueError("rewards.style_reward_scale and rewards.style_weight must be >= 0")
         if not self.tracking_sigma > 0:
             raise ValueError(f"rewards.tracking_sigma must be positive, got {self.tracking_sigma}")
+        if not self.feet_air_time_target > 0:
+            raise ValueError(f"rewards.feet_air_time_target must be positive, got {self.feet_air_time_target}")
+
+    @property
+    def task_coefficient(self) -> float:
+        """Multiplier of the summed task terms in the per-step reward."""
+        return self.task_lerp if self.combination == "lerp" else self.task_weight
+
+    @property
+    def regularization_coefficient(self) -> float:
+        return self.task_lerp if self.combination == "lerp" else self.regularization_weight
+
+    @property
+    def style_coefficient(self) -> float:
+        """Multiplier of the unit discriminator reward max(0, 1 - (d - 1)^2 / 4)."""
+        share = 1.0 - self.task_lerp if self.combination == "lerp" else self.style_weight
+        return share * self.style_reward_scale
 
 
 @dataclass

@@ -16,10 +16,11 @@ One :meth:`LocomotionEnv.step`:
    given :class:`~quadgen.sim.backend.ReferenceSampler`, else the standing
    pose) and their observations recomputed from the new state.
 
-Reward returned = ``task_weight`` * sum(task terms) + ``regularization_weight``
-* sum(regularisation terms); the AMP algorithm adds ``style_weight`` * its
-discriminator reward. Terms are not multiplied by the step duration unless
-``rewards.scale_by_dt`` (see :class:`~quadgen.sim.config.RewardConfig`).
+Reward returned = ``task_coefficient`` * sum(task terms) + ``regularization_coefficient``
+* sum(regularisation terms); the AMP algorithm adds ``style_weight`` (the
+config's ``style_coefficient``) * its unit discriminator reward. The balance
+(AMP for hardware's lerp by default, the paper's weights as a preset) is
+:class:`~quadgen.sim.config.RewardConfig`.
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ class LocomotionEnv(VecEnv):
         self.feet_touchdown_air_time = torch.zeros(n, 4, device=dev)
         self.feet_first_contact = torch.zeros(n, 4, dtype=torch.bool, device=dev)
         self._last_contact = torch.zeros(n, 4, dtype=torch.bool, device=dev)
-        self.style_weight = cfg.rewards.style_weight
+        self.style_weight = cfg.rewards.style_coefficient
         #: Evaluation sets this False: finished robots then stay where they fell instead of being reset.
         self.auto_reset = True
 

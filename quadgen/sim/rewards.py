@@ -82,14 +82,16 @@ def feet_air_time(env) -> Tensor:
 
 
 class RewardManager:
-    """Evaluates the configured terms and their weighted group sum."""
+    """Evaluates the configured terms and their weighted group sum
+    (:attr:`RewardConfig.task_coefficient` and :attr:`RewardConfig.regularization_coefficient`)."""
 
     def __init__(self, cfg: RewardConfig, step_dt: float) -> None:
         self.cfg = cfg
-        dt = step_dt if cfg.scale_by_dt else 1.0
-        self.task = _resolve(cfg.task_terms, TASK_TERMS, "rewards.task_terms", dt)
+        self.task = _resolve(cfg.task_terms, TASK_TERMS, "rewards.task_terms",
+                             step_dt if cfg.scale_task_by_dt else 1.0)
         self.regularization = _resolve(cfg.regularization_terms, REGULARIZATION_TERMS,
-                                       "rewards.regularization_terms", dt)
+                                       "rewards.regularization_terms",
+                                       step_dt if cfg.scale_regularization_by_dt else 1.0)
 
     @property
     def term_names(self) -> list[str]:
@@ -102,7 +104,7 @@ class RewardManager:
         reg = _group(env, self.regularization, log)
         log["reward/task"] = task.mean()
         log["reward/regularization"] = reg.mean()
-        return self.cfg.task_weight * task + self.cfg.regularization_weight * reg, log
+        return self.cfg.task_coefficient * task + self.cfg.regularization_coefficient * reg, log
 
 
 def _resolve(scales: dict[str, float], table: dict[str, RewardTerm], key: str, dt: float):

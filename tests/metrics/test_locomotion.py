@@ -155,3 +155,22 @@ def test_reference_pattern_of_real_trot_and_pace_clips(mocap_dir):
     assert pair_lag(pace.phase, "lateral") < 0.15 < 0.35 < pair_lag(pace.phase, "diagonal")
     assert footfall_similarity(trot, trot) == pytest.approx(1.0)
     assert footfall_similarity(pace, trot) < 0.85
+
+
+def test_swing_durations_and_the_gaits_swing_time():
+    from quadgen.data.gait import ideal_clip
+    from quadgen.metrics.locomotion import mean_swing_time, swing_durations
+
+    c = np.zeros((12, 4), dtype=bool)
+    c[:, 0] = [1, 1, 0, 0, 0, 1, 1, 0, 0, 1, 1, 1]  # two completed swings of 3 and 2 frames
+    c[:, 1] = [0, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]  # a swing cut off by the start: none
+    c[:, 2] = [1] * 10 + [0, 0]  # cut off by the end: none
+    c[:, 3] = True
+    assert sorted(swing_durations(c).tolist()) == [2, 3]
+    # an ideal trot at 2 Hz with duty 0.55 swings for 0.45 / 2 s = 0.225 s; the clip's height-threshold
+    # contacts count the cycloid's first and last low frames as contact, so ~2 frames less
+    trot = ideal_clip("aliengo", "trot", 150, fps=30.0, stride_hz=2.0)
+    assert 0.225 - 2.5 / 30 < mean_swing_time([trot]) <= 0.225
+    slow = ideal_clip("aliengo", "trot", 150, fps=30.0, stride_hz=1.0)  # swings twice as long
+    assert mean_swing_time([slow]) > mean_swing_time([trot]) + 0.1
+    assert math.isnan(mean_swing_time([ideal_clip("aliengo", "stand", 60)]))

@@ -12,8 +12,8 @@ from quadgen.rl.replay_buffer import ReplayBuffer
 
 def test_style_reward_formula():
     d = torch.tensor([1.0, -1.0, 3.0, 0.0, 2.0, -5.0])
-    # 2 max(0, 1 - (d - 1)^2 / 4): 2 at d = 1, 0 at d = -1 and d = 3, 1.5 at d = 0 and 2
-    torch.testing.assert_close(style_reward_from_logits(d), torch.tensor([2.0, 0.0, 0.0, 1.5, 1.5, 0.0]))
+    # max(0, 1 - (d - 1)^2 / 4): 1 at d = 1, 0 at d = -1 and d = 3, 0.75 at d = 0 and 2
+    torch.testing.assert_close(style_reward_from_logits(d), torch.tensor([1.0, 0.0, 0.0, 0.75, 0.75, 0.0]))
 
 
 def test_lsgan_loss_values():
@@ -88,7 +88,7 @@ def test_training_separates_expert_from_policy():
         disc.update_normalizer(e, p)
     e = torch.randn(256, 4) + 2.0
     p = torch.randn(256, 4) - 2.0
-    assert disc.style_reward(e, e).mean() > 1.5 > 0.5 > disc.style_reward(p, p).mean()
+    assert disc.style_reward(e, e).mean() > 0.75 > 0.25 > disc.style_reward(p, p).mean()
 
 
 def test_replay_buffer_wraps_around():

@@ -18,10 +18,9 @@ report of the evaluation helper):
   engine's contact solver (MuJoCo's soft contacts spread it evenly, Bullet's
   rigid ones do not), and 10-20 N moved between legs is 0.1-0.2 rad of sag
   at 40 N m/rad. Measured for the crouched pose: 1.5 cm, 3.5 deg, 0.15 rad,
-  3 cm -> tolerances 3 cm, 6 deg, 0.25 rad, 5 cm. The default pose held at
-  Kp 40 is only marginally stable (the trunk sinks 10 cm and pitches nose up
-  in both engines); MuJoCo settles, while in PyBullet the stance starts to
-  roll after ~1.2 s and tips over after ~3 s. It is compared at 1 s.
+  3 cm -> tolerances 3 cm, 6 deg, 0.25 rad, 5 cm. The default pose (rear
+  thighs 1.0) held at Kp 40 stands level in both engines and is compared
+  after 3 s (the old all-0.8 stance tipped over in PyBullet after ~3 s).
   Sagging at Kp 40, a rear thigh box comes within millimetres of the ground
   (crouched pose: MuJoCo reports it touching, PyBullet not), so body
   contact is compared only at the stiff gains.
@@ -44,11 +43,15 @@ DEFAULT = tuple(SPEC.default_joint_pos.tolist())
 CROUCHED = (0.0, 1.0, -1.9) * 4  # about the AlienGo clips' mean stance
 
 # (name, pose, kp, kd, seconds, tolerances: height m, orientation rad, joints rad, toes m)
+#: All four legs at (0, 0.8, -1.5), the default before issue 13. The default (rear thighs 1.0) starts
+#: with the rear toes 1 cm up; at Kp 200, Kd 4 that drop makes the trunk hop in MuJoCo (a stiff,
+#: underdamped stance), which says nothing about the engines' agreement, so the stiff case stands level.
+SYMMETRIC = (0.0, 0.8, -1.5) * 4
 CASES = [
-    ("default_stiff", DEFAULT, 200.0, 4.0, 2.0, (0.01, math.radians(1.0), 0.05, 0.015)),
+    ("symmetric_stiff", SYMMETRIC, 200.0, 4.0, 2.0, (0.01, math.radians(1.0), 0.05, 0.015)),
     ("crouched_stiff", CROUCHED, 200.0, 4.0, 2.0, (0.01, math.radians(1.0), 0.05, 0.015)),
     ("crouched_spec", CROUCHED, SPEC.kp, SPEC.kd, 2.0, (0.03, math.radians(6.0), 0.25, 0.05)),
-    ("default_spec", DEFAULT, SPEC.kp, SPEC.kd, 1.0, (0.03, math.radians(6.0), 0.25, 0.05)),
+    ("default_spec", DEFAULT, SPEC.kp, SPEC.kd, 3.0, (0.03, math.radians(6.0), 0.25, 0.05)),
 ]
 
 

@@ -45,7 +45,8 @@ def _cfg(**kw):
 def test_vecenv_conformance(sampler):
     env = LocomotionEnv(_cfg(), reference=sampler, seed=1)
     assert isinstance(env, VecEnv)
-    assert env.num_actions == 12 and env.max_episode_length == 1000 and env.style_weight == 0.8
+    assert env.num_actions == 12 and env.max_episode_length == 1000
+    assert env.style_weight == pytest.approx((1 - 0.3) * 2.0)  # AMP for hardware: lerp 0.3, coefficient 2
     obs = env.get_observations()
     assert isinstance(obs, TensorDict) and obs.batch_size == torch.Size([N])
     assert obs["policy"].shape == (N, 48) and obs["critic"].shape == (N, 51)
@@ -61,9 +62,9 @@ def test_vecenv_conformance(sampler):
         assert all(not k.startswith("/") for k in extras["log"])
         assert torch.isfinite(obs["policy"]).all() and torch.isfinite(obs["critic"]).all()
         assert bool((env.episode_length_buf[~dones] > 0).all()) and bool((env.episode_length_buf[dones] == 0).all())
-    # rewards = task_weight * task + regularization_weight * regularisation
+    # rewards = lerp * (task + regularisation), the style part is the algorithm's
     log = extras["log"]
-    assert rew.mean().item() == pytest.approx(0.2 * log["reward/task"].item() + 0.5 * log["reward/regularization"].item(), abs=1e-5)
+    assert rew.mean().item() == pytest.approx(0.3 * log["reward/task"].item() + 0.3 * log["reward/regularization"].item(), abs=1e-5)
     assert env.last_joint_targets.shape == (N, 12) and env.last_state.num_envs == N
 
 

@@ -106,7 +106,7 @@ def test_feet_air_time_counts_at_touchdown():
 
 
 def test_reward_manager_weights_and_logs():
-    cfg = RewardConfig()
+    cfg = RewardConfig(preset="paper")
     tau = torch.zeros(2, 12)
     tau[:, 0] = 10.0
     state = _state(torque=tau, lin_vel_b=torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]))
@@ -114,11 +114,12 @@ def test_reward_manager_weights_and_logs():
     env.cfg.rewards = cfg
     reward, log = R.RewardManager(cfg, DT).compute(env)
     task = torch.tensor([1.0 + 0.5, math.exp(-4.0) + 0.5])
-    reg = torch.tensor([-1e-5 * 100.0, -1e-5 * 100.0])
+    reg = torch.tensor([-1e-5 * 100.0, -1e-5 * 100.0]) * DT  # legged_gym multiplies regularisation by dt
     assert torch.allclose(reward, 0.2 * task + 0.5 * reg, atol=1e-7)
     assert set(log) >= {"reward/track_lin_vel_xy_exp", "reward/torques", "reward/feet_air_time", "reward/task"}
     assert not any(k.startswith("/") for k in log)
-    assert log["reward/torques"].item() == pytest.approx(-1e-3)
+    assert log["reward/torques"].item() == pytest.approx(-1e-3 * DT)
+    assert cfg.style_coefficient == pytest.approx(0.8 * 1.0)  # the paper's table: style scale 1
     with pytest.raises(ValueError, match="unknown reward terms"):
         R.RewardManager(RewardConfig(task_terms={"track_speed": 1.0}), DT)
 
@@ -148,3 +149,24 @@ def test_config_builds_from_mapping():
         build_component(EnvConfig, {"commands": {"speed": 1}}, "rl.env")
     with pytest.raises(ConfigError, match="low <= high"):
         build_component(EnvConfig, {"commands": {"lin_vel_x": [2.0, 1.0]}}, "rl.env")
+
+
+def test_default_lerp_gives_the_task_its_configured_share_of_the_step_reward():
+    """AMP for hardware: r = 0.7 * 2 * r_style + 0.3 * r_task with per-step tracking scales 1.5 + 0.5.
+    A robot tracking perfectly (task terms 1, no regularisation) that looks expert (r_style = 1)
+    gets 0.3 * 2 from the task and 0.7 * 2 from the style: the task's share is the lerp."""
+    for lerp in (0.3, 0.45):
+        cfg = RewardConfig(task_lerp=lerp)
+        state = _state(lin_vel_b=torch.tensor([[1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]))
+        env = _env(state, torch.tensor([[1.0, 0.0, 0.0], [0.5, 0.0, 0.0]]))
+        env.cfg.rewards = cfg
+        task_part, _ = R.RewardManager(cfg, DT).compute(env)
+        style_part = cfg.style_coefficient * torch.ones(2)
+        share = task_part / (task_part + style_part)
+        assert torch.allclose(share, torch.full((2,), lerp), atol=1e-6)
+    assert RewardConfig().style_coefficient == pytest.approx(0.7 * 2.0)
+    # the paper's balance is the named alternative; an explicit field overrides its preset
+    paper = RewardConfig(preset="paper", style_reward_scale=2.0)
+    assert (paper.task_coefficient, paper.regularization_coefficient, paper.style_coefficient) == (0.2, 0.5, 1.6)
+    with pytest.raises(ValueError, match="task_lerp"):
+        RewardConfig(task_lerp=1.5)
