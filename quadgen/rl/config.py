@@ -142,6 +142,9 @@ class RLTrainConfig:
     console: Literal["progress", "rsl_rl", "none"] = "progress"
     check_for_nan: bool = True
     run_name: str = ""
+    #: Start training with random episode lengths (rsl-rl's init_at_random_ep_len, as legged_gym
+    #: and AMP for hardware train): time-outs, and so resets, spread over the iterations.
+    init_at_random_ep_len: bool = True
 
     def __post_init__(self) -> None:
         if self.max_iterations < 0:

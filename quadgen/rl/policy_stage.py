@@ -58,11 +58,22 @@ def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, 
     return round(lo - margin, 4), round(hi + margin, 4)
 
 
+def gait_forward_speed_quartiles(dataset, gait: str) -> tuple[float, float]:
+    """The interquartile forward-speed range of the gait's training frames: where the command curriculum starts."""
+    from quadgen.generate import gait_velocity_ranges
+
+    ranges = gait_velocity_ranges(dataset, ("train",), quantiles=(0.25, 0.75))
+    if gait not in ranges:
+        raise ValueError(f"dataset has no training frames of gait {gait!r}")
+    return ranges[gait]
+
+
 def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None,
-               swing_time_s: float | None = None):
-    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds
-    and, unless ``amp.env.rewards.feet_air_time_target`` is given, the gait's swing time as the
-    ``feet_air_time`` target."""
+               swing_time_s: float | None = None, curriculum_start: tuple[float, float] | None = None):
+    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds,
+    the command curriculum's start range (the gait's interquartile speeds) and, unless
+    ``amp.env.rewards.feet_air_time_target`` is given, the gait's swing time as the
+    ``feet_air_time`` target. Values given in ``amp.env`` win over the gait's."""
     import math
 
     from quadgen.sim.config import EnvConfig
@@ -72,6 +83,8 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
     if gait_speed_range is not None:
         commands = values.setdefault("commands", {})
         commands.setdefault("lin_vel_x", list(gait_speed_range))
+    if curriculum_start is not None:
+        values.setdefault("commands", {}).setdefault("curriculum_start", list(curriculum_start))
     if swing_time_s is not None and math.isfinite(swing_time_s) and swing_time_s > 0:
         values.setdefault("rewards", {}).setdefault("feet_air_time_target", round(float(swing_time_s), 4))
     return build_component(EnvConfig, values, "amp.env")
@@ -146,14 +159,16 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     from quadgen.metrics.locomotion import mean_swing_time
 
     speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
-    ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")))
+    ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
+                      curriculum_start=gait_forward_speed_quartiles(dataset, job.gait))
     library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt)
     env = LocomotionEnv(ecfg, reference=library, device="cpu", seed=job.seed)
     try:
         rcfg = train_config(amp, job.seed)
         recorder = _recording_writer(writer)
         runner = make_runner(env, library, rcfg, work / "checkpoints", writer=recorder)
-        result = train(runner, amp.iterations, resume_from=work / "checkpoints")
+        result = train(runner, amp.iterations, resume_from=work / "checkpoints",
+                       init_at_random_ep_len=rcfg.init_at_random_ep_len)
         paths = export_policy(runner, work / "export")
     finally:
         env.close()

@@ -1,7 +1,11 @@
 """Heading-free velocity commands: (vx, vy) in the trunk frame and a yaw rate.
 
 Each environment draws its command uniformly from the configured ranges at
-reset and again every ``resample_time_s``; :meth:`VelocityCommand.set_fixed`
+reset and again every ``resample_time_s``. vx is drawn from the curriculum's
+current range (:meth:`VelocityCommand.update_curriculum` widens it toward
+``lin_vel_x`` while tracking is good; legged_gym's command curriculum, Rudin
+et al. 2022); :meth:`VelocityCommand.assign` sets given commands (a reference
+state's own velocity at reset); :meth:`VelocityCommand.set_fixed`
 pins one command (evaluation) and stops the resampling. The policy sees the
 6-vector of the paper, "the base velocity command and angular velocity
 command": (vx, vy, 0, 0, 0, yaw_rate).
@@ -30,7 +34,38 @@ class VelocityCommand:
         self.fixed = False
         lo = torch.tensor([cfg.lin_vel_x[0], cfg.lin_vel_y[0], cfg.yaw_rate[0]])
         hi = torch.tensor([cfg.lin_vel_x[1], cfg.lin_vel_y[1], cfg.yaw_rate[1]])
+        self._limit_low, self._limit_high = lo.clone().to(self.device), hi.clone().to(self.device)
+        if cfg.curriculum and cfg.curriculum_start is not None:
+            lo[0], hi[0] = cfg.curriculum_start
         self._low, self._span = lo.to(self.device), (hi - lo).to(self.device)
+
+    @property
+    def vx_range(self) -> tuple[float, float]:
+        """The forward commands drawn now (the curriculum's range)."""
+        return float(self._low[0]), float(self._low[0] + self._span[0])
+
+    def update_curriculum(self, vx_tracking: float) -> bool:
+        """Widen the vx range by ``curriculum_step`` on each side (within ``lin_vel_x``) when the
+        mean vx tracking term exp(-err / sigma) of the episodes just ended exceeds the threshold."""
+        cfg = self.cfg
+        if not cfg.curriculum or self.fixed or not vx_tracking > cfg.curriculum_threshold:
+            return False
+        lo, hi = self.vx_range
+        new_lo, new_hi = max(cfg.lin_vel_x[0], lo - cfg.curriculum_step), min(cfg.lin_vel_x[1], hi + cfg.curriculum_step)
+        if (new_lo, new_hi) == (lo, hi):
+            return False
+        self._low[0], self._span[0] = new_lo, new_hi - new_lo
+        return True
+
+    def assign(self, env_ids: Tensor, command: Tensor) -> None:
+        """Set the commands (M, 3) of ``env_ids``, clipped into the configured ranges (not pinned:
+        they are resampled when their timer runs out)."""
+        if self.fixed or env_ids.numel() == 0:
+            return
+        cmd = torch.maximum(torch.minimum(command.to(self.device, torch.float32), self._limit_high), self._limit_low)
+        small = cmd[:, :2].norm(dim=1) < self.cfg.zero_below
+        cmd[:, :2] *= (~small).unsqueeze(1)
+        self.command[env_ids] = cmd
 
     @property
     def policy_command(self) -> Tensor:

@@ -29,12 +29,32 @@ class CommandConfig:
     #: Linear commands with |v_xy| below this are set to zero, so some episodes
     #: ask to stand (legged_gym does the same with 0.2 m/s).
     zero_below: float = 0.2
+    #: Command curriculum on vx (after legged_gym's update_command_curriculum, Rudin et al. 2022):
+    #: forward commands start in ``curriculum_start`` (the AMP stage sets it to the gait data's
+    #: interquartile speed range) and widen by ``curriculum_step`` on each side, up to ``lin_vel_x``,
+    #: whenever the episodes that just ended tracked vx with a mean exp(-err / sigma) above
+    #: ``curriculum_threshold``. Off, or without a start range: vx is uniform over ``lin_vel_x``.
+    curriculum: bool = True
+    curriculum_start: tuple[float, float] | None = None
+    curriculum_threshold: float = 0.7
+    curriculum_step: float = 0.1  # m/s
 
     def __post_init__(self) -> None:
         for name in ("lin_vel_x", "lin_vel_y", "yaw_rate"):
             _check_range(f"commands.{name}", getattr(self, name))
         if not self.resample_time_s > 0:
             raise ValueError(f"commands.resample_time_s must be positive, got {self.resample_time_s}")
+        if self.curriculum_start is not None:
+            self.curriculum_start = tuple(float(v) for v in self.curriculum_start)
+            _check_range("commands.curriculum_start", self.curriculum_start)
+            lo, hi = self.lin_vel_x
+            # a start range outside lin_vel_x is clipped into it (an explicit lin_vel_x wins)
+            self.curriculum_start = (min(max(self.curriculum_start[0], lo), hi),
+                                     max(min(self.curriculum_start[1], hi), lo))
+        if not 0.0 < self.curriculum_threshold <= 1.0:
+            raise ValueError(f"commands.curriculum_threshold must be in (0, 1], got {self.curriculum_threshold}")
+        if not self.curriculum_step > 0:
+            raise ValueError(f"commands.curriculum_step must be positive, got {self.curriculum_step}")
 
 
 def _regularization_terms() -> dict[str, float]:
@@ -191,10 +211,15 @@ class InitConfig:
     random_yaw: bool = True
     #: Lift reference states so that no toe sphere is below the ground.
     lift_reference_above_ground: bool = True
+    #: Fraction of the reference resets whose first command is the reference frame's own velocity
+    #: (vx, vy in the trunk frame, yaw rate, clipped into the command ranges): the state and the
+    #: command then agree, instead of a ~1.9 m/s clip state with an unrelated command.
+    reference_command_fraction: float = 0.5
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.reference_fraction <= 1.0:
-            raise ValueError(f"init.reference_fraction must be in [0, 1], got {self.reference_fraction}")
+        for name in ("reference_fraction", "reference_command_fraction"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"init.{name} must be in [0, 1], got {getattr(self, name)}")
 
 
 @dataclass

@@ -41,7 +41,7 @@ from quadgen.sim.commands import VelocityCommand
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.observations import NUM_ACTIONS, amp_observation, critic_observation, policy_observation
 from quadgen.sim.randomization import Randomizer
-from quadgen.sim.rewards import RewardManager
+from quadgen.sim.rewards import RewardManager, track_lin_vel_xy_exp
 from quadgen.sim.state import ReferenceState, RobotState
 from quadgen.sim import terminations as term
 from quadgen.utils import rotations as rot
@@ -96,6 +96,9 @@ class LocomotionEnv(VecEnv):
         self.feet_touchdown_air_time = torch.zeros(n, 4, device=dev)
         self.feet_first_contact = torch.zeros(n, 4, dtype=torch.bool, device=dev)
         self._last_contact = torch.zeros(n, 4, dtype=torch.bool, device=dev)
+        #: Sum over the episode so far of the vx/vy tracking term exp(-err / sigma) (the curriculum's measure).
+        self._episode_vx_tracking = torch.zeros(n, device=dev)
+        self._episode_steps = torch.zeros(n, dtype=torch.long, device=dev)
         self.style_weight = cfg.rewards.style_coefficient
         #: Evaluation sets this False: finished robots then stay where they fell instead of being reset.
         self.auto_reset = True
@@ -152,16 +155,22 @@ class LocomotionEnv(VecEnv):
         reward, reward_log = self.rewards.compute(self)
         log.update(reward_log)
         amp_obs_next = amp_observation(state)
+        self._episode_vx_tracking += track_lin_vel_xy_exp(self)
+        self._episode_steps += 1
 
         self.commands.step()
         log["randomization/pushes"] = float(pushes)
         reset_ids = dones.nonzero().squeeze(1)
         if reset_ids.numel() and self.auto_reset:
-            log["episode/length_s"] = self.episode_length_buf[reset_ids].float().mean() * self.step_dt
+            lived = self.episode_length_buf[reset_ids]
+            log["episode/length_s"] = lived.float().mean() * self.step_dt
+            tracking = (self._episode_vx_tracking[reset_ids] / self._episode_steps[reset_ids].clamp_min(1)).mean()
+            self.commands.update_curriculum(float(tracking))
             self._reset_envs(reset_ids)
             self.last_state = self._read_state()
             self._last_joint_vel[reset_ids] = self.last_state.joint_vel[reset_ids]
         self._compute_observations()
+        log["curriculum/vx_low"], log["curriculum/vx_high"] = self.commands.vx_range
         extras = {"time_outs": time_outs, "log": log, "amp_obs_next": amp_obs_next}
         return self._obs, reward, dones, extras
 
@@ -203,16 +212,23 @@ class LocomotionEnv(VecEnv):
     def _reset_envs(self, env_ids: Tensor) -> None:
         ids_cpu = env_ids.cpu()
         self.randomizer.on_reset(ids_cpu)
-        self.backend.reset_to(ids_cpu, self._initial_states(ids_cpu.numel()))
+        state, own_command, command = self._initial_states(ids_cpu.numel())
+        self.backend.reset_to(ids_cpu, state)
         self.episode_length_buf[env_ids] = 0
+        self._episode_vx_tracking[env_ids] = 0.0
+        self._episode_steps[env_ids] = 0
         self.actions[env_ids] = 0.0
         self.last_actions[env_ids] = 0.0
         self.last_joint_targets[env_ids] = self.default_joint_pos
         self.feet_air_time[env_ids] = 0.0
         self._last_contact[env_ids] = False
         self.commands.resample(env_ids)
+        if bool(own_command.any()):
+            self.commands.assign(env_ids[own_command.to(env_ids.device)], command[own_command])
 
-    def _initial_states(self, n: int) -> ReferenceState:
+    def _initial_states(self, n: int) -> tuple[ReferenceState, Tensor, Tensor]:
+        """Initial states of ``n`` robots, which of them should start with the reference frame's
+        own velocity as their command ((n,) bool), and those commands ((n, 3))."""
         init = self.cfg.init
         g = self.generator
         q = self.robot.default_joint_pos.float() + init.joint_pos_noise * (2 * torch.rand(n, 12, generator=g) - 1)
@@ -222,12 +238,13 @@ class LocomotionEnv(VecEnv):
         pos[:, 2] = self.robot.ground_standing_height + init.base_height_offset
         state = ReferenceState(base_pos_w=pos, base_quat_w=rot.yaw_quaternion(yaw), base_lin_vel_w=torch.zeros(n, 3),
                                base_ang_vel_w=torch.zeros(n, 3), joint_pos=q, joint_vel=torch.zeros(n, 12))
+        own_command, command = torch.zeros(n, dtype=torch.bool), torch.zeros(n, 3)
         if self.reference is None or init.reference_fraction <= 0.0:
-            return state
+            return state, own_command, command
         use_ref = torch.rand(n, generator=g) < init.reference_fraction
         k = int(use_ref.sum())
         if k == 0:
-            return state
+            return state, own_command, command
         ref = self.reference.sample_states(k, generator=g)
         ref = ReferenceState(**{f.name: getattr(ref, f.name).detach().cpu().float() for f in fields(ReferenceState)})
         ref.base_pos_w = ref.base_pos_w.clone()
@@ -238,7 +255,10 @@ class LocomotionEnv(VecEnv):
             ref.base_pos_w[:, 2] += lift
         for f in fields(ReferenceState):
             getattr(state, f.name)[use_ref] = getattr(ref, f.name)
-        return state
+        own_command[use_ref] = torch.rand(k, generator=g) < init.reference_command_fraction
+        command[use_ref, :2] = rot.rotate_inverse(ref.base_quat_w, ref.base_lin_vel_w)[:, :2]
+        command[use_ref, 2] = rot.rotate_inverse(ref.base_quat_w, ref.base_ang_vel_w)[:, 2]
+        return state, own_command, command
 
     def _read_state(self) -> RobotState:
         return self._to_device(self.backend.state())
