@@ -60,7 +60,8 @@ class AMPPPO(PPO):
                                            normalizer_eps=c.normalizer_eps).to(self.device)
         self.disc_optimizer = torch.optim.Adam(
             self.discriminator.parameter_groups(c.weight_decay, c.logit_weight_decay), lr=c.learning_rate)
-        self.replay_buffer = ReplayBuffer(AMP_OBS_DIM, c.replay_capacity, self.device)
+        pairs_per_iteration = storage.num_envs * storage.num_transitions_per_env
+        self.replay_buffer = ReplayBuffer(AMP_OBS_DIM, c.replay_size(pairs_per_iteration), self.device)
         self.env = None
         self.expert = None
         self._amp_obs: torch.Tensor | None = None  # s of the step being taken

@@ -6,7 +6,7 @@ REFERENCE §3: PPO with 24 steps per env per iteration, 5 epochs of 4
 mini-batches, lr 1e-3 with the adaptive-KL schedule (target 0.01), clip 0.2,
 gamma 0.99, lambda 0.95, entropy 0.01, actor and critic [512, 256, 128] ELU;
 discriminator [1024, 512] ReLU with a gradient penalty of weight 10 and a
-replay buffer of 1e6 policy transitions.
+replay buffer of 8 iterations of policy transitions (their 1e6 at 5480 robots).
 
 Every class is built from a config mapping with
 :func:`quadgen.config.build_component`, so unknown keys fail naming the key::
@@ -96,8 +96,12 @@ class AMPConfig:
     grad_penalty_weight: float = 10.0
     #: Gradient-norm clip of a discriminator step; 0 disables it.
     max_grad_norm: float = 0.0
-    #: Capacity of the policy (s, s') replay buffer.
-    replay_capacity: int = 1_000_000
+    #: The policy (s, s') replay buffer holds this many iterations of rollouts (num_envs x
+    #: num_steps_per_env pairs each). AMP for hardware's 1e6 pairs at 5480 robots x 24 steps are
+    #: ~8 iterations; a fixed 1e6 at 128 robots would be ~325 iterations of stale policies.
+    replay_iterations: int = 8
+    #: A fixed capacity (pairs) instead; null: ``replay_iterations`` decides.
+    replay_capacity: int | None = None
     #: Expert and policy pairs per discriminator mini-batch; None: the PPO mini-batch size.
     batch_size: int | None = None
     #: Discriminator steps per iteration; None: as many as PPO's (epochs x mini-batches).
@@ -114,8 +118,16 @@ class AMPConfig:
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
         if self.grad_penalty_weight < 0 or self.weight_decay < 0 or self.logit_weight_decay < 0:
             raise ValueError("grad_penalty_weight, weight_decay and logit_weight_decay must be non-negative")
-        if self.replay_capacity < 1:
-            raise ValueError(f"replay_capacity must be at least 1, got {self.replay_capacity}")
+        if self.replay_capacity is not None and self.replay_capacity < 1:
+            raise ValueError(f"replay_capacity must be at least 1 (or null), got {self.replay_capacity}")
+        if self.replay_iterations < 1:
+            raise ValueError(f"replay_iterations must be at least 1, got {self.replay_iterations}")
+
+    def replay_size(self, pairs_per_iteration: int) -> int:
+        """Capacity of the replay buffer for rollouts of ``pairs_per_iteration`` (s, s') pairs."""
+        if self.replay_capacity is not None:
+            return self.replay_capacity
+        return self.replay_iterations * max(1, int(pairs_per_iteration))
         if self.batch_size is not None and self.batch_size < 1:
             raise ValueError(f"batch_size must be at least 1 (or null), got {self.batch_size}")
         if self.num_updates is not None and self.num_updates < 1:

@@ -107,7 +107,7 @@ def test_default_config_is_the_reference_recipe():
     assert train_cfg["actor"]["hidden_dims"] == [512, 256, 128] == train_cfg["critic"]["hidden_dims"]
     assert train_cfg["actor"]["activation"] == "elu"
     assert alg["amp_cfg"]["disc_hidden_dims"] == [1024, 512]
-    assert alg["amp_cfg"]["grad_penalty_weight"] == 10.0 and alg["amp_cfg"]["replay_capacity"] == 1_000_000
+    assert alg["amp_cfg"]["grad_penalty_weight"] == 10.0 and alg["amp_cfg"]["replay_iterations"] == 8
     with pytest.raises(ConfigError, match="unknown key 'rl.amp.gp'"):
         rl_train_config({"amp": {"gp": 5}})
 
@@ -221,3 +221,15 @@ def test_contract_errors(expert):
     slow.step_dt = 0.04
     with pytest.raises(ValueError, match="policy_dt=0.04"):
         make_runner(slow, expert, small_cfg(console="none"), log_dir=None)
+
+
+def test_replay_buffer_holds_the_configured_iterations(expert):
+    env = SyntheticAMPEnv(num_envs=6)
+    runner = make_runner(env, expert, small_cfg(amp={"disc_hidden_dims": [8], "replay_iterations": 3}, console="none"),
+                         log_dir=None)
+    assert runner.alg.replay_buffer.capacity == 3 * 6 * 8  # iterations x robots x steps per robot
+    train(runner, 5)
+    # after 5 iterations it holds the newest 3: the oldest pairs were overwritten
+    assert len(runner.alg.replay_buffer) == 3 * 6 * 8 and runner.alg.replay_buffer.total_inserted == 5 * 6 * 8
+    fixed = make_runner(SyntheticAMPEnv(num_envs=6), expert, small_cfg(console="none"), log_dir=None)
+    assert fixed.alg.replay_buffer.capacity == 1000  # an explicit capacity wins
