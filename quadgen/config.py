@@ -102,6 +102,10 @@ class AmpConfig(Section):
     #: In-between clips per gait made for the ``generated`` arm (``quadgen generate dataset``).
     generated_per_gait: int = Field(default=8, ge=1)
     generated_frames: tuple[int, int] = (30, 60)
+    #: Fraction of the expert samples (discriminator pairs and reference resets) drawn from the clips an
+    #: arm adds to the mocap (generated, time-scaled, interpolated); the rest from the mocap. Not by
+    #: duration: 64 generated clips would otherwise make >98 % of the samples.
+    added_clip_share: float = Field(default=0.5, ge=0.0, le=1.0)
     #: Commands of a gait span the forward speeds its data covers (10-90 % quantiles), widened by this (m/s).
     command_margin: float = Field(default=0.1, ge=0)
     #: Policies trained at once by the local process pool (a cluster uses its own workers).

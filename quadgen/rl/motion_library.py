@@ -4,7 +4,8 @@ states for reference state initialisation.
 After the motion loader of Escontrela et al. 2022 (and Peng et al. 2021,
 "AMP: Adversarial Motion Priors for Stylized Physics-based Character
 Control"): a clip is drawn with probability proportional to weight x
-duration, a time uniformly inside it, and the frames around that time are
+duration (weights from :func:`group_share_weights` give mocap and added clips
+fixed shares), a time uniformly inside it, and the frames around that time are
 interpolated, so the expert pairs are exactly one *policy* step apart
 whatever the frame rate of the data (30 fps here, a 0.02 s policy step).
 
@@ -113,12 +114,17 @@ class MotionLibrary:
     @classmethod
     def from_dataset(cls, dataset, gait: str, split: str = "train", extra_clips: Iterable[MotionClip] = (),
                      policy_dt: float = 0.02, weights: Sequence[float] | None = None,
-                     device: str | torch.device = "cpu") -> "MotionLibrary":
+                     device: str | torch.device = "cpu", extra_share: float | None = None) -> "MotionLibrary":
         """The clips of ``gait``/``split`` of a :class:`~quadgen.data.dataset.GaitDataset`,
-        plus ``extra_clips`` (the generated clips of the ``generated`` arm)."""
-        clips = list(dataset.clips(gait, split)) + list(extra_clips)
+        plus ``extra_clips`` (the generated clips of the ``generated`` arm, the time-scaled ones of
+        the control). ``extra_share``: the fraction of samples drawn from the extra clips (see
+        :func:`group_share_weights`); None: every clip by its duration."""
+        mocap, extra = list(dataset.clips(gait, split)), list(extra_clips)
+        clips = mocap + extra
         if not clips:
             raise MotionLibraryError(f"dataset has no clips for gait {gait!r}, split {split!r} and no extra clips")
+        if extra_share is not None and weights is None and mocap and extra:
+            weights = group_share_weights(mocap, extra, extra_share)
         return cls(clips, policy_dt, weights=weights, device=device)
 
     # -------------------------------------------------------------- info
@@ -203,6 +209,20 @@ class MotionLibrary:
         clip_ids = self.sample_clips(n, generator)
         times = self._uniform(n, generator) * self.clip_duration[clip_ids]
         return self.states_at(clip_ids, times)
+
+
+def group_share_weights(first: Sequence[MotionClip], second: Sequence[MotionClip], second_share: float) -> list[float]:
+    """Clip weights (for ``first + second``) under which a duration-weighted draw picks a clip of
+    ``second`` with probability ``second_share``, and within each group by duration.
+
+    The generated arm's 64+ in-between clips outlast a gait's few mocap clips many times over, so
+    a plain draw by duration would give >98 % generated expert samples; a fixed share keeps the
+    mocap's weight in the prior whatever the amount of added data."""
+    if not 0.0 <= second_share <= 1.0:
+        raise MotionLibraryError(f"motion library: the added clips' share must be in [0, 1], got {second_share}")
+    d1 = sum(c.duration for c in first)
+    d2 = sum(c.duration for c in second)
+    return [(1.0 - second_share) / d1] * len(first) + [second_share / d2] * len(second)
 
 
 def _clip_label(clip: MotionClip) -> str:

@@ -110,7 +110,8 @@ def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> 
     return [read_clip(f, robot=robot) for f in files]
 
 
-def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu"):
+def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu",
+                   amp: AmpConfig | None = None):
     from quadgen.rl.motion_library import MotionLibrary
 
     extra = generated_clips(generated_dir, job.gait, dataset.robot) if job.arm == "generated" else []
@@ -119,7 +120,7 @@ def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, po
     min_frames = 3  # two policy steps at 30 fps need at least 3 frames
     extra = [c for c in extra if c.num_frames >= min_frames]
     return MotionLibrary.from_dataset(dataset, job.gait, "train", extra_clips=extra, policy_dt=policy_dt,
-                                      device=device), len(extra)
+                                      device=device, extra_share=None if amp is None else amp.added_clip_share), len(extra)
 
 
 def _recording_writer(inner=None):
@@ -161,7 +162,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
     ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
                       curriculum_start=gait_forward_speed_quartiles(dataset, job.gait))
-    library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt)
+    library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt, amp=amp)
     env = LocomotionEnv(ecfg, reference=library, device="cpu", seed=job.seed)
     try:
         rcfg = train_config(amp, job.seed)

@@ -141,3 +141,24 @@ def test_from_dataset_adds_extra_clips():
     assert math.isclose(lib.total_duration, 39 / FPS + 24 / FPS)
     with pytest.raises(MotionLibraryError, match="gait 'gallop'"):
         MotionLibrary.from_dataset(dataset, "gallop", policy_dt=0.02)
+
+
+def test_added_clips_get_their_configured_share_not_their_duration():
+    from types import SimpleNamespace
+
+    from quadgen.data.gait import ideal_clip
+    from quadgen.rl.motion_library import MotionLibrary
+
+    mocap = [ideal_clip("aliengo", "trot", 60, name="mocap")]  # ~2 s
+    added = [ideal_clip("aliengo", "trot", 90, name=f"gen{i}") for i in range(20)]  # ~60 s
+    dataset = SimpleNamespace(clips=lambda gait, split: list(mocap))
+    by_duration = MotionLibrary.from_dataset(dataset, "trot", extra_clips=added)
+    d_added, d_mocap = sum(c.duration for c in added), mocap[0].duration
+    assert float(by_duration.clip_probability[1:].sum()) == pytest.approx(d_added / (d_added + d_mocap))
+    for share in (0.5, 0.2):
+        lib = MotionLibrary.from_dataset(dataset, "trot", extra_clips=added, extra_share=share)
+        assert float(lib.clip_probability[1:].sum()) == pytest.approx(share)
+        # within the added group still by duration (all equal here)
+        assert torch.allclose(lib.clip_probability[1:], torch.full((20,), share / 20, dtype=torch.float64))
+        drawn = lib.sample_clips(200_000, torch.Generator().manual_seed(0))
+        assert float((drawn > 0).double().mean()) == pytest.approx(share, abs=0.005)
