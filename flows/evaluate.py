@@ -55,11 +55,17 @@ def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str,
                 "comparison_run_id": table_run, "amp": amp, "mlflow_parent_run_id": run_id, "seconds": seconds}
 
 
+def _arms(rows: list[dict[str, Any]]) -> list[str]:
+    from quadgen.config import ARMS
+
+    return [a for a in ARMS if any(a in r for r in rows)]
+
+
 def comparison_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
     out = {}
     for r in rows:
-        for arm in ("mocap", "generated"):
-            if r[arm] is not None:
+        for arm in _arms(rows):
+            if r.get(arm) is not None:
                 out[f"{r['gait']}.{r['simulator']}.{r['metric']}.{arm}"] = float(r[arm])
     return out
 
@@ -71,12 +77,14 @@ def write_comparison(rows, results, out: Path, fmt) -> dict[str, Path]:
 
     out.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
-    header = "| gait | simulator | metric | mocap | generated | generated - mocap |\n|---|---|---|---|---|---|\n"
+    arms = _arms(rows)
+    header = ("| gait | simulator | metric | " + " | ".join(arms) + " | generated - mocap |\n|"
+              + "---|" * (len(arms) + 4) + "\n")
     lines = []
     for r in rows:
         diff = None if r["mocap"] is None or r["generated"] is None else r["generated"] - r["mocap"]
-        lines.append(f"| {r['gait']} | {r['simulator']} | {r['metric']} | {fmt(r['mocap'])} | "
-                     f"{fmt(r['generated'])} | {fmt(diff)} |")
+        lines.append(f"| {r['gait']} | {r['simulator']} | {r['metric']} | "
+                     + " | ".join(fmt(r.get(a)) for a in arms) + f" | {fmt(diff)} |")
     paths = {"csv": out / "comparison.csv", "md": out / "comparison.md", "json": out / "comparison.json"}
     atomic_write_text(paths["csv"], df.to_csv(index=False))
     atomic_write_text(paths["md"], header + "\n".join(lines) + "\n")

@@ -16,7 +16,7 @@ from prefect import flow
 from prefect.task_runners import ThreadPoolTaskRunner
 
 from flows.data_prep import data_prep_flow
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.config import ARMS_FROM_GENERATED, QuadgenConfig, load_config
 from quadgen.errors import QuadgenError
 from quadgen.rl.policy_stage import policy_jobs
 from tasks import amp as a
@@ -70,14 +70,14 @@ def _amp_flow(cfg: QuadgenConfig, parent_run_id: str | None, generator_dir: str 
         jobs = policy_jobs(cfg.amp)
         check_gaits(cfg, dataset_dir)
         generated_dir = None
-        if any(j.arm == "generated" for j in jobs):
+        if any(j.arm in ARMS_FROM_GENERATED for j in jobs):
             if generator_dir is None:
                 key = g.generator_key(cfg, dataset_dir)
                 generator_dir = g.train_generator_task(cfg, key, dataset_dir, run_id)
             generated_dir = generated_dataset_task(cfg, generated_key(cfg, generator_dir, dataset_dir),
                                                    generator_dir, dataset_dir, run_id)
         futures = [a.train_policy_task.submit(cfg, a.policy_key(cfg, j, dataset_dir, generated_dir), j,
-                                              dataset_dir, generated_dir if j.arm == "generated" else None, run_id)
+                                              dataset_dir, generated_dir if j.arm in ARMS_FROM_GENERATED else None, run_id)
                    for j in jobs]
         policies = {j.name: f.result() for j, f in zip(jobs, futures)}
         seconds = round(time.time() - started, 2)

@@ -14,7 +14,7 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -85,15 +85,25 @@ class EvaluationConfig(Section):
 
 from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig  # noqa: E402
 
-ARMS = ("mocap", "generated")
+#: The data arms of the AMP experiment, in table order.
+ARMS = ("mocap", "generated", "timescaled", "lerp")
+#: Arms whose added clips come from the generator's in-between clips.
+ARMS_FROM_GENERATED = ("generated", "lerp")
+Arm = Literal["mocap", "generated", "timescaled", "lerp"]
 
 
 class AmpConfig(Section):
     """AMP policy training (quadgen.rl): one policy per (gait, data arm, seed)."""
 
     gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: list(GAITS), min_length=1)
-    #: ``mocap``: the real clips of the gait only; ``generated``: real clips plus the generator's in-between clips.
-    arms: list[Literal["mocap", "generated"]] = Field(default_factory=lambda: list(ARMS), min_length=1)
+    #: ``mocap``: the real clips of the gait only; ``generated``: real clips plus the generator's in-between
+    #: clips; ``timescaled`` (control): real clips plus the same clips replayed at ``timescale_factors``
+    #: x speed; ``lerp`` (control): real clips plus linear in-betweens between the generated clips'
+    #: first and last frames (quadgen.data.controls). The added clips of every arm get ``added_clip_share``.
+    arms: list[Arm] = Field(default_factory=lambda: ["mocap", "generated", "timescaled"], min_length=1)
+    #: Playback speeds of the ``timescaled`` control: 0.5-1.2 x spans the generated arm's speeds
+    #: (each gait's 10-90 % data speeds) from its mocap's interquartile speeds.
+    timescale_factors: list[Annotated[float, Field(gt=0.0, le=4.0)]] = Field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.2], min_length=1)
     seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
     num_envs: int = Field(default=16, ge=1)
     iterations: int = Field(default=3, ge=1)

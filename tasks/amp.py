@@ -17,7 +17,7 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig
+from quadgen.config import ARMS_FROM_GENERATED, QuadgenConfig
 from quadgen.rl.policy_stage import PolicyJob
 from tasks import stage, tracking
 
@@ -27,9 +27,11 @@ AMP_CODE = ("rl", "sim", "robots", "data", "utils")
 def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_dir: str | None) -> str:
     manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
     inputs = {"dataset": manifest["content_hash"], "job": json.dumps([job.gait, job.arm, job.seed])}
-    if job.arm == "generated" and generated_dir:
+    if job.arm in ARMS_FROM_GENERATED and generated_dir:
         inputs["generated"] = Path(generated_dir).parent.name  # the generated stage's own content key
     amp = cfg.amp.model_dump(mode="json")
+    if job.arm != "timescaled":
+        amp.pop("timescale_factors")  # only the time-scaled control reads them
     for fanout in ("gaits", "arms", "seeds", "max_workers", "generated_per_gait", "generated_frames"):
         amp.pop(fanout)  # which other policies run, and how many at once, does not change this one
     inputs["amp"] = json.dumps(amp, sort_keys=True)

@@ -118,10 +118,16 @@ UNITS = {"track_rmse_vx": "m/s", "track_rmse_vy": "m/s", "track_rmse_yaw_rate": 
 
 
 def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Long rows (gait, simulator, metric, mocap, generated, stds) of the mocap vs generated comparison,
-    averaged over seeds."""
+    """Long rows (gait, simulator, metric, one value per arm, stds) of the arm comparison, averaged
+    over seeds. ``mocap`` and ``generated`` are always columns; the controls (``timescaled``,
+    ``lerp``) when some result has them."""
     import math
     import statistics
+
+    from quadgen.config import ARMS
+
+    present = {r["arm"] for r in results}
+    arms = [a for a in ARMS if a in ("mocap", "generated") or a in present]
 
     groups: dict[tuple[str, str, str, str], list[float]] = {}
     for r in results:
@@ -134,7 +140,7 @@ def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for gait, sim, metric in keys:
         row: dict[str, Any] = {"gait": gait, "simulator": sim, "metric": metric, "unit": UNITS[metric],
                                "higher_is_better": COMPARISON_METRICS[metric]}
-        for arm in ("mocap", "generated"):
+        for arm in arms:
             vals = groups.get((gait, sim, metric, arm), [])
             row[arm] = statistics.fmean(vals) if vals else None
             row[f"{arm}_std"] = statistics.pstdev(vals) if len(vals) > 1 else None

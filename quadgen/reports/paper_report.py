@@ -125,8 +125,9 @@ def _first_generated_clip(generated_dir: str | None, gait: str, robot: str):
 def report_inputs(profile: str, table1: dict[str, Any] | None, comparison_rows: list[dict[str, Any]],
                   figures: Sequence[ReportFigure], manifest: dict[str, Any] | None, provenance: dict[str, Any],
                   notes: Sequence[str]) -> ReportInputs:
-    rows = [{k: r[k] for k in ("gait", "simulator", "metric", "unit", "mocap", "generated", "mocap_std",
-                               "generated_std", "higher_is_better") if k in r} for r in comparison_rows]
+    rows = [{k: r[k] for k in ("gait", "simulator", "metric", "unit", "mocap", "generated", "timescaled", "lerp",
+                               "mocap_std", "generated_std", "timescaled_std", "lerp_std", "higher_is_better")
+             if k in r} for r in comparison_rows]
     return ReportInputs(profile=profile, table1=table1, amp_comparison=rows, figures=list(figures),
                         manifest=manifest, provenance=provenance, notes=list(notes),
                         title=f"quadgen report: in-between motion generation and AMP ({profile} profile)")

@@ -52,6 +52,8 @@ __all__ = [
 ]
 
 AMP_REQUIRED = ("gait", "simulator", "metric", "mocap", "generated")
+#: Optional control arms of the AMP comparison (quadgen.data.controls), shown when a row has them.
+CONTROL_ARMS = ("timescaled", "lerp")
 #: (substring of a metric name, higher is better), first match wins; unknown metrics are not judged
 METRIC_DIRECTIONS: tuple[tuple[str, bool], ...] = (
     ("survival", True), ("alive", True), ("similarity", True), ("reward", True), ("success", True),
@@ -237,10 +239,20 @@ def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
             if ms is not None and gs is not None and abs(diff) <= ms + gs:
                 better += " (within std)"
         row = {"gait": r["gait"], "simulator": r["simulator"], "metric": r["metric"], "unit": r.get("unit"),
-               "mocap": mocap, "mocap_std": ms, "generated": gen, "generated_std": gs,
+               "mocap": mocap, "mocap_std": ms, "generated": gen, "generated_std": gs}
+        for control in CONTROL_ARMS:  # the controls separate "more speeds" from "a better generator"
+            if control in r:
+                value = _number(r, control, i)
+                row[control], row[f"{control}_std"] = value, _number(r, f"{control}_std", i)
+                row[f"generated_minus_{control}"] = None if value is None or gen is None else gen - value
+        row.update({
                "generated_minus_mocap": diff,
                "direction": None if hib is None else ("higher is better" if hib else "lower is better"),
-               "better": better}
+               "better": better})
+        arms = {a: row[a] for a in ("mocap", "generated", *CONTROL_ARMS)
+                if row.get(a) is not None and not math.isnan(row[a])}
+        if hib is not None and len(arms) > 2:  # with a control, which of all the arms did best
+            row["best_arm"] = (max if hib else min)(arms, key=arms.get)
         out.append(row)
     return out
 

@@ -11,7 +11,10 @@ only adds caching and MLflow. A policy's directory holds::
     history.json           per-iteration scalars (learning curves)
 
 Data arms (the paper's comparison): ``mocap`` uses the gait's real training
-clips only; ``generated`` adds the generator's in-between clips of the gait.
+clips only; ``generated`` adds the generator's in-between clips of the gait;
+the controls ``timescaled`` (the mocap replayed faster and slower) and
+``lerp`` (linear in-betweens between the generated clips' ends) add as many
+speeds without a generator (:mod:`quadgen.data.controls`).
 The commands a gait is trained on span the forward speeds its data covers.
 """
 
@@ -110,15 +113,33 @@ def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> 
     return [read_clip(f, robot=robot) for f in files]
 
 
+def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float,
+              amp: AmpConfig | None = None) -> list[MotionClip]:
+    """The clips ``job.arm`` adds to the gait's training mocap (none for ``mocap``)."""
+    from quadgen.config import ARMS_FROM_GENERATED
+    from quadgen.data.controls import linear_inbetween, time_scaled_clips
+
+    min_duration = 2 * policy_dt  # a clip must hold one (s, s') pair
+    if job.arm == "mocap":
+        return []
+    if job.arm == "timescaled":
+        factors = amp.timescale_factors if amp is not None else AmpConfig().timescale_factors
+        return time_scaled_clips(dataset.clips(job.gait, "train"), factors, min_duration_s=min_duration)
+    if job.arm not in ARMS_FROM_GENERATED:
+        raise ValueError(f"{job.name}: unknown data arm {job.arm!r}")
+    extra = [c for c in generated_clips(generated_dir, job.gait, dataset.robot) if c.duration >= min_duration]
+    if not extra:
+        raise ValueError(f"{job.name}: the {job.arm} arm needs generated clips of {job.gait!r} in {generated_dir}")
+    return [linear_inbetween(c) for c in extra] if job.arm == "lerp" else extra
+
+
 def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu",
                    amp: AmpConfig | None = None):
+    """The expert data of ``job``: the gait's training mocap plus the arm's clips, those at
+    ``amp.added_clip_share`` of the samples. Returns (library, number of added clips)."""
     from quadgen.rl.motion_library import MotionLibrary
 
-    extra = generated_clips(generated_dir, job.gait, dataset.robot) if job.arm == "generated" else []
-    if job.arm == "generated" and not extra:
-        raise ValueError(f"{job.name}: the generated arm needs generated clips of {job.gait!r} in {generated_dir}")
-    min_frames = 3  # two policy steps at 30 fps need at least 3 frames
-    extra = [c for c in extra if c.num_frames >= min_frames]
+    extra = arm_clips(dataset, job, generated_dir, policy_dt, amp)
     return MotionLibrary.from_dataset(dataset, job.gait, "train", extra_clips=extra, policy_dt=policy_dt,
                                       device=device, extra_share=None if amp is None else amp.added_clip_share), len(extra)
 
@@ -178,7 +199,9 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     doc = {
         "format": POLICY_FORMAT,
         "gait": job.gait, "arm": job.arm, "seed": job.seed, "robot": ecfg.robot,
-        "expert": {"clips": library.num_clips, "generated_clips": n_generated,
+        "expert": {"clips": library.num_clips, "added_clips": n_generated,
+                   "generated_clips": n_generated if job.arm == "generated" else 0,
+                   "added_clip_share": amp.added_clip_share if n_generated else 0.0,
                    "seconds": round(float(library.total_duration), 3)},
         "command_ranges": {"lin_vel_x": list(ecfg.commands.lin_vel_x), "lin_vel_y": list(ecfg.commands.lin_vel_y),
                            "yaw_rate": list(ecfg.commands.yaw_rate)},
