@@ -20,3 +20,5 @@ amp:
     amp: {disc_hidden_dims: [128, 64], num_updates: 4}
 policy_eval:
   sweep: {vx_points: 2, vy_points: 1, yaw_points: 1, episodes_per_command: 1, seconds: 2.0, settle_s: 0.5}
+  claims: {episodes: 1, seconds: 2.0, settle_s: 0.5, push_first_s: 0.5, push_interval_s: 1.0, recovery_window_s: 0.5,
+           frictions: [0.4, 1.2]}

@@ -136,6 +136,8 @@ class PolicyEvalConfig(Section):
     sweep: dict[str, Any] = Field(default_factory=dict)
     #: Overrides of the evaluation environment (randomisation off unless set here).
     env: dict[str, Any] = Field(default_factory=dict)
+    #: The tracking and stability experiments of the paper's claims (quadgen.evaluation.claims.ClaimsConfig).
+    claims: dict[str, Any] = Field(default_factory=dict)
 
 
 class ReportConfig(Section):
@@ -372,6 +374,7 @@ def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any
     """Free-form config key -> (the dataclass it configures, its values)."""
     from quadgen.data.pipeline import component_configs as data_components
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
+    from quadgen.evaluation.claims import ClaimsConfig
     from quadgen.evaluation.sweep import SweepConfig
     from quadgen.sim.config import EnvConfig
 
@@ -379,4 +382,5 @@ def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any
         "evaluation.inbetween": (InbetweenBenchmarkConfig, cfg.evaluation.inbetween),
         "policy_eval.sweep": (SweepConfig, cfg.policy_eval.sweep),
         "policy_eval.env": (EnvConfig, cfg.policy_eval.env),
+        "policy_eval.claims": (ClaimsConfig, cfg.policy_eval.claims),
     }

@@ -53,9 +53,13 @@ def _np(x: Tensor, dtype=np.float32) -> np.ndarray:
 
 
 def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record: bool = True,
-                   meta: dict | None = None) -> Rollout | None:
+                   meta: dict | None = None, on_reset: Callable[[object], None] | None = None,
+                   pushes: dict[int, tuple[Tensor, Tensor]] | None = None) -> Rollout | None:
     """Reset ``env``, pin ``commands`` (N, 3) and run ``policy`` for ``seconds``.
 
+    ``on_reset(env)`` runs after the reset (per-robot friction, payload);
+    ``pushes[k] = (env_ids, delta_v_w (M, 3))`` adds that velocity to those
+    robots' trunks just before step ``k`` (0-based), a scheduled impulse.
     Returns a :class:`Rollout` of ``round(seconds / env.step_dt)`` policy
     steps (the state reached after each step, ``time`` = seconds since the
     start), or None when ``record`` is False (warm-ups, benchmarks).
@@ -69,11 +73,17 @@ def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record
              "joint_torque")
     rec: dict[str, list[np.ndarray]] = {k: [] for k in names + ("command", "joint_target", "foot_contact", "alive")}
     env.reset()
+    if on_reset is not None:
+        on_reset(env)
     env.set_fixed_command(commands.to(env.device))
     alive = torch.ones(env.num_envs, dtype=torch.bool)
+    pushes = pushes or {}
     with _no_auto_reset(env), torch.no_grad():
         obs = env.get_observations()
-        for _ in range(steps):
+        for step in range(steps):
+            if step in pushes:
+                ids, delta_v = pushes[step]
+                env.backend.push(ids, delta_v)
             actions = policy(obs["policy"])
             if tuple(actions.shape) != (env.num_envs, 12):
                 raise ValueError(f"rollout_policy: the policy returned shape {tuple(actions.shape)}, "
@@ -97,14 +107,21 @@ def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record
     return Rollout(time=(np.arange(1, steps + 1) * dt).astype(np.float64), meta=info, **arrays)
 
 
-def evaluation_env_config(env_cfg, num_envs: int, seconds: float):
+#: Ground contact of any of these parts is a fall in evaluation, whatever the policy trained with
+#: (AMP for hardware's terminations: base, thighs, calves): a robot on its thighs is not walking.
+FALL_PARTS = ("trunk", "hip", "thigh", "calf")
+
+
+def evaluation_env_config(env_cfg, num_envs: int, seconds: float, fall_parts: tuple[str, ...] = FALL_PARTS):
     """The training env config turned into an evaluation one: ``num_envs``
     robots, no domain randomisation, standing-pose starts facing +x without
-    joint noise, episodes longer than the run (no time-outs)."""
+    joint noise, episodes longer than the run (no time-outs), a fall on any
+    contact of ``fall_parts``."""
     return replace(
         copy.deepcopy(env_cfg), num_envs=int(num_envs), episode_length_s=float(seconds) + 1.0,
         randomization=replace(env_cfg.randomization, enabled=False),
         init=replace(env_cfg.init, reference_fraction=0.0, joint_pos_noise=0.0, random_yaw=False),
+        terminations=replace(env_cfg.terminations, body_contact=True, body_contact_parts=tuple(fall_parts)),
     )
 
 

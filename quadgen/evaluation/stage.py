@@ -22,6 +22,12 @@ def sweep_config(cfg: QuadgenConfig):
     return build_component(SweepConfig, cfg.policy_eval.sweep, "policy_eval.sweep")
 
 
+def claims_config(cfg: QuadgenConfig):
+    from quadgen.evaluation.claims import ClaimsConfig
+
+    return build_component(ClaimsConfig, cfg.policy_eval.claims, "policy_eval.claims")
+
+
 def evaluation_env(cfg: QuadgenConfig, trained_env):
     """The policy's training environment with the ``policy_eval.env`` overrides applied."""
     import dataclasses
@@ -59,6 +65,14 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     else:
         metrics, rollout = evaluate_policy(policy, doc["gait"], sim, env_cfg, sweep,
                                            reference_pattern=reference, command_ranges=ranges)
+    claims_cfg = claims_config(cfg)
+    claims = None
+    if claims_cfg.enabled and fixed_command is None:
+        from quadgen.evaluation.claims import evaluate_claims
+
+        claims = evaluate_claims(policy, doc["gait"], sim, env_cfg, claims_cfg, ranges.lin_vel_x, reference,
+                                 seed=sweep.seed)
+        metrics.update(claims["metrics"])
     rollout.meta.update({"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "robot": doc["robot"],
                          "policy_dir": str(policy_dir)})
     out = Path(out_dir)
@@ -72,6 +86,12 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
               "metrics": metrics,
               "reference_pattern": {"duty": [_finite(x) for x in reference.duty],
                                     "phase": [_finite(x) for x in reference.phase]}}
+    if claims is not None:
+        clean = lambda rows: [{k: _finite(v) if isinstance(v, float) else v for k, v in r.items()} for r in rows]  # noqa: E731
+        result["tracking_table"] = clean(claims["tracking"])
+        result["stability_table"] = clean(claims["stability"])
+        claims["rollouts"]["tracking"].save(out / "claims_tracking.npz")
+        claims["rollouts"]["stability"].save(out / "claims_stability.npz")
     atomic_write_json(out / "metrics.json", result)
     return result
 
@@ -106,13 +126,22 @@ def _finite(x) -> float | None:
 
 #: Metrics of the AMP comparison table, with the direction that is better.
 COMPARISON_METRICS = {
+    "claims_track_rmse_vx_all": False, "claims_track_vx_slope": True, "claims_track_vx_slope_error": False,
+    "claims_track_vx_max_gap": False, "claims_fall_rate": False, "claims_push_survival": True,
+    "claims_push_recovery_rate": True, "claims_friction_survival": True, "claims_payload_survival": True,
+    "claims_footfall_similarity": True, "claims_raised_foot_contact_fraction": False,
     "track_rmse_vx": False, "track_rmse_vy": False, "track_rmse_yaw_rate": False, "survival_time_s": True,
     "fall_rate": False, "footfall_similarity": True, "torque_mean_abs": False, "power_mean_W": False,
     "joint_limit_violation_rate": False, "torque_limit_violation_rate": False,
 }
 
 
-UNITS = {"track_rmse_vx": "m/s", "track_rmse_vy": "m/s", "track_rmse_yaw_rate": "rad/s", "survival_time_s": "s",
+UNITS = {"claims_track_rmse_vx_all": "m/s", "claims_track_vx_slope": "-", "claims_track_vx_slope_error": "-",
+         "claims_track_vx_max_gap": "m/s", "claims_fall_rate": "fraction", "claims_push_survival": "fraction",
+         "claims_push_recovery_rate": "fraction", "claims_friction_survival": "fraction",
+         "claims_payload_survival": "fraction", "claims_footfall_similarity": "0-1",
+         "claims_raised_foot_contact_fraction": "fraction",
+         "track_rmse_vx": "m/s", "track_rmse_vy": "m/s", "track_rmse_yaw_rate": "rad/s", "survival_time_s": "s",
          "fall_rate": "fraction", "footfall_similarity": "0-1", "torque_mean_abs": "N m", "power_mean_W": "W",
          "joint_limit_violation_rate": "fraction of steps", "torque_limit_violation_rate": "fraction of steps"}
 

@@ -2,7 +2,9 @@
 
 Every function takes the rollout's time-major numpy arrays ``(T, N, ...)``
 and counts *alive* steps only (a fallen episode stops counting the step it
-fell). Tracking and gait metrics also skip the first ``settle_s`` seconds,
+fell), except the tracking measures of issue 13 (``*_all``, per command,
+slope, push recovery), which count a fallen robot's steps at vx = 0 so that a
+fall can never improve them. Tracking and gait metrics also skip the first ``settle_s`` seconds,
 while the robot gets from its initial standing state into the commanded gait.
 
 Gait fidelity follows Hildebrand's description of a footfall pattern
@@ -63,10 +65,17 @@ class LocomotionMetricsConfig:
     torque_limit_eps: float = 0.05
     #: A step violates a joint limit when some angle is more than joint_limit_eps (rad) outside it.
     joint_limit_eps: float = 1e-3
+    #: Rollout contacts get the running-majority filter of this length (s) before the footfall
+    #: pattern, as the reference clips' contacts do (:func:`reference_gait_pattern`).
+    contact_smooth_s: float = 0.05
+    #: A foot of the reference pattern with a duty factor below this is the gait's raised foot
+    #: (tripod's FL); the rollout's contact fraction of that foot is reported.
+    raised_foot_duty: float = 0.05
 
     def __post_init__(self) -> None:
-        if self.settle_s < 0 or self.torque_limit_eps < 0 or self.joint_limit_eps < 0:
-            raise ValueError("LocomotionMetricsConfig: settle_s, torque_limit_eps and joint_limit_eps must be >= 0")
+        if self.settle_s < 0 or self.torque_limit_eps < 0 or self.joint_limit_eps < 0 or self.contact_smooth_s < 0:
+            raise ValueError("LocomotionMetricsConfig: settle_s, torque_limit_eps, joint_limit_eps and "
+                             "contact_smooth_s must be >= 0")
 
 
 @dataclass
@@ -132,6 +141,75 @@ def tracking_rmse(rollout: "Rollout", settle_s: float = 1.0) -> dict[str, float]
             for k, e in err.items()}
 
 
+def _achieved_vx(rollout: "Rollout") -> np.ndarray:
+    """(T, N) heading-frame vx, 0 from the step an episode fell: a fallen robot does not walk at the
+    commanded speed, so falls count against tracking instead of dropping out of it."""
+    v_xy, _ = heading_frame_velocity(rollout)
+    return np.where(np.asarray(rollout.alive, dtype=bool), v_xy[..., 0], 0.0)
+
+
+def vx_rmse_all_steps(rollout: "Rollout", settle_s: float = 1.0) -> float:
+    """vx RMSE (m/s) over every settled step of every episode, fallen steps counted at vx = 0."""
+    settled = np.asarray(rollout.time) >= settle_s - 1e-9
+    if not settled.any():
+        return math.nan
+    err = _achieved_vx(rollout)[settled] - np.asarray(rollout.command, dtype=np.float64)[settled][..., 0]
+    return float(np.sqrt(np.mean(err ** 2)))
+
+
+def per_command_tracking(rollout: "Rollout", settle_s: float = 1.0) -> list[dict[str, float]]:
+    """One row per distinct commanded vx (episodes grouped by their first command): episodes, falls,
+    ``mean_vx`` (alive settled steps), ``mean_vx_all`` and ``rmse_vx`` (every settled step, fallen
+    steps at vx = 0), sorted by the command."""
+    cmd = np.asarray(rollout.command, dtype=np.float64)[0, :, 0]  # (N,)
+    alive = np.asarray(rollout.alive, dtype=bool)
+    settled = (np.asarray(rollout.time) >= settle_s - 1e-9)[:, None] & np.ones_like(alive)
+    v_alive = heading_frame_velocity(rollout)[0][..., 0]
+    v_all = _achieved_vx(rollout)
+    values, group = np.unique(np.round(cmd, 6), return_inverse=True)
+    onehot = (group[None, :] == np.arange(values.size)[:, None])  # (C, N)
+    fell = ~alive[-1]
+
+    def per_group(x: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        m = mask[None] & onehot[:, None, :]  # (C, T, N)
+        n = m.sum(axis=(1, 2))
+        return np.where(m, x[None], 0.0).sum(axis=(1, 2)), n
+
+    s_alive, n_alive = per_group(v_alive, settled & alive)
+    s_all, n_all = per_group(v_all, settled)
+    sq, _ = per_group((v_all - cmd[None]) ** 2, settled)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rows = [{"command_vx": float(values[c]), "episodes": float(onehot[c].sum()),
+                 "falls": float((fell & onehot[c]).sum()),
+                 "mean_vx": float(s_alive[c] / n_alive[c]) if n_alive[c] else math.nan,
+                 "mean_vx_all": float(s_all[c] / n_all[c]) if n_all[c] else math.nan,
+                 "rmse_vx": float(np.sqrt(sq[c] / n_all[c])) if n_all[c] else math.nan}
+                for c in range(values.size)]
+    return rows
+
+
+def tracking_slope(rows: list[dict[str, float]]) -> float:
+    """Least-squares slope of achieved (``mean_vx_all``) against commanded vx over the rows:
+    1 follows the command, 0 ignores it; nan with fewer than two distinct commands."""
+    x = np.array([r["command_vx"] for r in rows], dtype=np.float64)
+    y = np.array([r["mean_vx_all"] for r in rows], dtype=np.float64)
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size < 2 or np.ptp(x) == 0:
+        return math.nan
+    xc = x - x.mean()
+    return float((xc * (y - y.mean())).sum() / (xc ** 2).sum())
+
+
+def tracking_summary(rollout: "Rollout", settle_s: float = 1.0) -> dict[str, float]:
+    """Flat tracking metrics of a command sweep: pooled vx RMSE with falls counted, the slope, and
+    the worst per-command |mean_vx_all - command|."""
+    rows = per_command_tracking(rollout, settle_s)
+    gaps = [abs(r["mean_vx_all"] - r["command_vx"]) for r in rows if math.isfinite(r["mean_vx_all"])]
+    return {"track_rmse_vx_all": vx_rmse_all_steps(rollout, settle_s), "track_vx_slope": tracking_slope(rows),
+            "track_vx_max_gap": max(gaps) if gaps else math.nan}
+
+
 # --------------------------------------------------------------- survival
 def survival(rollout: "Rollout") -> dict[str, float]:
     """Mean survival time (s, alive steps x policy dt) and fall rate (fraction of
@@ -143,7 +221,54 @@ def survival(rollout: "Rollout") -> dict[str, float]:
     }
 
 
+def push_recovery(rollout: "Rollout", push_steps: Sequence[int], window_s: float = 2.0,
+                  tolerance: float = 0.25) -> dict[str, float]:
+    """After each scheduled push (applied before step index ``push_steps[k]``): the fraction of
+    (episode, push) events in which the robot survives the next ``window_s`` and gets its vx back
+    within ``tolerance`` m/s of the command, and the mean time (s) that took over the recovered events.
+    Events whose window runs past the rollout's end are left out."""
+    alive = np.asarray(rollout.alive, dtype=bool)
+    T = alive.shape[0]
+    dt = rollout.policy_dt
+    w = max(1, int(round(window_s / dt)))
+    ok = np.abs(_achieved_vx(rollout) - np.asarray(rollout.command, dtype=np.float64)[..., 0]) <= tolerance
+    ok &= alive
+    events = [p for p in push_steps if 0 <= p and p + w <= T]
+    if not events:
+        return {"push_events": 0.0, "push_recovery_rate": math.nan, "push_recovery_time_s": math.nan}
+    idx = np.asarray(events)[:, None] + np.arange(w)[None]  # (E, w) steps of each window
+    within = ok[idx]  # (E, w, N)
+    survived = alive[idx[:, -1]]  # (E, N) alive at the window's end
+    first = np.where(within.any(axis=1), within.argmax(axis=1), -1)  # (E, N) first steady step
+    recovered = survived & (first >= 0)
+    times = (first + 1) * dt
+    return {"push_events": float(recovered.size), "push_recovery_rate": float(recovered.mean()),
+            "push_recovery_time_s": float(times[recovered].mean()) if recovered.any() else math.nan}
+
+
 # ------------------------------------------------------------------- gait
+def smooth_rollout_contacts(contacts: np.ndarray, dt: float, smooth_s: float = 0.05) -> np.ndarray:
+    """(T, N, 4) contacts with the running majority of ``smooth_s`` seconds that
+    :func:`reference_gait_pattern` applies to the clips (same window in seconds, odd frames)."""
+    c = torch.as_tensor(np.asarray(contacts), dtype=torch.bool)
+    frames = int(round(smooth_s / dt))
+    frames = frames + 1 - frames % 2 if frames > 1 else 1
+    T, N, F = c.shape
+    return smooth_contacts(c.reshape(T, N * F), frames).reshape(T, N, F).numpy()
+
+
+def raised_foot_contact_fraction(rollout: "Rollout", reference: GaitPattern, settle_s: float = 1.0,
+                                 max_duty: float = 0.05, smooth_s: float = 0.05) -> float:
+    """Contact fraction (alive settled steps, smoothed contacts) of the feet the reference holds up
+    (duty factor < ``max_duty``: tripod's FL); nan when the reference has no raised foot."""
+    raised = np.asarray(reference.duty) < max_duty
+    if not raised.any():
+        return math.nan
+    mask = valid_mask(rollout, settle_s)
+    c = smooth_rollout_contacts(rollout.foot_contact, rollout.policy_dt, smooth_s)[..., raised]
+    return _masked_mean(c.mean(axis=-1), mask)
+
+
 def gait_pattern(contacts: np.ndarray | torch.Tensor, mask: np.ndarray | torch.Tensor | None, dt: float) -> GaitPattern:
     """Footfall pattern of contacts (T, N, 4) (or (T, 4)) over the steps where ``mask`` (T, N) holds.
 
@@ -349,11 +474,17 @@ def locomotion_metrics(rollout: "Rollout", reference_pattern: GaitPattern | None
     spec = spec or get_robot(rollout.meta.get("robot", "aliengo"))
     out: dict[str, float] = {}
     out.update(tracking_rmse(rollout, cfg.settle_s))
+    out.update(tracking_summary(rollout, cfg.settle_s))
     out.update(survival(rollout))
-    pattern = gait_pattern(rollout.foot_contact, valid_mask(rollout, cfg.settle_s), rollout.policy_dt)
+    contacts = smooth_rollout_contacts(rollout.foot_contact, rollout.policy_dt, cfg.contact_smooth_s)
+    pattern = gait_pattern(contacts, valid_mask(rollout, cfg.settle_s), rollout.policy_dt)
     out.update(pattern.as_dict())
     if reference_pattern is not None:
         out["footfall_similarity"] = footfall_similarity(pattern, reference_pattern)
+        raised = raised_foot_contact_fraction(rollout, reference_pattern, cfg.settle_s, cfg.raised_foot_duty,
+                                              cfg.contact_smooth_s)
+        if math.isfinite(raised):
+            out["raised_foot_contact_fraction"] = raised
     out.update(effort(rollout))
     out["joint_limit_violation_rate"] = joint_limit_violation_rate(rollout, spec, cfg.joint_limit_eps)
     out["torque_limit_violation_rate"] = torque_limit_violation_rate(rollout, spec, cfg.torque_limit_eps)

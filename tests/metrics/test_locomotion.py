@@ -174,3 +174,67 @@ def test_swing_durations_and_the_gaits_swing_time():
     slow = ideal_clip("aliengo", "trot", 150, fps=30.0, stride_hz=1.0)  # swings twice as long
     assert mean_swing_time([slow]) > mean_swing_time([trot]) + 0.1
     assert math.isnan(mean_swing_time([ideal_clip("aliengo", "stand", 60)]))
+
+
+def _tracking_rollout():
+    """Four episodes of 100 steps: commands 0.5, 0.5, 1.0, 1.0 m/s; achieved 0.5, 0.3 (falls at step 50),
+    1.0, 0.8 m/s."""
+    r = make_rollout(T=100, N=4)
+    r.command[..., 0] = np.array([0.5, 0.5, 1.0, 1.0], dtype=np.float32)
+    r.base_lin_vel_b[..., 0] = np.array([0.5, 0.3, 1.0, 0.8], dtype=np.float32)
+    r.alive[50:, 1] = False
+    return r
+
+
+def test_vx_tracking_counts_falls_per_command_and_as_a_slope():
+    from quadgen.metrics.locomotion import per_command_tracking, tracking_slope, tracking_summary, vx_rmse_all_steps
+
+    r = _tracking_rollout()
+    # errors: 0 | -0.2 for 50 steps, then -0.5 (fallen: vx 0) for 50 | 0 | -0.2
+    assert vx_rmse_all_steps(r, 0.0) == pytest.approx(math.sqrt((50 * 0.04 + 50 * 0.25 + 100 * 0.04) / 400), rel=1e-6)
+    # the old RMSE over living steps only is better: the fall hides half of the worst episode
+    assert tracking_rmse(r, 0.0)["track_rmse_vx"] == pytest.approx(math.sqrt((50 * 0.04 + 100 * 0.04) / 350), rel=1e-6)
+    slow, fast = per_command_tracking(r, 0.0)
+    assert (slow["command_vx"], slow["episodes"], slow["falls"]) == (0.5, 2.0, 1.0)
+    assert slow["mean_vx"] == pytest.approx((100 * 0.5 + 50 * 0.3) / 150, rel=1e-6)
+    assert slow["mean_vx_all"] == pytest.approx((100 * 0.5 + 50 * 0.3) / 200, rel=1e-6)
+    assert slow["rmse_vx"] == pytest.approx(math.sqrt((50 * 0.04 + 50 * 0.25) / 200), rel=1e-6)
+    assert (fast["falls"], fast["mean_vx"], fast["mean_vx_all"]) == (0.0, pytest.approx(0.9), pytest.approx(0.9))
+    assert tracking_slope([slow, fast]) == pytest.approx((0.9 - 0.325) / 0.5, rel=1e-6)
+    summary = tracking_summary(r, 0.0)
+    assert summary["track_vx_max_gap"] == pytest.approx(0.5 - 0.325, rel=1e-6)
+    assert math.isnan(tracking_slope([slow]))
+
+
+def test_push_recovery_rate_and_time():
+    from quadgen.metrics.locomotion import push_recovery
+
+    r = make_rollout(T=100, N=2, command=(1.0, 0.0, 0.0))
+    r.base_lin_vel_b[..., 0] = 1.0
+    r.base_lin_vel_b[20:30, 0, 0] = 0.5  # episode 0: knocked back for 10 steps, then on speed again
+    r.base_lin_vel_b[20:, 1, 0] = 0.5  # episode 1: never regains its speed and falls at step 60
+    r.alive[60:, 1] = False
+    out = push_recovery(r, [20, 80], window_s=1.0, tolerance=0.25)  # the push at 80 has no full window
+    assert out["push_events"] == 2.0
+    assert out["push_recovery_rate"] == pytest.approx(0.5)
+    assert out["push_recovery_time_s"] == pytest.approx(11 * DT)
+
+
+def test_raised_foot_contact_fraction_and_smoothing_match_the_clips():
+    from quadgen.metrics.locomotion import raised_foot_contact_fraction
+
+    tripod_ref = pattern_from_values([0.65, 0.0, 0.65, 0.65], [0.0, math.nan, 0.5, 0.0])
+    r = make_rollout(T=100, N=1)
+    r.foot_contact[40:50, 0, 1] = True  # FL down for 10 steps
+    r.foot_contact[70, 0, 1] = True  # and one flicker, which the 0.05 s majority filter removes
+    assert raised_foot_contact_fraction(r, tripod_ref, settle_s=0.0) == pytest.approx(0.10)
+    assert raised_foot_contact_fraction(r, tripod_ref, settle_s=0.0, smooth_s=0.0) == pytest.approx(0.11)
+    assert math.isnan(raised_foot_contact_fraction(r, pattern_from_values([0.5] * 4, [0, 0.5, 0.5, 0])))
+    # a trot whose stance contacts drop out for single steps: smoothed as the clips are, it is the trot again
+    trot = make_rollout(T=240, N=1)
+    trot.foot_contact[:, 0] = pattern_contacts(240, *TROT)
+    trot.foot_contact[10::40, 0, 0] = False  # FR flickers off mid-stance once a stride
+    ref = pattern_from_values([0.5] * 4, [0.0, 0.5, 0.5, 0.0])
+    smoothed = locomotion_metrics(trot, ref, cfg=LocomotionMetricsConfig(settle_s=0.0))
+    raw = locomotion_metrics(trot, ref, cfg=LocomotionMetricsConfig(settle_s=0.0, contact_smooth_s=0.0))
+    assert smoothed["footfall_similarity"] > 0.99 > raw["footfall_similarity"]
