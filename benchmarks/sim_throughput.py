@@ -9,7 +9,11 @@ code at all: physics steps/s / decimation = policy steps/s equivalent.
 
     .venv/bin/python benchmarks/sim_throughput.py [--steps 100] [--envs 16 64 256]
 
-Prints one line per size and ``ratio: X`` (environment / ceiling at 64 envs).
+Prints one line per size and ``ratio: X`` (environment / ceiling at 64 envs),
+then the end-to-end figure: policy steps/s of whole training iterations
+(rollout, style reward, PPO, discriminator, logging) at the cpu profile's size
+against the env-only rate at that size, ``training ratio: Y`` (goals: X >= 0.5,
+Y >= 0.6; issue 13).
 """
 
 from __future__ import annotations
@@ -53,14 +57,17 @@ def _style_reward(disc: nn.Module, s: torch.Tensor, s_next: torch.Tensor) -> tor
     if hasattr(disc, "style_reward"):
         return disc.style_reward(s, s_next)
     d = disc(torch.cat([s, s_next], dim=-1)).squeeze(-1)
-    return 2.0 * (1.0 - 0.25 * (d - 1.0).square()).clamp(min=0.0)
+    return (1.0 - 0.25 * (d - 1.0).square()).clamp(min=0.0)
 
 
-def env_steps_per_s(num_envs: int, steps: int, threads: int) -> float:
+def env_steps_per_s(num_envs: int, steps: int, threads: int, rollout_steps: int = 24) -> float:
+    """The env loop as training runs it: the style reward of each ``rollout_steps`` (PPO's
+    num_steps_per_env) pairs is scored in one batch at the rollout's end (quadgen.rl.amp_ppo)."""
     cfg = EnvConfig(num_envs=num_envs, num_threads=threads)
     env = LocomotionEnv(cfg, seed=0)
     actor = _mlp([POLICY_OBS_DIM, 512, 256, 128, 12], nn.ELU)
     disc = _discriminator()
+    pairs_s, pairs_next, rewards = [], [], []
     with torch.inference_mode():
         obs = env.get_observations()
         amp = env.get_amp_observations()
@@ -68,12 +75,60 @@ def env_steps_per_s(num_envs: int, steps: int, threads: int) -> float:
             if i == 10:  # warm-up done
                 start = time.perf_counter()
             actions = actor(obs["policy"])
-            obs, rewards, dones, extras = env.step(actions)
-            rewards = rewards + env.style_weight * _style_reward(disc, amp, extras["amp_obs_next"])
-            amp = env.get_amp_observations()
+            obs, reward, dones, extras = env.step(actions)
+            pairs_s.append(amp)
+            pairs_next.append(extras["amp_obs_next"])
+            rewards.append(reward)
+            amp = env.get_amp_observations().clone()
+            if len(pairs_s) == rollout_steps or i == steps + 9:
+                style = _style_reward(disc, torch.cat(pairs_s), torch.cat(pairs_next))
+                _ = torch.cat(rewards) + env.style_weight * style
+                pairs_s, pairs_next, rewards = [], [], []
     elapsed = time.perf_counter() - start
     env.close()
     return steps * num_envs / elapsed
+
+
+def training_vs_env_steps_per_s(profile: str = "cpu", iterations: int = 3, threads: int | None = None,
+                                num_envs: int | None = None) -> tuple[float, float]:
+    """(end-to-end training policy steps/s, env-only policy steps/s) at ``profile``'s AMP size.
+
+    Training = rsl-rl's loop with quadgen's AMPPPO: rollout (actor, env, AMP pairs), the batched
+    style reward, returns, PPO's epochs, the discriminator steps, logging. Env-only = the same
+    env stepped by the same actor (stochastic, no gradients) for as many steps. The expert is
+    three synthetic trot clips (the data do not change the cost)."""
+    import dataclasses
+
+    from quadgen.config import load_config
+    from quadgen.data.gait import ideal_clip
+    from quadgen.rl.motion_library import MotionLibrary
+    from quadgen.rl.policy_stage import env_config, train_config
+    from quadgen.rl.runner import make_runner
+
+    cfg = load_config(profile)
+    ecfg = env_config(cfg.amp, num_envs=num_envs)
+    ecfg = dataclasses.replace(ecfg, num_threads=threads)
+    rcfg = dataclasses.replace(train_config(cfg.amp, 0), console="none", device="cpu")
+    clips = [ideal_clip(ecfg.robot, "trot", 90, speed=v, name=f"trot{i}") for i, v in enumerate((0.5, 1.0, 1.5))]
+    expert = MotionLibrary(clips, ecfg.step_dt)
+    env = LocomotionEnv(ecfg, reference=expert, seed=0)
+    try:
+        runner = make_runner(env, expert, rcfg, log_dir=None)
+        runner.learn(1)  # warm-up
+        start = time.perf_counter()
+        runner.learn(iterations)
+        steps = iterations * rcfg.ppo.num_steps_per_env * ecfg.num_envs
+        train_rate = steps / (time.perf_counter() - start)
+        actor = runner.alg.actor
+        with torch.inference_mode():
+            obs = env.get_observations()
+            start = time.perf_counter()
+            for _ in range(iterations * rcfg.ppo.num_steps_per_env):
+                obs, _, _, _ = env.step(actor(obs, stochastic_output=True))
+            env_rate = steps / (time.perf_counter() - start)
+    finally:
+        env.close()
+    return train_rate, env_rate
 
 
 def ceiling_steps_per_s(num_envs: int, steps: int, decimation: int, threads: int) -> float:
@@ -125,6 +180,9 @@ def main() -> None:
     parser.add_argument("--torch-threads", type=int, default=1, help="threads of the actor and discriminator")
     parser.add_argument("--repeats", type=int, default=3,
                         help="alternate env and ceiling runs this often and keep the best of each (shared machines are noisy)")
+    parser.add_argument("--profile", default="cpu", help="profile whose AMP size the training figure uses")
+    parser.add_argument("--training-iterations", type=int, default=3,
+                        help="timed training iterations of the end-to-end figure (0 skips it)")
     args = parser.parse_args()
     torch.set_num_threads(args.torch_threads)
     decimation = EnvConfig().decimation
@@ -144,6 +202,11 @@ def main() -> None:
               f"(= {ceiling:8.0f} policy steps/s) | env/ceiling {ratios[n]:.2f}", flush=True)
     if 64 in ratios:
         print(f"ratio: {ratios[64]:.2f}")
+    if args.training_iterations > 0:
+        train_rate, env_rate = training_vs_env_steps_per_s(args.profile, args.training_iterations, args.threads)
+        print(f"{args.profile} profile training: end to end {train_rate:.0f} policy steps/s | env only "
+              f"{env_rate:.0f} policy steps/s | training/env {train_rate / env_rate:.2f}")
+        print(f"training ratio: {train_rate / env_rate:.2f}")
 
 
 if __name__ == "__main__":

@@ -24,9 +24,9 @@ Per environment step (``process_env_step``): s is the AMP observation of the
 state the action was taken in (read from the env in :meth:`act`, i.e. after
 the previous step's resets), s' is ``extras["amp_obs_next"]``, the state the
 step reached *before* any reset, so an episode's last transition is real.
-The style reward is computed without gradients by the current
-discriminator and added to the reward before PPO stores it; (s, s') goes
-into the replay buffer.
+The pairs are kept for the rollout; before the returns (``compute_returns``)
+the current discriminator scores them all in one batch, the style reward is
+added to the stored rewards, and the pairs go into the replay buffer.
 
 Per iteration (``update``): PPO's update, then as many discriminator steps
 as PPO had mini-batches (epochs x mini-batches; ``amp_cfg.num_updates``
@@ -59,9 +59,14 @@ class AMPPPO(PPO):
         self.discriminator = Discriminator(AMP_OBS_DIM, c.disc_hidden_dims, c.disc_activation,
                                            normalizer_eps=c.normalizer_eps).to(self.device)
         self.disc_optimizer = torch.optim.Adam(
-            self.discriminator.parameter_groups(c.weight_decay, c.logit_weight_decay), lr=c.learning_rate)
+            self.discriminator.parameter_groups(c.weight_decay, c.logit_weight_decay), lr=c.learning_rate,
+            foreach=True)  # one batched update of all parameters (the per-tensor loop is the CPU default)
         pairs_per_iteration = storage.num_envs * storage.num_transitions_per_env
         self.replay_buffer = ReplayBuffer(AMP_OBS_DIM, c.replay_size(pairs_per_iteration), self.device)
+        # the rollout's (s, s') pairs, scored by the discriminator once per rollout
+        shape = (storage.num_transitions_per_env, storage.num_envs, AMP_OBS_DIM)
+        self._rollout_s = torch.zeros(shape, device=self.device)
+        self._rollout_s_next = torch.zeros(shape, device=self.device)
         self.env = None
         self.expert = None
         self._amp_obs: torch.Tensor | None = None  # s of the step being taken
@@ -115,14 +120,28 @@ class AMPPPO(PPO):
         s = self._amp_obs
         if s is None:
             raise RuntimeError("process_env_step before act(): no AMP observation of the state acted in")
-        s_next = extras["amp_obs_next"].to(self.device)
+        step = self.storage.step  # the row PPO's storage is about to fill
+        self._rollout_s[step] = s
+        self._rollout_s_next[step] = extras["amp_obs_next"]
+        self._amp_obs = self._current_amp_obs()
+        super().process_env_step(obs, rewards, dones, extras)
+
+    def compute_returns(self, obs: TensorDict) -> None:
+        """Score the rollout's (s, s') pairs with the discriminator in one batch, add
+        ``style_weight`` x the style reward to the stored rewards, keep the pairs in the
+        replay buffer, then PPO's returns. The discriminator does not change during a
+        rollout, so this equals scoring every step as it happens, in one large matrix
+        product instead of ``num_steps_per_env`` small ones."""
+        steps = self.storage.step
+        s = self._rollout_s[:steps].reshape(-1, AMP_OBS_DIM)
+        s_next = self._rollout_s_next[:steps].reshape(-1, AMP_OBS_DIM)
         style = self.discriminator.style_reward(s, s_next)
         self._style_sum += float(style.sum())
         self._style_count += style.numel()
-        rewards = rewards + float(self.env.style_weight) * style.to(rewards.dtype)
+        rewards = self.storage.rewards[:steps]
+        rewards += float(self.env.style_weight) * style.view(steps, -1, 1).to(rewards.dtype)
         self.replay_buffer.insert(s, s_next)
-        self._amp_obs = self._current_amp_obs()
-        super().process_env_step(obs, rewards, dones, extras)
+        super().compute_returns(obs)
 
     # -------------------------------------------------------------- update
     def _disc_batch_size(self) -> int:

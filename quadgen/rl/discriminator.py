@@ -104,11 +104,18 @@ class Discriminator(nn.Module):
              grad_penalty_weight: float = 10.0) -> DiscriminatorLoss:
         expert_x = self.normalized_input(expert_s, expert_s_next)
         policy_x = self.normalized_input(policy_s, policy_s_next)
+        if grad_penalty_weight > 0:
+            # one forward of the expert batch serves the LSGAN term and the gradient penalty
+            # (the same value as gradient_penalty(), without a second forward pass)
+            expert_x = expert_x.detach().requires_grad_(True)
         d_expert = self.logits_of_input(expert_x)
         d_policy = self.logits_of_input(policy_x)
         ls = lsgan_loss(d_expert, d_policy)
-        gp = (gradient_penalty(self.logits_of_input, expert_x, grad_penalty_weight)
-              if grad_penalty_weight > 0 else torch.zeros((), device=ls.device))
+        if grad_penalty_weight > 0:
+            (grad,) = torch.autograd.grad(d_expert.sum(), expert_x, create_graph=True)
+            gp = grad_penalty_weight * grad.square().sum(dim=-1).mean()
+        else:
+            gp = torch.zeros((), device=ls.device)
         return DiscriminatorLoss(total=ls + gp, lsgan=ls, grad_penalty=gp,
                                  expert_d=d_expert.detach().mean(), policy_d=d_policy.detach().mean())
 

@@ -112,6 +112,7 @@ class LocomotionEnv(VecEnv):
         self._reset_envs(torch.arange(n, device=dev))
         self.last_state = self._read_state()
         self._last_joint_vel = self.last_state.joint_vel.clone()
+        self._amp_obs = amp_observation(self.last_state)
         self._compute_observations()
 
     # ------------------------------------------------------------- VecEnv API
@@ -124,8 +125,9 @@ class LocomotionEnv(VecEnv):
         return self._obs
 
     def get_amp_observations(self) -> Tensor:
-        """(N, 43) AMP observation of the current state (after this step's resets)."""
-        return amp_observation(self.last_state)
+        """(N, 43) AMP observation of the current state (after this step's resets); computed in
+        :meth:`step` from the step's s' and, for the robots just reset, their new state."""
+        return self._amp_obs
 
     def step(self, actions: Tensor) -> tuple[TensorDict, Tensor, Tensor, dict]:
         cfg = self.cfg
@@ -169,6 +171,10 @@ class LocomotionEnv(VecEnv):
             self._reset_envs(reset_ids)
             self.last_state = self._read_state()
             self._last_joint_vel[reset_ids] = self.last_state.joint_vel[reset_ids]
+            self._amp_obs = amp_obs_next.clone()
+            self._amp_obs[reset_ids] = amp_observation(self.last_state.index(reset_ids))
+        else:
+            self._amp_obs = amp_obs_next
         self._compute_observations()
         log["curriculum/vx_low"], log["curriculum/vx_high"] = self.commands.vx_range
         extras = {"time_outs": time_outs, "log": log, "amp_obs_next": amp_obs_next}
@@ -185,6 +191,7 @@ class LocomotionEnv(VecEnv):
         self._reset_envs(torch.arange(self.num_envs, device=self.device))
         self.last_state = self._read_state()
         self._last_joint_vel = self.last_state.joint_vel.clone()
+        self._amp_obs = amp_observation(self.last_state)
         self._compute_observations()
         return self._obs
 

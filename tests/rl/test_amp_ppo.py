@@ -124,6 +124,9 @@ def test_style_reward_is_added_before_ppo_stores_it(expert):
         obs, rewards, dones, extras = env.step(actions)
         expected = rewards + 0.8 * alg.discriminator.style_reward(s, extras["amp_obs_next"])
         alg.process_env_step(obs, rewards, dones, extras)
+        torch.testing.assert_close(alg.storage.rewards[0, :, 0], rewards)  # the style comes once per rollout
+        assert len(alg.replay_buffer) == 0
+        alg.compute_returns(obs)
     assert not bool(extras["time_outs"].any())  # so PPO added no bootstrap term
     torch.testing.assert_close(alg.storage.rewards[0, :, 0], expected)
     assert len(alg.replay_buffer) == env.num_envs

@@ -114,3 +114,13 @@ def test_replay_buffer_wraps_around():
     assert sorted(buf.states[:, 0].tolist()) == [0, 10, 11, 12, 13]
     with pytest.raises(ValueError, match=r"\(n, 2\)"):
         buf.insert(torch.zeros(3, 3), torch.zeros(3, 3))
+
+
+def test_loss_reuses_the_expert_forward_for_the_same_gradient_penalty():
+    torch.manual_seed(0)
+    disc = Discriminator(4, hidden=(16, 16))
+    e, e2, p, p2 = (torch.randn(32, 4) for _ in range(4))
+    out = disc.loss(e, e2, p, p2, grad_penalty_weight=10.0)
+    reference = gradient_penalty(disc.logits_of_input, disc.normalized_input(e, e2), 10.0)
+    torch.testing.assert_close(out.grad_penalty, reference)
+    assert out.grad_penalty.requires_grad and float(out.grad_penalty) > 0

@@ -110,3 +110,17 @@ def test_default_backend_matches_config():
 
     with pytest.raises(ValueError, match="num_envs"):
         LocomotionEnv(_cfg(), backend=MujocoBackend("aliengo", N + 1, num_threads=1))
+
+
+def test_cached_amp_observation_is_that_of_the_current_state(sampler):
+    from quadgen.sim.observations import amp_observation
+
+    env = LocomotionEnv(_cfg(episode_length_s=0.1), reference=sampler, seed=2)  # a reset every 5 steps
+    g = torch.Generator().manual_seed(1)
+    resets = 0
+    for _ in range(12):
+        _, _, dones, _ = env.step(torch.randn(N, 12, generator=g))
+        resets += int(dones.sum())
+        torch.testing.assert_close(env.get_amp_observations(), amp_observation(env.last_state))
+    env.close()
+    assert resets >= N
