@@ -32,7 +32,7 @@ from quadgen.robots.spec import get_robot
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
 from quadgen.sim.mujoco_backend import build_locomotion_model
-from quadgen.sim.observations import AMP_OBS_DIM, POLICY_OBS_DIM
+from quadgen.sim.observations import AMP_OBS_DIM, POLICY_OBS_DIM, amp_observation
 
 
 def _mlp(sizes: list[int], act: type[nn.Module]) -> nn.Sequential:
@@ -60,9 +60,14 @@ def _style_reward(disc: nn.Module, s: torch.Tensor, s_next: torch.Tensor) -> tor
     return (1.0 - 0.25 * (d - 1.0).square()).clamp(min=0.0)
 
 
-def env_steps_per_s(num_envs: int, steps: int, threads: int, rollout_steps: int = 24) -> float:
+def env_steps_per_s(num_envs: int, steps: int, threads: int, rollout_steps: int = 24,
+                    per_step_style: bool = False) -> float:
     """The env loop as training runs it: the style reward of each ``rollout_steps`` (PPO's
-    num_steps_per_env) pairs is scored in one batch at the rollout's end (quadgen.rl.amp_ppo)."""
+    num_steps_per_env) pairs is scored in one batch at the rollout's end (quadgen.rl.amp_ppo).
+    ``per_step_style``: the loop before issue 13, the discriminator scoring every step and the
+    AMP observation recomputed from the state after each step."""
+    if per_step_style:
+        rollout_steps = 1
     cfg = EnvConfig(num_envs=num_envs, num_threads=threads)
     env = LocomotionEnv(cfg, seed=0)
     actor = _mlp([POLICY_OBS_DIM, 512, 256, 128, 12], nn.ELU)
@@ -79,7 +84,7 @@ def env_steps_per_s(num_envs: int, steps: int, threads: int, rollout_steps: int 
             pairs_s.append(amp)
             pairs_next.append(extras["amp_obs_next"])
             rewards.append(reward)
-            amp = env.get_amp_observations().clone()
+            amp = amp_observation(env.last_state) if per_step_style else env.get_amp_observations().clone()
             if len(pairs_s) == rollout_steps or i == steps + 9:
                 style = _style_reward(disc, torch.cat(pairs_s), torch.cat(pairs_next))
                 _ = torch.cat(rewards) + env.style_weight * style
@@ -180,6 +185,8 @@ def main() -> None:
     parser.add_argument("--torch-threads", type=int, default=1, help="threads of the actor and discriminator")
     parser.add_argument("--repeats", type=int, default=3,
                         help="alternate env and ceiling runs this often and keep the best of each (shared machines are noisy)")
+    parser.add_argument("--baseline", action="store_true",
+                        help="also time the env loop as it was before issue 13 (style scored every step)")
     parser.add_argument("--profile", default="cpu", help="profile whose AMP size the training figure uses")
     parser.add_argument("--training-iterations", type=int, default=3,
                         help="timed training iterations of the end-to-end figure (0 skips it)")
@@ -190,16 +197,20 @@ def main() -> None:
           f"decimation {decimation}, best of {args.repeats}")
     ratios = {}
     for n in args.envs:
-        env_rate = batch = rollout = 0.0
+        env_rate = batch = rollout = before = 0.0
         for _ in range(args.repeats):
             env_rate = max(env_rate, env_steps_per_s(n, args.steps, args.threads))
+            if args.baseline:
+                before = max(before, env_steps_per_s(n, args.steps, args.threads, per_step_style=True))
             batch = max(batch, ceiling_steps_per_s(n, args.steps, decimation, args.threads))
             rollout = max(rollout, rollout_ceiling_steps_per_s(n, args.steps, decimation, args.threads))
         ceiling = max(batch, rollout)  # the stricter of the two bare-stepping ceilings
         ratios[n] = env_rate / ceiling
         print(f"envs {n:4d}: env loop {env_rate:9.0f} policy steps/s | ceiling mujoco.rollout "
               f"{rollout * decimation:9.0f} / mujoco.batch {batch * decimation:9.0f} physics steps/s "
-              f"(= {ceiling:8.0f} policy steps/s) | env/ceiling {ratios[n]:.2f}", flush=True)
+              f"(= {ceiling:8.0f} policy steps/s) | env/ceiling {ratios[n]:.2f}"
+              + (f" | per-step style (before) {before:.0f} = {before / ceiling:.2f}" if args.baseline else ""),
+              flush=True)
     if 64 in ratios:
         print(f"ratio: {ratios[64]:.2f}")
     if args.training_iterations > 0:
