@@ -17,7 +17,7 @@ experiments measure exactly that, in MuJoCo and PyBullet alike:
   and, for the pushes, the recovery rate and time
   (:func:`quadgen.metrics.locomotion.push_recovery`).
 
-A fall is any ground contact of the trunk, hips, thighs or calves, a tilt
+A fall is any ground contact of the trunk, hips or thighs, a tilt
 past the limit or a trunk below the minimum height
 (:data:`quadgen.evaluation.policy.FALL_PARTS`).
 """

@@ -107,9 +107,10 @@ def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record
     return Rollout(time=(np.arange(1, steps + 1) * dt).astype(np.float64), meta=info, **arrays)
 
 
-#: Ground contact of any of these parts is a fall in evaluation, whatever the policy trained with
-#: (AMP for hardware's terminations: base, thighs, calves): a robot on its thighs is not walking.
-FALL_PARTS = ("trunk", "hip", "thigh", "calf")
+#: Ground contact of any of these parts is a fall in evaluation, whatever the policy trained with: a
+#: robot on its thighs is not walking. (Not the calves: their collision box reaches the toe sphere,
+#: see quadgen.sim.config.TerminationConfig.body_contact_parts.)
+FALL_PARTS = ("trunk", "hip", "thigh")
 
 
 def evaluation_env_config(env_cfg, num_envs: int, seconds: float, fall_parts: tuple[str, ...] = FALL_PARTS):

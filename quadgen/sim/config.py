@@ -32,8 +32,9 @@ class CommandConfig:
     #: Command curriculum on vx (after legged_gym's update_command_curriculum, Rudin et al. 2022):
     #: forward commands start in ``curriculum_start`` (the AMP stage sets it to the gait data's
     #: interquartile speed range) and widen by ``curriculum_step`` on each side, up to ``lin_vel_x``,
-    #: whenever the episodes that just ended tracked vx with a mean exp(-err / sigma) above
-    #: ``curriculum_threshold``. Off, or without a start range: vx is uniform over ``lin_vel_x``.
+    #: whenever the episodes that just ended summed exp(-err / sigma) of the vx tracking to more
+    #: than ``curriculum_threshold`` x the episode length (legged_gym's measure: an episode that
+    #: falls early counts as poor tracking). Off, or without a start range: uniform over ``lin_vel_x``.
     curriculum: bool = True
     curriculum_start: tuple[float, float] | None = None
     curriculum_threshold: float = 0.7
@@ -179,9 +180,13 @@ class TerminationConfig:
     body_contact: bool = True
     #: Parts whose ground contact ends an episode (any of trunk, hip, thigh, calf). AMP for hardware
     #: (Escontrela et al. 2022, legged_gym/envs/a1/a1_amp_config.py) terminates on contacts of the
-    #: base, every thigh and every calf; with the rear thigh at 1.0 the default pose stands clear of
-    #: the ground at Kp 40 (tests/sim/test_default_pose.py), so nothing forces an exception any more.
-    body_contact_parts: tuple[str, ...] = ("trunk", "hip", "thigh", "calf")
+    #: base, every thigh and every calf. Trunk, hips and thighs here: with the rear thigh at 1.0 the
+    #: default pose stands clear of the ground at Kp 40 (tests/sim/test_default_pose.py). Not the
+    #: calves: the AlienGo URDF's calf collision box runs down to the toe sphere's centre, so an
+    #: inclined calf "touches" in ordinary stance (measured: 1-4 of 64 robots standing from the
+    #: default pose with 0.1 rad joint noise and zero action, in steps 6-11), which would end
+    #: episodes of a robot that stands.
+    body_contact_parts: tuple[str, ...] = ("trunk", "hip", "thigh")
     #: Angle between the trunk's z axis and the world's z axis (rad).
     max_tilt_rad: float = 1.0
     #: Trunk origin height (m) below which an episode ends.

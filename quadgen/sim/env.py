@@ -98,7 +98,6 @@ class LocomotionEnv(VecEnv):
         self._last_contact = torch.zeros(n, 4, dtype=torch.bool, device=dev)
         #: Sum over the episode so far of the vx/vy tracking term exp(-err / sigma) (the curriculum's measure).
         self._episode_vx_tracking = torch.zeros(n, device=dev)
-        self._episode_steps = torch.zeros(n, dtype=torch.long, device=dev)
         self.style_weight = cfg.rewards.style_coefficient
         #: Evaluation sets this False: finished robots then stay where they fell instead of being reset.
         self.auto_reset = True
@@ -158,7 +157,6 @@ class LocomotionEnv(VecEnv):
         log.update(reward_log)
         amp_obs_next = amp_observation(state)
         self._episode_vx_tracking += track_lin_vel_xy_exp(self)
-        self._episode_steps += 1
 
         self.commands.step()
         log["randomization/pushes"] = float(pushes)
@@ -166,7 +164,8 @@ class LocomotionEnv(VecEnv):
         if reset_ids.numel() and self.auto_reset:
             lived = self.episode_length_buf[reset_ids]
             log["episode/length_s"] = lived.float().mean() * self.step_dt
-            tracking = (self._episode_vx_tracking[reset_ids] / self._episode_steps[reset_ids].clamp_min(1)).mean()
+            # legged_gym's measure: the episode's sum over the full episode length, so falls count as poor tracking
+            tracking = self._episode_vx_tracking[reset_ids].mean() / self.max_episode_length
             self.commands.update_curriculum(float(tracking))
             self._reset_envs(reset_ids)
             self.last_state = self._read_state()
@@ -223,7 +222,6 @@ class LocomotionEnv(VecEnv):
         self.backend.reset_to(ids_cpu, state)
         self.episode_length_buf[env_ids] = 0
         self._episode_vx_tracking[env_ids] = 0.0
-        self._episode_steps[env_ids] = 0
         self.actions[env_ids] = 0.0
         self.last_actions[env_ids] = 0.0
         self.last_joint_targets[env_ids] = self.default_joint_pos

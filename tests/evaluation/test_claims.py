@@ -24,7 +24,7 @@ def test_commands_and_push_schedule():
 
 def test_thigh_contact_is_a_fall_in_evaluation():
     trained = build_component(EnvConfig, {"terminations": {"body_contact_parts": ["trunk"]}}, "env")
-    assert set(evaluation_env_config(trained, 2, 5.0).terminations.body_contact_parts) == {"trunk", "hip", "thigh", "calf"}
+    assert set(evaluation_env_config(trained, 2, 5.0).terminations.body_contact_parts) == {"trunk", "hip", "thigh"}
 
 
 @pytest.mark.parametrize("sim", ["mujoco", "pybullet"])
