@@ -101,3 +101,23 @@ def test_training_starts_at_random_episode_lengths():
         assert int(lengths.max() - lengths.min()) > 100
     finally:
         env.close()
+
+
+def test_env_widens_the_curriculum_only_after_episodes_that_tracked_for_their_whole_length():
+    def run(episode_length_s, min_base_height):
+        values = {"num_envs": 8, "num_threads": 1, "episode_length_s": episode_length_s,
+                  "randomization": {"enabled": False}, "init": {"joint_pos_noise": 0.0},
+                  "commands": {"lin_vel_x": [-1.0, 1.0], "curriculum_start": [0.0, 0.0], "zero_below": 0.2},
+                  "terminations": {"min_base_height": min_base_height}}
+        env = LocomotionEnv(build_component(EnvConfig, values, "env"), seed=0)
+        try:
+            for _ in range(12):  # standing robots asked to stand: vx tracking ~1 every step
+                env.step(torch.zeros(8, 12))
+            return env.commands.vx_range
+        finally:
+            env.close()
+
+    # 10-step episodes that time out having tracked throughout: the range widens by one step
+    assert run(0.2, 0.15) == pytest.approx((-0.1, 0.1))
+    # the same robots "fall" at once (the height limit is above them): 1-step episodes never widen it
+    assert run(0.2, 0.5) == (0.0, 0.0)
