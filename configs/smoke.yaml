@@ -10,6 +10,8 @@ evaluation:
     lengths: [10, 20, 40]
 # AMP: a few iterations of small policies, to run every stage end to end.
 amp:
+  # the two arms of the paper's claim; the controls (timescaled, lerp) run at the cpu and paper profiles
+  arms: [mocap, generated]
   num_envs: 16
   iterations: 3
   generated_per_gait: 8
@@ -18,3 +20,5 @@ amp:
     amp: {disc_hidden_dims: [128, 64], num_updates: 4}
 policy_eval:
   sweep: {vx_points: 2, vy_points: 1, yaw_points: 1, episodes_per_command: 1, seconds: 2.0, settle_s: 0.5}
+  claims: {episodes: 1, seconds: 2.0, settle_s: 0.5, push_first_s: 0.5, push_interval_s: 1.0, recovery_window_s: 0.5,
+           frictions: [0.4, 1.2]}

@@ -14,7 +14,7 @@ import hashlib
 import json
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -85,15 +85,25 @@ class EvaluationConfig(Section):
 
 from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig  # noqa: E402
 
-ARMS = ("mocap", "generated")
+#: The data arms of the AMP experiment, in table order.
+ARMS = ("mocap", "generated", "timescaled", "lerp")
+#: Arms whose added clips come from the generator's in-between clips.
+ARMS_FROM_GENERATED = ("generated", "lerp")
+Arm = Literal["mocap", "generated", "timescaled", "lerp"]
 
 
 class AmpConfig(Section):
     """AMP policy training (quadgen.rl): one policy per (gait, data arm, seed)."""
 
     gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: list(GAITS), min_length=1)
-    #: ``mocap``: the real clips of the gait only; ``generated``: real clips plus the generator's in-between clips.
-    arms: list[Literal["mocap", "generated"]] = Field(default_factory=lambda: list(ARMS), min_length=1)
+    #: ``mocap``: the real clips of the gait only; ``generated``: real clips plus the generator's in-between
+    #: clips; ``timescaled`` (control): real clips plus the same clips replayed at ``timescale_factors``
+    #: x speed; ``lerp`` (control): real clips plus linear in-betweens between the generated clips'
+    #: first and last frames (quadgen.data.controls). The added clips of every arm get ``added_clip_share``.
+    arms: list[Arm] = Field(default_factory=lambda: ["mocap", "generated", "timescaled"], min_length=1)
+    #: Playback speeds of the ``timescaled`` control: 0.5-1.2 x spans the generated arm's speeds
+    #: (each gait's 10-90 % data speeds) from its mocap's interquartile speeds.
+    timescale_factors: list[Annotated[float, Field(gt=0.0, le=4.0)]] = Field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.2], min_length=1)
     seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
     num_envs: int = Field(default=16, ge=1)
     iterations: int = Field(default=3, ge=1)
@@ -102,6 +112,10 @@ class AmpConfig(Section):
     #: In-between clips per gait made for the ``generated`` arm (``quadgen generate dataset``).
     generated_per_gait: int = Field(default=8, ge=1)
     generated_frames: tuple[int, int] = (30, 60)
+    #: Fraction of the expert samples (discriminator pairs and reference resets) drawn from the clips an
+    #: arm adds to the mocap (generated, time-scaled, interpolated); the rest from the mocap. Not by
+    #: duration: 64 generated clips would otherwise make >98 % of the samples.
+    added_clip_share: float = Field(default=0.5, ge=0.0, le=1.0)
     #: Commands of a gait span the forward speeds its data covers (10-90 % quantiles), widened by this (m/s).
     command_margin: float = Field(default=0.1, ge=0)
     #: Policies trained at once by the local process pool (a cluster uses its own workers).
@@ -128,6 +142,8 @@ class PolicyEvalConfig(Section):
     sweep: dict[str, Any] = Field(default_factory=dict)
     #: Overrides of the evaluation environment (randomisation off unless set here).
     env: dict[str, Any] = Field(default_factory=dict)
+    #: The tracking and stability experiments of the paper's claims (quadgen.evaluation.claims.ClaimsConfig).
+    claims: dict[str, Any] = Field(default_factory=dict)
 
 
 class ReportConfig(Section):
@@ -364,6 +380,7 @@ def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any
     """Free-form config key -> (the dataclass it configures, its values)."""
     from quadgen.data.pipeline import component_configs as data_components
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
+    from quadgen.evaluation.claims import ClaimsConfig
     from quadgen.evaluation.sweep import SweepConfig
     from quadgen.sim.config import EnvConfig, MjwarpConfig
 
@@ -372,4 +389,5 @@ def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any
         "policy_eval.sweep": (SweepConfig, cfg.policy_eval.sweep),
         "policy_eval.env": (EnvConfig, cfg.policy_eval.env),
         "amp.mjwarp": (MjwarpConfig, cfg.amp.mjwarp),
+        "policy_eval.claims": (ClaimsConfig, cfg.policy_eval.claims),
     }

@@ -10,8 +10,10 @@ Motion Priors Make Good Substitutes for Complex Reward Functions"):
   2017) plus ``w_gp * mean ||grad_x D(x)||^2`` on expert inputs, where x is
   the *normalised* concatenated input the MLP sees (as in the reference
   stack, so the penalty does not depend on the scale of each feature);
-* style reward ``2 * max(0, 1 - 0.25 (d - 1)^2)``: 2 for d = 1 (looks
-  expert), 0 for d <= -1 (looks like the policy).
+* unit style reward ``max(0, 1 - 0.25 (d - 1)^2)``: 1 for d = 1 (looks
+  expert), 0 for d <= -1 (looks like the policy). Its coefficient (AMP for
+  hardware's ``amp_reward_coef`` 2, the paper's table 1) is
+  ``RewardConfig.style_reward_scale``, folded into the environment's ``style_weight``.
 
 The observation normaliser is rsl-rl's running mean/std
 (:class:`rsl_rl.modules.EmpiricalNormalization`), updated only in training
@@ -45,8 +47,8 @@ def gradient_penalty(disc: Callable[[Tensor], Tensor], inputs: Tensor, weight: f
 
 
 def style_reward_from_logits(d: Tensor) -> Tensor:
-    """``2 * max(0, 1 - 0.25 (d - 1)^2)``."""
-    return 2.0 * torch.clamp(1.0 - 0.25 * (d - 1.0).square(), min=0.0)
+    """``max(0, 1 - 0.25 (d - 1)^2)`` (unit: the coefficient is the reward config's)."""
+    return torch.clamp(1.0 - 0.25 * (d - 1.0).square(), min=0.0)
 
 
 @dataclass
@@ -102,11 +104,18 @@ class Discriminator(nn.Module):
              grad_penalty_weight: float = 10.0) -> DiscriminatorLoss:
         expert_x = self.normalized_input(expert_s, expert_s_next)
         policy_x = self.normalized_input(policy_s, policy_s_next)
+        if grad_penalty_weight > 0:
+            # one forward of the expert batch serves the LSGAN term and the gradient penalty
+            # (the same value as gradient_penalty(), without a second forward pass)
+            expert_x = expert_x.detach().requires_grad_(True)
         d_expert = self.logits_of_input(expert_x)
         d_policy = self.logits_of_input(policy_x)
         ls = lsgan_loss(d_expert, d_policy)
-        gp = (gradient_penalty(self.logits_of_input, expert_x, grad_penalty_weight)
-              if grad_penalty_weight > 0 else torch.zeros((), device=ls.device))
+        if grad_penalty_weight > 0:
+            (grad,) = torch.autograd.grad(d_expert.sum(), expert_x, create_graph=True)
+            gp = grad_penalty_weight * grad.square().sum(dim=-1).mean()
+        else:
+            gp = torch.zeros((), device=ls.device)
         return DiscriminatorLoss(total=ls + gp, lsgan=ls, grad_penalty=gp,
                                  expert_d=d_expert.detach().mean(), policy_d=d_policy.detach().mean())
 

@@ -11,7 +11,10 @@ only adds caching and MLflow. A policy's directory holds::
     history.json           per-iteration scalars (learning curves)
 
 Data arms (the paper's comparison): ``mocap`` uses the gait's real training
-clips only; ``generated`` adds the generator's in-between clips of the gait.
+clips only; ``generated`` adds the generator's in-between clips of the gait;
+the controls ``timescaled`` (the mocap replayed faster and slower) and
+``lerp`` (linear in-betweens between the generated clips' ends) add as many
+speeds without a generator (:mod:`quadgen.data.controls`).
 The commands a gait is trained on span the forward speeds its data covers.
 """
 
@@ -58,8 +61,24 @@ def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, 
     return round(lo - margin, 4), round(hi + margin, 4)
 
 
-def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None):
-    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds."""
+def gait_forward_speed_quartiles(dataset, gait: str) -> tuple[float, float]:
+    """The interquartile forward-speed range of the gait's training frames: where the command curriculum starts."""
+    from quadgen.generate import gait_velocity_ranges
+
+    ranges = gait_velocity_ranges(dataset, ("train",), quantiles=(0.25, 0.75))
+    if gait not in ranges:
+        raise ValueError(f"dataset has no training frames of gait {gait!r}")
+    return ranges[gait]
+
+
+def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None,
+               swing_time_s: float | None = None, curriculum_start: tuple[float, float] | None = None):
+    """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds,
+    the command curriculum's start range (the gait's interquartile speeds) and, unless
+    ``amp.env.rewards.feet_air_time_target`` is given, the gait's swing time as the
+    ``feet_air_time`` target. Values given in ``amp.env`` win over the gait's."""
+    import math
+
     from quadgen.sim.config import EnvConfig
 
     values = json.loads(json.dumps(amp.env))
@@ -67,6 +86,10 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
     if gait_speed_range is not None:
         commands = values.setdefault("commands", {})
         commands.setdefault("lin_vel_x", list(gait_speed_range))
+    if curriculum_start is not None:
+        values.setdefault("commands", {}).setdefault("curriculum_start", list(curriculum_start))
+    if swing_time_s is not None and math.isfinite(swing_time_s) and swing_time_s > 0:
+        values.setdefault("rewards", {}).setdefault("feet_air_time_target", round(float(swing_time_s), 4))
     return build_component(EnvConfig, values, "amp.env")
 
 
@@ -91,16 +114,35 @@ def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> 
     return [read_clip(f, robot=robot) for f in files]
 
 
-def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu"):
+def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float,
+              amp: AmpConfig | None = None) -> list[MotionClip]:
+    """The clips ``job.arm`` adds to the gait's training mocap (none for ``mocap``)."""
+    from quadgen.config import ARMS_FROM_GENERATED
+    from quadgen.data.controls import linear_inbetween, time_scaled_clips
+
+    min_duration = 2 * policy_dt  # a clip must hold one (s, s') pair
+    if job.arm == "mocap":
+        return []
+    if job.arm == "timescaled":
+        factors = amp.timescale_factors if amp is not None else AmpConfig().timescale_factors
+        return time_scaled_clips(dataset.clips(job.gait, "train"), factors, min_duration_s=min_duration)
+    if job.arm not in ARMS_FROM_GENERATED:
+        raise ValueError(f"{job.name}: unknown data arm {job.arm!r}")
+    extra = [c for c in generated_clips(generated_dir, job.gait, dataset.robot) if c.duration >= min_duration]
+    if not extra:
+        raise ValueError(f"{job.name}: the {job.arm} arm needs generated clips of {job.gait!r} in {generated_dir}")
+    return [linear_inbetween(c) for c in extra] if job.arm == "lerp" else extra
+
+
+def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu",
+                   amp: AmpConfig | None = None):
+    """The expert data of ``job``: the gait's training mocap plus the arm's clips, those at
+    ``amp.added_clip_share`` of the samples. Returns (library, number of added clips)."""
     from quadgen.rl.motion_library import MotionLibrary
 
-    extra = generated_clips(generated_dir, job.gait, dataset.robot) if job.arm == "generated" else []
-    if job.arm == "generated" and not extra:
-        raise ValueError(f"{job.name}: the generated arm needs generated clips of {job.gait!r} in {generated_dir}")
-    min_frames = 3  # two policy steps at 30 fps need at least 3 frames
-    extra = [c for c in extra if c.num_frames >= min_frames]
+    extra = arm_clips(dataset, job, generated_dir, policy_dt, amp)
     return MotionLibrary.from_dataset(dataset, job.gait, "train", extra_clips=extra, policy_dt=policy_dt,
-                                      device=device), len(extra)
+                                      device=device, extra_share=None if amp is None else amp.added_clip_share), len(extra)
 
 
 def _recording_writer(inner=None):
@@ -138,9 +180,12 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     from quadgen.sim.registry import make_backend, resolve_training_backend
 
     work = Path(work_dir)
+    from quadgen.metrics.locomotion import mean_swing_time
+
     speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
-    ecfg = env_config(amp, speed)
-    library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt)
+    ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
+                      curriculum_start=gait_forward_speed_quartiles(dataset, job.gait))
+    library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt, amp=amp)
     # mixed placement: rollouts (mjwarp) and the update on the device; evaluation stays in CPU simulators
     backend, device, note = resolve_training_backend(amp.backend, amp.device)
     if note:
@@ -151,7 +196,8 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
         rcfg = train_config(amp, job.seed, device)
         recorder = _recording_writer(writer)
         runner = make_runner(env, library, rcfg, work / "checkpoints", writer=recorder)
-        result = train(runner, amp.iterations, resume_from=work / "checkpoints")
+        result = train(runner, amp.iterations, resume_from=work / "checkpoints",
+                       init_at_random_ep_len=rcfg.init_at_random_ep_len)
         paths = export_policy(runner, work / "export")
     finally:
         env.close()
@@ -161,7 +207,9 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
         "format": POLICY_FORMAT,
         "gait": job.gait, "arm": job.arm, "seed": job.seed, "robot": ecfg.robot,
         "simulator": {"backend": backend, "device": device},
-        "expert": {"clips": library.num_clips, "generated_clips": n_generated,
+        "expert": {"clips": library.num_clips, "added_clips": n_generated,
+                   "generated_clips": n_generated if job.arm == "generated" else 0,
+                   "added_clip_share": amp.added_clip_share if n_generated else 0.0,
                    "seconds": round(float(library.total_duration), 3)},
         "command_ranges": {"lin_vel_x": list(ecfg.commands.lin_vel_x), "lin_vel_y": list(ecfg.commands.lin_vel_y),
                            "yaw_rate": list(ecfg.commands.yaw_rate)},
