@@ -74,13 +74,14 @@ def _start_state(n: int):
 
 
 def _targets(k: int, n: int) -> torch.Tensor:
-    """Trot-like joint targets, from standing still (robot 0) to a swing large enough to fall (robots 4, 5)."""
+    """Trot-like joint targets, from standing still (robot 0) to a swing large enough to fall (robots 4, 5;
+    twice the swing the first version used, since the stance with rear thighs at 1.0 no longer falls from it)."""
     from quadgen.robots.spec import get_robot
 
     q0 = get_robot("aliengo").default_joint_pos.float()
     g = torch.Generator().manual_seed(1)
     phase = torch.rand(n, 1, generator=g) * 2 * math.pi
-    amplitude = torch.tensor([0.05, 0.15, 0.25] * 4) * torch.linspace(0.0, 1.0, n).unsqueeze(1)
+    amplitude = torch.tensor([0.05, 0.15, 0.25] * 4) * torch.linspace(0.0, 2.0, n).unsqueeze(1)
     diagonal = torch.tensor([0.0] * 3 + [math.pi] * 6 + [0.0] * 3)  # FR+RL against FL+RR
     return q0 + amplitude * torch.sin(2 * math.pi * 2.0 * k * 0.02 + phase + diagonal)
 
