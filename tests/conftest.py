@@ -34,3 +34,27 @@ def prefect_server():
 
     with prefect_test_harness(server_startup_timeout=120):
         yield
+
+
+@pytest.fixture(scope="session")
+def a1_dataset(mocap_dir: Path):
+    """The gait data set of the 13 public A1 clips (the tiny trainings' data)."""
+    from quadgen.data.dataset import build_dataset
+    from quadgen.data.formats import read_clip
+
+    clips = [read_clip(p) for p in sorted((mocap_dir / "amp_a1").glob("*.txt")) if "LICENSE" not in p.name]
+    return build_dataset(clips)
+
+
+@pytest.fixture(scope="session")
+def tiny_generator(tmp_path_factory, a1_dataset):
+    """The tiny generator, trained once per session in its own directory, with
+    the metrics that training logged: whichever test asks first, the training
+    (and its records) happen here, so no test depends on the order."""
+    from quadgen.training import generator as G
+
+    out = tmp_path_factory.mktemp("tiny_generator")
+    records: list = []
+    G.train_generator(a1_dataset, G.generator_profile("tiny"), out,
+                      on_metrics=lambda step, rec: records.append((step, rec)))
+    return out, records

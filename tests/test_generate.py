@@ -2,12 +2,10 @@
 
 import json
 import math
-from pathlib import Path
 
 import pytest
 import torch
 
-from quadgen.data.dataset import build_dataset
 from quadgen.data.formats import read_clip
 from quadgen.generate import (
     clip_state,
@@ -20,21 +18,18 @@ from quadgen.generate import (
 from quadgen.metrics.inbetween import split_windows as windows_of
 from quadgen.models import state as st
 from quadgen.robots import get_robot
-from quadgen.training import generator as G
 from quadgen.utils import rotations as rot
 
 
 @pytest.fixture(scope="module")
-def dataset(mocap_dir: Path):
-    clips = [read_clip(p) for p in sorted((mocap_dir / "amp_a1").glob("*.txt")) if "LICENSE" not in p.name]
-    return build_dataset(clips)
+def dataset(a1_dataset):
+    return a1_dataset
 
 
 @pytest.fixture(scope="module")
-def gen(tmp_path_factory, dataset):
-    # same directory and profile as tests/training/test_generator_training.py: trained once per session
-    out = tmp_path_factory.getbasetemp() / "tiny_generator"
-    G.train_generator(dataset, G.generator_profile("tiny"), out)
+def gen(tiny_generator):
+    # the session's tiny generator (tests/conftest.py), whichever module asks first
+    out, _ = tiny_generator
     return load_generator(out)
 
 

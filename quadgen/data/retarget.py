@@ -431,7 +431,11 @@ def retarget_take(
     ``toe_error_mean_m``/``toe_error_max_m``/``toe_error_p95_m`` (toe vs its
     final target, after pinning), ``toe_error_over_1cm_fraction`` (of all
     toe-frames), ``toe_error_vs_dog_mean_m`` (toe vs the
-    scaled dog toe before pinning/ground clamp), ``joint_limit_violations``,
+    scaled dog toe before pinning/ground clamp), ``joint_limit_violations``
+    (joint-frames beyond the limits before the final clamp) with
+    ``joint_limit_excess_max_rad`` (the largest excess), and after it
+    ``joint_limit_violations_after_clamp`` (0 unless the clamp is broken) and
+    ``joint_at_limit_fraction`` (joint-frames resting on a limit),
     ``slip_speed_mps`` (mean horizontal toe speed over the contact frames
     detected on the dog's toes) and ``slip_distance_m`` (horizontal travel of
     all feet during those contacts), ``slip_speed_clip_contacts_mps`` (the
@@ -548,6 +552,11 @@ def retarget_take(
         else:
             q = q_smooth
     lower, upper = spec.lower.to(torch.float64), spec.upper.to(torch.float64)
+    # Counted before the clamp: the joint-frames the retarget asked beyond the
+    # limits (IK clamps its own solutions; smoothing can overshoot again). After
+    # the clamp the clip is within the limits by construction.
+    excess = torch.maximum(q - upper, lower - q).clamp_min(0.0)            # (T, 12)
+    viol_before = int((excess > 1e-9).sum())
     q = torch.maximum(torch.minimum(q, upper), lower)
     root_quat = rot.make_continuous(rot.from_matrix(R), dim=0)
 
@@ -576,7 +585,8 @@ def retarget_take(
     toes = kin.forward(clip.root_pos, clip.root_quat, clip.joint_pos).foot_pos
     err = (toes - targets).norm(dim=-1)
     err_dog = (toes - dog_targets).norm(dim=-1)
-    viol = int(((clip.joint_pos < lower - 1e-9) | (clip.joint_pos > upper + 1e-9)).sum())
+    viol_after = int(((clip.joint_pos < lower - 1e-9) | (clip.joint_pos > upper + 1e-9)).sum())
+    at_limit = ((clip.joint_pos - lower).abs() < 1e-9) | ((clip.joint_pos - upper).abs() < 1e-9)
     slip_speed, slip_dist = _slip(toes, contact, fps)
     depth = (radius - toes[..., 2]).clamp_min(0.0)
     hip_height = 0.5 * (p[:, 16, 2] + p[:, 20, 2]) + shift
@@ -596,7 +606,10 @@ def retarget_take(
         "toe_error_vs_dog_mean_m": float(err_dog.mean()),
         "ik_residual_mean_m": float(ik_residual.mean()),
         "joint_acc_rms_rad_s2": float(_joint_acc_rms(clip.joint_pos, fps)),
-        "joint_limit_violations": viol,
+        "joint_limit_violations": viol_before,
+        "joint_limit_excess_max_rad": float(excess.max()),
+        "joint_limit_violations_after_clamp": viol_after,
+        "joint_at_limit_fraction": float(at_limit.double().mean()),
         "slip_speed_mps": slip_speed,
         "slip_distance_m": slip_dist,
         "slip_speed_clip_contacts_mps": _slip(toes, clip.foot_contact(), fps)[0],

@@ -1,6 +1,7 @@
 """RSMT baseline: keypoint-velocity PAE input, profiles with our budget, tiny training, loading, inference."""
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -153,4 +154,9 @@ def test_load_as_model_generates_from_context(trained, dataset):
     with pytest.raises(ValueError, match="context"):
         model.generate(w[:, :1], w[:, -1], 7)
     rows = evaluate_inbetween(fn, dataset, InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, max_sequences=8))
-    assert len(rows) == 4 and all(r["sequences"] == 0 or r["l2_pos_last"] >= 0 for r in rows)
+    assert len(rows) == 4
+    # every gait has test windows of this length, and the error is a real, non-zero distance
+    # (a model that copied the target frame would give 0 at the last frame)
+    for r in rows:
+        assert r["sequences"] > 0, r
+        assert math.isfinite(r["l2_pos_last"]) and r["l2_pos_last"] > 1e-6, r

@@ -12,16 +12,6 @@ from quadgen.data.formats import MotionFormatError, read_binary, read_clip, writ
 from quadgen.data.formats.amp_json import read_amp_json
 from quadgen.data.formats.motion_imitation import read_motion_imitation
 
-def _have_robots() -> bool:
-    try:
-        from quadgen.robots import get_robot  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-needs_robots = pytest.mark.skipif(not _have_robots(), reason="quadgen.robots not available")
-
 HEADER = '{\n"LoopMode": "Wrap",\n"FrameDuration": 0.02,\n"MotionWeight": 1,\n"Frames":\n[\n'
 
 
@@ -123,8 +113,9 @@ def test_non_finite_values(tmp_path: Path, token: str) -> None:
     values = rows[3][1:-1].split(", ")
     values[10] = token
     rows[3] = "[" + ", ".join(values) + "]"
-    msg = _fails(_write(tmp_path, rows), "frame 3, column 10", "non-finite")
-    assert "FL_thigh_pos" in msg or "(" in msg  # the column is named where the layout is known
+    parsed = {"NaN": "nan", "Infinity": "inf", "-Infinity": "-inf"}[token]
+    # the value as read and how many such values the file holds
+    _fails(_write(tmp_path, rows), "frame 3, column 10", f"is {parsed} (", "non-finite", "1 in all")
 
 
 def test_null_and_string_values(tmp_path: Path) -> None:
@@ -175,13 +166,11 @@ def test_robot_cannot_be_told(tmp_path: Path) -> None:
     assert read_clip(p, robot="aliengo").robot == "aliengo"
 
 
-@needs_robots
 def test_unknown_robot_name(tmp_path: Path) -> None:
     p = _write(tmp_path, [_amp_frame(i) for i in range(3)])
     _fails(p, "unknown robot 'spot'", robot="spot")
 
 
-@needs_robots
 def test_joint_limits_opt_in(tmp_path: Path) -> None:
     rows = [_amp_frame(i) for i in range(6)]
     rows[4][7 + 3 + 2] = 3.0  # file leg 1 (FR) calf -> canonical joint 2, far beyond any calf limit

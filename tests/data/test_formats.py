@@ -32,16 +32,6 @@ from quadgen.utils.io import atomic_dir, atomic_path, atomic_write_json, atomic_
 EXPECTED_COUNTS = {"amp_a1": 13, "arclab_aliengo": 2, "motion_imitation_laikago": 10}
 
 
-def _have_fk() -> bool:
-    try:
-        from quadgen.robots import get_kinematics, get_robot  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-needs_fk = pytest.mark.skipif(not _have_fk(), reason="quadgen.robots (FK) not available")
-
 
 def _axis(c: MotionClip, v) -> torch.Tensor:
     return rot.rotate(c.root_quat, torch.tensor(v, dtype=torch.float64).expand(c.num_frames, 3))
@@ -119,7 +109,6 @@ def test_amp_leg_permutation_against_file_columns(mocap_dir: Path) -> None:
     assert float(toes[:, 3, 0].mean()) < -0.1 and float(toes[:, 3, 1].mean()) < -0.05  # RR: rear, right
 
 
-@needs_fk
 @pytest.mark.parametrize("folder", ["amp_a1", "arclab_aliengo"])
 def test_fk_toes_agree_with_amp_file_columns(mocap_dir: Path, folder: str) -> None:
     """Our FK on our permuted joints reproduces the file's own base-frame toe columns.
@@ -147,7 +136,6 @@ def test_fk_toes_agree_with_amp_file_columns(mocap_dir: Path, folder: str) -> No
     print(f"{folder}: FK toe positions vs file columns, max abs difference {worst:.2e} m")
 
 
-@needs_fk
 def test_hip_and_toe_lateral_signs(mocap_dir: Path) -> None:
     """Canonical legs FR, FL, RR, RL: right hips at y < 0, left at y > 0, front at x > 0.
 
@@ -216,7 +204,6 @@ def test_source_relative_to_data_dir_env(tmp_path: Path, mocap_dir: Path, monkey
 
 
 # ---------------------------------------------------------- AMP round trip
-@needs_fk
 @pytest.mark.parametrize("rel", ["amp_a1/pace1.txt", "arclab_aliengo/limp_tripod.txt",
                                  "motion_imitation_laikago/dog_trot.txt"])
 def test_amp_json_round_trip(tmp_path: Path, mocap_dir: Path, rel: str) -> None:
@@ -240,7 +227,6 @@ def test_amp_json_round_trip(tmp_path: Path, mocap_dir: Path, rel: str) -> None:
     assert max(r["max_abs"] for r in report.values()) < 1e-5
 
 
-@needs_fk
 def test_written_amp_velocities_are_forward_differences(tmp_path: Path) -> None:
     T, fps = 20, 50.0
     t = torch.arange(T, dtype=torch.float64) / fps
@@ -324,7 +310,6 @@ def test_binary_loads_10k_frames_in_milliseconds(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------- limit checks
-@needs_fk
 def test_check_limits_on_real_files(mocap_dir: Path) -> None:
     """Real retargeted files may exceed the URDF limits slightly; the check is opt-in."""
     from quadgen.robots import get_robot
@@ -402,7 +387,6 @@ def test_binary_writer_failing_midway_keeps_old_file(tmp_path: Path, monkeypatch
     assert read_binary(target).num_frames == 50
 
 
-@needs_fk
 def test_amp_writer_failing_midway_keeps_old_file(tmp_path: Path, mocap_dir: Path, monkeypatch) -> None:
     import quadgen.utils.io as qio
 

@@ -128,10 +128,8 @@ REAL_EXPECTED = {
 
 
 def _read_clip():
-    try:
-        from quadgen.data.formats import read_clip
-    except ImportError as exc:  # pragma: no cover - the formats package is part of the project
-        pytest.skip(f"quadgen.data.formats.read_clip is not available yet ({exc})")
+    from quadgen.data.formats import read_clip
+
     return read_clip
 
 

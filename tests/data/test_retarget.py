@@ -1,7 +1,11 @@
 """Dog keypoint reader, smoothing filters and retargeting, on the real takes.
 
-Bounds in this file were set from what the retargeting achieves (numbers in
-the comments, measured on this data), with a margin; they are not wishes.
+Where a bound has a source it is written beside it: the keypoints' own noise
+(:func:`_stance_noise`, how far a planted toe keypoint wanders from one fixed
+ground point, computed here from the raw keypoints), physics (link lengths),
+or an independent implementation (the public A1 clips of AMP_for_hardware, cut
+from the same takes). The residual IK bounds (toe vs its own pinned target)
+are engineering targets, noted as measured.
 """
 
 from __future__ import annotations
@@ -180,8 +184,11 @@ def test_retarget_short_take(walk03: KeypointTake, robot: str) -> None:
     assert clip.meta["take"] == take.name and clip.meta["retarget_config"]["scale"] == "body_length"
     for x in (clip.root_pos, clip.root_quat, clip.joint_pos):
         assert bool(torch.isfinite(x).all())
-    assert q["joint_limit_violations"] == 0
+    assert q["joint_limit_violations_after_clamp"] == 0
     clip.check_joint_limits(spec.lower, spec.upper)
+    # before the clamp: the clamp moves a joint by < 0.03 rad, i.e. < 6 mm at the
+    # end of a 0.2 m link, below the keypoints' stance noise (3-13 mm per take)
+    assert q["joint_limit_excess_max_rad"] < 0.03
     # measured: toe error mean 0.3-0.6 mm, max ~2-3 cm (front legs over-stretched at
     # the end of a stride); penetration < 1 mm
     assert q["toe_error_mean_m"] < 0.005
@@ -215,12 +222,112 @@ def test_retarget_all_aliengo(mocap_dir: Path) -> None:
     results = retarget_all(mocap_dir, "aliengo")
     assert [q["take"] for _, q in results] == sorted(TAKES)
     for clip, q in results:
-        assert q["joint_limit_violations"] == 0, q["take"]
+        assert q["joint_limit_violations_after_clamp"] == 0, q["take"]
+        # before the clamp (measured 0-51 joint-frames a take, excess <= 0.019 rad):
+        # the clamp moves a joint by < 0.03 rad (< 6 mm at a 0.2 m link end, below
+        # the stance noise) on < 0.5 % of the joint-frames
+        assert q["joint_limit_violations"] < 0.005 * 12 * clip.num_frames, q["take"]
+        assert q["joint_limit_excess_max_rad"] < 0.03, q["take"]
         assert bool(torch.isfinite(clip.joint_pos).all()), q["take"]
         # measured: 0.13-0.81 mm per take
         assert q["toe_error_mean_m"] < 0.003, q["take"]
         assert q["penetration_max_m"] < 0.005, q["take"]
         assert q["slip_speed_mps"] < 0.05, q["take"]
+
+
+def test_joint_limit_violations_are_counted_before_the_clamp(walk03: KeypointTake) -> None:
+    """IK clamps its own solutions, so without joint smoothing nothing reaches
+    the final clamp (0 violations exactly); the default 12 Hz joint smoothing
+    overshoots the limits where the IK rests on them (measured on walk03: 11
+    joint-frames), and those are counted, then clamped onto the limit."""
+    _, raw = retarget_take(walk03, "aliengo", RetargetConfig(joint_cutoff_hz=None))
+    assert raw["joint_limit_violations"] == 0 and raw["joint_limit_excess_max_rad"] == 0.0
+    _, smooth = retarget_take(walk03, "aliengo", RetargetConfig())
+    assert smooth["joint_limit_violations"] > 0
+    assert smooth["joint_limit_excess_max_rad"] > 1e-6
+    assert smooth["joint_limit_violations_after_clamp"] == 0
+    # every counted joint-frame was clamped onto a limit
+    assert smooth["joint_at_limit_fraction"] * 12 * walk03.num_frames >= smooth["joint_limit_violations"]
+
+
+def _stance_noise(toes: torch.Tensor, fps: float, config: RetargetConfig) -> torch.Tensor:
+    """The keypoints' own noise at the toes, (T, 4) metres, 0 in swing.
+
+    A planted foot does not move, so over each stance run (toe low and slow by
+    the retarget's own thresholds, at least ``min_contact_frames`` long) the
+    distance of the toe keypoint from one fixed point (the run's mean ground
+    position: horizontal mean, ground height) is measurement noise plus skin
+    and toe-joint motion; retargeting cannot be asked to follow it."""
+    lowest = toes[..., 2].min(dim=1).values
+    z = toes[..., 2] - torch.quantile(lowest, config.ground_quantile)
+    speed = torch.zeros(toes.shape[:2], dtype=toes.dtype)
+    speed[1:-1] = (toes[2:, :, :2] - toes[:-2, :, :2]).norm(dim=-1) * (0.5 * fps)
+    stance = (z < config.contact_height) & (speed < config.contact_speed)
+    first = stance & ~torch.cat([torch.zeros(1, 4, dtype=torch.bool), stance[:-1]])
+    run = torch.cumsum(first.long(), dim=0) * stance                      # (T, 4), 0 = swing
+    run = run + (run > 0) * (torch.arange(4) * toes.shape[0])              # runs unique over feet
+    n = int(run.max()) + 1
+    flat = run.reshape(-1)
+    count = torch.bincount(flat, minlength=n).to(toes.dtype)
+    mean_xy = torch.zeros(n, 2, dtype=toes.dtype).index_add_(0, flat, toes[..., :2].reshape(-1, 2))
+    mean_xy = mean_xy / count.clamp_min(1.0).unsqueeze(1)
+    dev = torch.cat([toes[..., :2] - mean_xy[run], z.unsqueeze(-1)], dim=-1).norm(dim=-1)
+    keep = (run > 0) & (count[run] >= config.min_contact_frames)
+    return torch.where(keep, dev, torch.zeros_like(dev))
+
+
+def test_toes_follow_the_dog_within_the_keypoint_noise(mocap_dir: Path) -> None:
+    """Fidelity to the dog (toe vs the scaled dog toe before pinning), all takes.
+
+    Bound: 2 x the take's stance noise + 1 mm. Pinning moves each stance toe by
+    its noise (1 x); the raised-cosine blend carries those offsets into up to
+    ``blend_frames`` swing frames either side of a run at a mean weight of 1/2,
+    at most as many frame-equivalents again (the second 1 x); 1 mm is the IK's
+    own residual (measured 0.1-1 mm mean). Measured ratio 1.1-1.8; with pinning
+    off the toes follow the dog to < 1.5 mm."""
+    cfg = RetargetConfig()
+    for path in iter_dog_takes(mocap_dir):
+        take = read_dog_keypoints(path)
+        _, q = retarget_take(take, "aliengo", cfg)
+        noise = _stance_noise(take.positions[:, TOES] * q["scale"], take.fps, cfg)
+        assert q["toe_error_vs_dog_mean_m"] < 2.0 * float(noise.mean()) + 1e-3, (take.name, q, float(noise.mean()))
+    _, free = retarget_take(read_dog_keypoints(path).slice(0, 600), "aliengo", RetargetConfig(pin_contacts=False))
+    assert free["toe_error_vs_dog_mean_m"] < 1.5e-3
+
+
+def test_matches_every_public_a1_clip(mocap_dir: Path) -> None:
+    """The 13 public A1 clips (an independent retargeting, AMP_for_hardware) from
+    five takes: each is found at its own take frames, and our joint angles agree
+    with it within twice the joint-angle size of the take's stance noise (both
+    retargetings see the same keypoints and each removes up to that noise in its
+    own way; angle = noise / the A1 calf length, measured per clip 0.03-0.07 rad
+    against bounds 0.07-0.11)."""
+    from quadgen.robots import get_kinematics
+
+    kin = get_kinematics("a1")
+    zero = kin.forward(torch.zeros(3, dtype=torch.float64), torch.tensor([1.0, 0, 0, 0], dtype=torch.float64),
+                       torch.zeros(12, dtype=torch.float64))
+    names = list(kin.link_names)
+    calf = float((zero.link_pos[names.index("FR_toe")] - zero.link_pos[names.index("FR_lower")]).norm())
+    assert 0.15 < calf < 0.25  # the A1 calf is 0.2 m
+    cfg = RetargetConfig.public_a1_like()
+    cache: dict[str, tuple[KeypointTake, MotionClip, float]] = {}
+    takes = set()
+    for ref_name, (take_name, start, stop) in PUBLIC_A1_SEGMENTS.items():
+        if take_name not in cache:
+            take = _take(mocap_dir, take_name)
+            ours, q = retarget_take(take, "a1", cfg)
+            noise = float(_stance_noise(take.positions[:, TOES] * q["scale"], take.fps, cfg).mean())
+            cache[take_name] = (take, ours, noise)
+        take, ours, noise = cache[take_name]
+        takes.add(take_name)
+        reference = read_clip(mocap_dir / "amp_a1" / f"{ref_name}.txt")
+        offset, _ = find_alignment(ours, reference)
+        assert offset == start, ref_name
+        c = compare_with_reference(ours, reference, (start, stop))
+        assert c["joint_mae_rad"] < 2.0 * noise / calf, (ref_name, c["joint_mae_rad"], noise)
+        assert c["joint_correlation_mean"] > 0.8, ref_name
+    assert len(takes) >= 5
 
 
 def test_config_errors(walk03: KeypointTake) -> None:

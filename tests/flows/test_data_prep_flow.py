@@ -35,7 +35,9 @@ def test_outputs_are_written(flow_runs):
     assert retarget.parent == cfg.stage_dir("retarget") and dataset.parent == cfg.stage_dir("dataset")
     quality = json.loads((retarget / "quality.json").read_text())
     assert sorted(r["take"] for r in quality) == ["pace", "run02", "trot", "walk03"]
-    assert all(r["joint_limit_violations"] == 0 for r in quality)
+    # counted before the final clamp (small: smoothing overshoot), none after it
+    assert all(r["joint_limit_violations_after_clamp"] == 0 for r in quality)
+    assert all(r["joint_limit_excess_max_rad"] < 0.03 for r in quality)
     manifest = json.loads((dataset / "manifest.json").read_text())
     assert set(manifest["gaits"]) == {"gallop", "tripod", "trotting", "pacing"}
     for gait, entry in manifest["gaits"].items():

@@ -128,10 +128,8 @@ def test_total_loss_weights_and_logging():
 
 
 def _real_robot():
-    try:
-        from quadgen.robots import get_kinematics, get_robot
-    except ImportError:
-        pytest.skip("quadgen.robots.get_kinematics not available yet")
+    from quadgen.robots import get_kinematics, get_robot
+
     return get_kinematics("aliengo"), get_robot("aliengo")
 
 

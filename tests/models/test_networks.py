@@ -286,8 +286,12 @@ def test_paper_size_networks_forward_batch2():
     r = sa.eval().rollout(cm.eval(), s0, torch.randn(2, 10), s1, n_frames=2, style="trotting")
     assert r.states.shape == (2, 2, 21)
     assert pp.eval()(torch.randn(2, 21)).raw.shape == (2, 15)
-    for m in (pae, cm, sa, pp):
-        assert n_params(m) > 0
+    # the phase predictor's size from the paper's table (Conv1d k5 / k3 / k3 with
+    # 1024 channels, each with BatchNorm, then Linear 1024 -> PhaseDim x 3): an
+    # extra or missing layer changes this count
+    c_in, c = pp.features[0][0].in_channels, 1024
+    paper = (c_in * c * 5 + c) + 2 * c + 2 * (c * c * 3 + c + 2 * c) + (c * 15 + 15)
+    assert n_params(pp) == paper
 
 
 @pytest.mark.parametrize("name", sorted(TINY))

@@ -2,11 +2,12 @@
 
 import csv
 import math
+import re
 import statistics
 
 import pytest
 
-from quadgen.reports.table1 import PAPER_LABEL, PAPER_TABLE1, TABLE_GAITS, build_table1, write_table1
+from quadgen.reports.table1 import PAPER_LABEL, TABLE_GAITS, build_table1, write_table1
 
 GAITS = TABLE_GAITS
 LENGTHS = (10, 20)
@@ -60,17 +61,39 @@ def test_means_stds_ratio_exact(rows):
     assert c["lengths"] == [10] and t10["length_text"] == "10 frames"
 
 
-def test_paper_numbers_present_labelled_and_compared(rows):
+def _paper_table1_from_tex(mocap_dir) -> dict:
+    """Table I read from the paper's own LaTeX source (not from quadgen's copy):
+    the first RSMT / Our Method row pair is the last frame, the second the whole clip."""
+    tex = mocap_dir.parent / "paper" / "in_between_motion_quadruped.tex"
+    if not tex.exists():
+        pytest.fail(f"the paper source is not at {tex} (shared/paper beside shared/mocap)")
+    text = tex.read_text()
+    body = text[text.index("Table: comparison table of rsmt"):]
+    body = body[:body.index("\\end{tabular}")]
+    header = re.search(r"Quadruped Gait\s*&([^\\]*)\\\\", body).group(1)
+    gaits = [g.strip().lower() for g in header.split("&")]
+    numbers = {}
+    for method, key in (("RSMT", "rsmt"), ("Our Method", "ours")):
+        found = re.findall(re.escape(method) + r"\s*&(.*?)\\\\", body)
+        assert len(found) == 2, (method, found)
+        for block, line in zip(("last_frame", "whole_clip"), found):
+            values = [float(re.search(r"[0-9.]+", cell).group(0)) for cell in line.split("&")]
+            numbers.setdefault(block, {})[key] = dict(zip(gaits, values))
+    return numbers
+
+
+def test_paper_numbers_present_labelled_and_compared(rows, mocap_dir):
+    paper = _paper_table1_from_tex(mocap_dir)
+    assert set(paper["last_frame"]["rsmt"]) == set(GAITS)
     t = build_table1(rows)
     assert t["paper_reference"]["label"] == PAPER_LABEL == "paper (reference, not measured here)"
     for b in t["blocks"]:
         for g in GAITS:
             p = b["cells"][g]["paper"]
-            assert p["rsmt"] == PAPER_TABLE1[b["key"]]["rsmt"][g] and p["ours"] == PAPER_TABLE1[b["key"]]["ours"][g]
+            assert p["rsmt"] == paper[b["key"]]["rsmt"][g] and p["ours"] == paper[b["key"]]["ours"][g], (b["key"], g)
             assert p["ratio_ours_over_rsmt"] == pytest.approx(p["ours"] / p["rsmt"], rel=1e-12)
-            assert b["cells"][g]["agrees_with_paper"] is True  # paper: ours lower in every cell
-    assert t["blocks"][0]["cells"]["gallop"]["paper"]["rsmt"] == 0.727
-    assert t["blocks"][1]["cells"]["pacing"]["paper"]["ours"] == 0.054
+            # our fake rows have ours lower everywhere; so has the paper, so they agree
+            assert b["cells"][g]["agrees_with_paper"] is (paper[b["key"]]["ours"][g] < paper[b["key"]]["rsmt"][g])
     none = build_table1(rows, paper_reference=False)
     assert none["paper_reference"] is None and none["blocks"][0]["cells"]["gallop"]["paper"] is None
 

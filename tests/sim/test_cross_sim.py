@@ -36,8 +36,8 @@ import torch
 from quadgen.robots import get_kinematics, get_robot
 from quadgen.sim.state import ReferenceState
 
-mujoco_backend = pytest.importorskip("quadgen.sim.mujoco_backend", reason="quadgen.sim.mujoco_backend not written yet")
-from quadgen.sim.pybullet_backend import PybulletBackend  # noqa: E402
+from quadgen.sim import mujoco_backend
+from quadgen.sim.pybullet_backend import PybulletBackend
 
 SPEC = get_robot("aliengo")
 DEFAULT = tuple(SPEC.default_joint_pos.tolist())

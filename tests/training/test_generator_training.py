@@ -1,46 +1,29 @@
 """Generator training: sequence tensors, an end-to-end tiny training of the four networks, resume.
 
-The tiny generator is trained once per session into the session's base
-temp dir (``tiny_generator``); tests/test_generate.py reuses it (a second
-``train_generator`` call on a finished directory trains nothing).
+The tiny generator is trained once per session by the ``tiny_generator``
+fixture (tests/conftest.py), which also keeps the metrics that training
+logged; tests/test_generate.py uses the same one.
 """
 
 import json
-from pathlib import Path
 
 import pytest
 import torch
 
-from quadgen.data.dataset import build_dataset
-from quadgen.data.formats import read_clip
 from quadgen.models import state as st
 from quadgen.training import generator as G
 from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, transition_length
 from quadgen.training.trainer import CheckpointError
 
 
-def a1_dataset(mocap_dir: Path):
-    clips = [read_clip(p) for p in sorted((mocap_dir / "amp_a1").glob("*.txt")) if "LICENSE" not in p.name]
-    return build_dataset(clips)
-
-
-def tiny_generator(tmp_path_factory, dataset, records: list | None = None) -> Path:
-    out = tmp_path_factory.getbasetemp() / "tiny_generator"
-    cb = None if records is None else (lambda step, rec: records.append((step, rec)))
-    G.train_generator(dataset, G.generator_profile("tiny"), out, on_metrics=cb)
-    return out
+@pytest.fixture(scope="module")
+def dataset(a1_dataset):
+    return a1_dataset
 
 
 @pytest.fixture(scope="module")
-def dataset(mocap_dir):
-    return a1_dataset(mocap_dir)
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory, dataset):
-    records: list = []
-    out = tiny_generator(tmp_path_factory, dataset, records)
-    return out, records
+def trained(tiny_generator):
+    return tiny_generator
 
 
 # ----------------------------------------------------------------------------- sequences
@@ -139,20 +122,21 @@ def test_end_to_end_training(trained):
         if net in ("pae", "cmoe"):  # decreasing: last quarter well below the first quarter
             q = max(1, len(losses) // 4)
             assert losses[-q:].mean() < 0.8 * losses[:q].mean(), (net, losses.tolist())
-    if records:  # trained in this module (else reused from another module's run)
-        terms = next(rec for _, rec in records if "cmoe/kl" in rec)
-        assert {"cmoe/kl", "cmoe/foot", "cmoe/pos", "cmoe/rot", "cmoe/ori", "cmoe/root_pos", "cmoe/joint_limit"} <= set(terms)
-        terms = next(rec for _, rec in records if "sampler/phase" in rec)
-        assert {"sampler/last_frame_pos", "sampler/amplitude", "sampler/frequency", "sampler/foot"} <= set(terms)
+    # the session fixture always trains, so the logged metrics are always there
+    assert records
+    terms = next(rec for _, rec in records if "cmoe/kl" in rec)
+    assert {"cmoe/kl", "cmoe/foot", "cmoe/pos", "cmoe/rot", "cmoe/ori", "cmoe/root_pos", "cmoe/joint_limit"} <= set(terms)
+    terms = next(rec for _, rec in records if "sampler/phase" in rec)
+    assert {"sampler/last_frame_pos", "sampler/amplitude", "sampler/frequency", "sampler/foot"} <= set(terms)
     assert doc["sequences"]["cmoe"]["frames_needed"] == 8
     assert doc["transition_range_trained"] == [6, 10]
 
 
-def test_finished_networks_are_not_retrained(trained, tmp_path_factory, dataset):
+def test_finished_networks_are_not_retrained(trained, dataset):
     out, _ = trained
     mtimes = {n: (out / n / "model.pt").stat().st_mtime_ns for n in G.NETWORKS}
     records: list = []
-    tiny_generator(tmp_path_factory, dataset, records)
+    G.train_generator(dataset, G.generator_profile("tiny"), out, on_metrics=lambda s, r: records.append((s, r)))
     assert records == []
     assert mtimes == {n: (out / n / "model.pt").stat().st_mtime_ns for n in G.NETWORKS}
 
