@@ -58,3 +58,19 @@ def tiny_generator(tmp_path_factory, a1_dataset):
     G.train_generator(a1_dataset, G.generator_profile("tiny"), out,
                       on_metrics=lambda step, rec: records.append((step, rec)))
     return out, records
+
+
+@pytest.fixture(scope="session")
+def mujoco_render_backend():
+    """The MUJOCO_GL backend that renders offscreen here, or None.
+
+    Rendering is a CI requirement (.ci/run installs OSMesa when missing): with
+    CI=true a machine that cannot render fails the tests that need it instead of
+    skipping them."""
+    from quadgen.reports import filmstrip
+
+    backend = filmstrip.mujoco_render_backend()
+    if backend is None and os.environ.get("CI", "").lower() == "true":
+        pytest.fail("CI=true but MuJoCo cannot render offscreen (tried MUJOCO_GL=egl, osmesa); "
+                    ".ci/run installs libosmesa6 for this")
+    return backend

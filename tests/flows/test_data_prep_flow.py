@@ -11,6 +11,8 @@ from mlflow.tracking import MlflowClient
 
 from quadgen.config import load_config
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 TAKES = "[trot, pace, run02, walk03]"
 
 

@@ -12,6 +12,8 @@ from mlflow.tracking import MlflowClient
 
 from quadgen.config import load_config
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 TAKES = "[run02, walk00, walk03, trot, pace]"
 # The smoke networks, trained for fewer steps so the suite stays quick.
 FAST = ["generator.pae_train.steps=60", "generator.cmoe_train.steps=80", "generator.sampler_train.steps=80",

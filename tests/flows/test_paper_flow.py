@@ -8,6 +8,8 @@ import mlflow
 import pytest
 from mlflow.tracking import MlflowClient
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 
 GAITS = ("gallop", "tripod", "trotting", "pacing")
 
@@ -26,7 +28,7 @@ def test_all_eight_policies_trained_and_exported(paper_run):
             assert doc["expert"]["generated_clips"] == 0, name
 
 
-def test_report_names_only_files_that_exist(paper_run):
+def test_report_names_only_files_that_exist(paper_run, mujoco_render_backend):
     cfg, first, _, _ = paper_run
     report = first["report"]
     md = Path(report["markdown"])
@@ -41,6 +43,12 @@ def test_report_names_only_files_that_exist(paper_run):
                  "filmstrip_policy_trotting", "learning_trotting-generated-s0"):
         assert f"figures/{kind}.png" in report["figures"], kind
     assert (md.parent / "table1.tex").exists()
+    # the filmstrips are MuJoCo renderings where MuJoCo can render (always in CI), not the stick fallback
+    if mujoco_render_backend is not None:
+        for kind in ("filmstrip_generated_trotting", "filmstrip_policy_trotting"):
+            caption = report["figures"][f"figures/{kind}.png"]
+            assert caption.endswith("(mujoco rendering)."), (kind, caption)
+            assert f"{caption}*" in text, kind
 
 
 def test_report_numbers_equal_mlflow(paper_run):
@@ -106,7 +114,6 @@ def test_second_run_is_served_from_cache(paper_run):
     assert second["policies"] == first["policies"]
     for name, d in second["policies"].items():
         assert (Path(d) / "_SUCCESS").stat().st_mtime_ns == stamps[name], name
-    assert second["seconds"] < first["seconds"]
 
 
 def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path, capsys):

@@ -10,6 +10,8 @@ from mlflow.tracking import MlflowClient
 
 from quadgen.config import load_config
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 
 @pytest.fixture(scope="module")
 def table1(paper_run):

@@ -12,6 +12,8 @@ from prefect import flow, task
 from quadgen.ops.config import ClusterConfig
 from quadgen.ops.runners import RunnerError, task_runner
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 
 @task
 def worker_pid(x: int) -> tuple[int, int]:

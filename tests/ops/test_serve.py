@@ -25,6 +25,8 @@ from quadgen.ops.serve import (
 )
 from quadgen.ops.services import services_down, services_up
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 TINY_FLOWS = '''
 import json, os
 from prefect import flow

@@ -24,6 +24,8 @@ from quadgen.ops.services import (
     services_up,
 )
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 
 def _free_port() -> int:
     with socket.socket() as s:

@@ -10,6 +10,8 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
+pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
+
 TAKES = "[run02, walk00, walk03, trot, pace]"
 ITERATIONS = 30
 

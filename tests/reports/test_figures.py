@@ -254,9 +254,9 @@ def test_mujoco_worker_reports_a_bad_backend():
         FS.render_mujoco_images(rp, rq, jp, "aliengo", 32, 24, backends=("nonsense",))
 
 
-def test_mujoco_filmstrip_when_rendering_works(tmp_path, monkeypatch):
-    backend = FS.mujoco_render_backend()
-    if backend is None:
+def test_mujoco_filmstrip_when_rendering_works(tmp_path, monkeypatch, mujoco_render_backend):
+    backend = mujoco_render_backend
+    if backend is None:  # outside CI only: with CI=true the fixture fails instead
         pytest.skip("no OpenGL backend for MuJoCo offscreen rendering here (tried MUJOCO_GL=egl, osmesa; "
                     "install libegl-mesa0 or libosmesa6)")
     rendered = []
