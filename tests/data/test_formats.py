@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -287,26 +286,12 @@ def test_binary_of_a_real_clip(tmp_path: Path, mocap_dir: Path) -> None:
     assert again.meta["format"] == "binary"
 
 
-def test_binary_loads_10k_frames_in_milliseconds(tmp_path: Path) -> None:
-    path = write_binary(_synthetic_clip(10_000), tmp_path / "big.qclip.npz")
-    read_binary(path)  # warm the page cache and imports
-    # One intra-op thread: on an oversubscribed machine (parallel test jobs)
-    # torch's thread pool stalls ~140 ms on MotionClip's checks now and then,
-    # which says nothing about the format. The cost measured is the format's.
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        times = []
-        for _ in range(10):
-            start = time.perf_counter()
-            clip = read_binary(path)
-            times.append(time.perf_counter() - start)
-    finally:
-        torch.set_num_threads(threads)
-    assert clip.num_frames == 10_000
-    best = min(times)
-    print(f"binary load of 10k frames: {best * 1e3:.2f} ms (best of 10)")
-    assert best < 0.05
+def test_binary_round_trip_of_10k_frames(tmp_path: Path) -> None:
+    # the load time (target < 50 ms) is a figure of benchmarks/unit_timings.py, not a test
+    clip = _synthetic_clip(10_000)
+    again = read_binary(write_binary(clip, tmp_path / "big.qclip.npz"))
+    assert again.num_frames == 10_000
+    _clips_equal(clip, again, atol=0.0, quat_atol=1e-15)
 
 
 # ---------------------------------------------------------- limit checks

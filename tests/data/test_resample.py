@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import pytest
@@ -151,12 +150,13 @@ def test_real_clip_round_trip(mocap_dir: Path) -> None:
     assert down.meta["source_fps"] == pytest.approx(1 / 0.01677)
 
 
-def test_batched_speed() -> None:
+def test_batched_query_equals_one_at_a_time() -> None:
+    # the speed (target < 1 s for 200k times) is a figure of benchmarks/unit_timings.py
     clip = _analytic_clip(num_frames=2000, fps=50.0)
-    times = torch.rand(200_000, dtype=torch.float64) * clip.duration
-    resample_times(clip, times[:10])
-    start = time.perf_counter()
+    times = torch.rand(200_000, dtype=torch.float64, generator=torch.Generator().manual_seed(0)) * clip.duration
     s = resample_times(clip, times)
-    elapsed = time.perf_counter() - start
     assert s.root_pos.shape == (200_000, 3)
-    assert elapsed < 1.0  # a frame-by-frame Python loop would take tens of seconds
+    for i in (0, 7, 99_999, 199_999):
+        one = resample_times(clip, times[i:i + 1])
+        torch.testing.assert_close(one.root_pos[0], s.root_pos[i], rtol=0, atol=1e-12)
+        torch.testing.assert_close(one.joint_pos[0], s.joint_pos[i], rtol=0, atol=1e-12)

@@ -1,6 +1,5 @@
 """Torch FK against real MuJoCo and PyBullet, plus batching, dtypes and gradients."""
 
-import time
 
 import mujoco
 import numpy as np
@@ -149,20 +148,13 @@ def test_fk_gradcheck(name):
     assert torch.autograd.gradcheck(fn, inputs, eps=1e-6, atol=1e-6)
 
 
-def test_fk_throughput():
-    """Batched FK must be far cheaper per pose than a loop over poses (guards
-    against a per-pose loop creeping in). Relative, because CI cores are
-    shared: measured absolute figures are in the report, ~5e6-9e6
-    pose-links/s at batch 4096 on 2 cores."""
+def test_batched_fk_equals_one_pose_at_a_time():
+    """The batch gives each pose what FK of that pose alone gives (the speed,
+    batched vs looped, is a figure of benchmarks/unit_timings.py)."""
     k = get_kinematics("aliengo")
     p, r, q = random_poses("aliengo", 4096, seed=5, dtype=torch.float32)
-    k.forward(p, r, q)  # (single-threaded: see conftest.py)
-    batched = min(_timed(lambda: k.forward(p, r, q)) for _ in range(5)) / 4096
-    looped = min(_timed(lambda: [k.forward(p[i], r[i], q[i]) for i in range(32)]) for _ in range(3)) / 32
-    assert batched * 5 < looped, (batched, looped)
-
-
-def _timed(fn):
-    t = time.perf_counter()
-    fn()
-    return time.perf_counter() - t
+    out = k.forward(p, r, q)
+    for i in (0, 1, 2047, 4095):
+        one = k.forward(p[i], r[i], q[i])
+        torch.testing.assert_close(one.foot_pos, out.foot_pos[i], rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(one.link_pos, out.link_pos[i], rtol=1e-5, atol=1e-6)
