@@ -68,13 +68,57 @@ def _ratios(gen, dataset, context: int, n: int = 10):
 
 
 def test_inbetween_reaches_the_target_on_held_out_data(gen, dataset):
-    # context of 3 frames (PAE phases) and start-frame-only (phase predictor), 10-frame transitions
+    """Context of 3 frames (PAE phases) and start-frame-only (phase predictor), 10-frame
+    transitions. The ratio is the last-frame root error over the start-target
+    distance, i.e. over hold-last's own error (hold-last scores 1 by construction).
+    Required: half of hold-last's error (a generator that learnt nothing about
+    reaching the target scores ~1); measured 0.26 for both on the tiny training."""
     ratio_ctx, err_ctx, dist = _ratios(gen, dataset, 3)
     ratio_pred, err_pred, _ = _ratios(gen, dataset, 1)
     print(f"test split: last-frame root error {err_ctx:.3f} m (context) / {err_pred:.3f} m (predictor) "
           f"for a mean start-target distance of {dist:.3f} m")
-    assert ratio_ctx < 0.4
+    assert ratio_ctx < 0.5
     assert ratio_pred < 0.5
+
+
+def _pooled(rows, metric):
+    """Sequence-weighted mean of ``metric`` over the gait rows."""
+    n = sum(r["sequences"] for r in rows)
+    return sum(r[metric] * r["sequences"] for r in rows) / n
+
+
+def test_tiny_generator_beats_hold_last_on_fixed_test_windows(gen, dataset):
+    """Learning, not plumbing: after its tiny training (seeded, deterministic) the
+    generator's transitions are closer to the held-out motion than holding the
+    last context frame, on a fixed window set (test split, 3 context + 10 frames,
+    every 2nd start; 122 windows over the four gaits).
+
+    Thresholds: per gait the generator must beat hold-last (ratio < 1) on the
+    whole transition (l2_pos_mean) and on the last frame (l2_pos_last); pooled
+    over gaits it must stay under 0.6 of hold-last (measured 0.31 whole / 0.27
+    last), so losing about half of what the tiny training learnt fails.
+
+    Linear interpolation (root and joints lerped, orientation slerped to the
+    target) is NOT beaten by the tiny generator on the whole transition: measured
+    pooled 0.035 m against the generator's 0.073 m (the generator is better only
+    on gallop, 0.046 vs 0.067). Only that linear beats hold-last is asserted; the
+    comparison is printed."""
+    from inbetween_baselines import hold_last, linear
+
+    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween
+
+    cfg = InbetweenBenchmarkConfig(lengths=(10,), context_frames=3, stride=2, max_sequences=512)
+    ours = evaluate_inbetween(gen.as_model(), dataset, cfg)
+    hold = evaluate_inbetween(hold_last, dataset, cfg)
+    lin = evaluate_inbetween(linear, dataset, cfg)
+    assert [r["sequences"] for r in ours] == [r["sequences"] for r in hold] and all(r["sequences"] > 0 for r in ours)
+    for metric in ("l2_pos_mean", "l2_pos_last"):
+        for o, h in zip(ours, hold):
+            assert o[metric] < h[metric], (metric, o["gait"], o[metric], h[metric])
+        assert _pooled(ours, metric) < 0.6 * _pooled(hold, metric), metric
+    assert _pooled(lin, "l2_pos_mean") < _pooled(hold, "l2_pos_mean")
+    print("l2_pos_mean pooled: generator %.4f, hold-last %.4f, linear %.4f"
+          % (_pooled(ours, "l2_pos_mean"), _pooled(hold, "l2_pos_mean"), _pooled(lin, "l2_pos_mean")))
 
 
 def test_fused_rollout_matches_the_modules(gen, dataset):
