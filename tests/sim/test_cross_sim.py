@@ -6,29 +6,39 @@ Each case starts both from the same state (level trunk, toes resting on the
 ground, joints at the targets) and holds the targets; the trunk height,
 orientation, joint angles and toe positions are compared.
 
-Tolerances, from the measured differences (printed by the test; see the
-report of the evaluation helper):
+Tolerances come from the physics of the two models, computed in
+:func:`physics_tolerances` for each pose and gain (measured differences, printed
+by the test, in brackets):
 
-* stiff PD (Kp 200, Kd 4): the robot barely sags, so what remains is contact
-  modelling: MuJoCo's soft contacts (solref 0.02 s) let the loaded toes sink
-  a few millimetres, Bullet's are nearly rigid. Measured: 4 mm height,
-  <0.2 deg, 0.02 rad, 7 mm toes -> tolerances 1 cm, 1 deg, 0.05 rad, 1.5 cm.
-* the spec's Kp 40, Kd 1.2: each leg sags by its share of the 20.6 kg, and
-  with four feet that share is statically indeterminate: it is set by each
-  engine's contact solver (MuJoCo's soft contacts spread it evenly, Bullet's
-  rigid ones do not), and 10-20 N moved between legs is 0.1-0.2 rad of sag
-  at 40 N m/rad. Measured for the crouched pose: 1.5 cm, 3.5 deg, 0.15 rad,
-  3 cm -> tolerances 3 cm, 6 deg, 0.25 rad, 5 cm. The default pose held at
-  Kp 40 is only marginally stable (the trunk sinks 10 cm and pitches nose up
-  in both engines); MuJoCo settles, while in PyBullet the stance starts to
-  roll after ~1.2 s and tips over after ~3 s. It is compared at 1 s.
-  Sagging at Kp 40, a rear thigh box comes within millimetres of the ground
-  (crouched pose: MuJoCo reports it touching, PyBullet not), so body
-  contact is compared only at the stiff gains.
+* joints: with four feet down the weight's split between legs is statically
+  indeterminate and each engine's contact solver settles it its own way, so a
+  leg may carry anything from none to all of its quarter share differently in
+  the two engines. The bound is the sag of the most loaded joint under a full
+  quarter of the weight, tau / Kp with tau = J^T (m g / 4) from the FK
+  Jacobian: 0.041-0.050 rad at Kp 200, 0.20-0.25 rad at the spec's Kp 40
+  (measured 0.02 and 0.15 rad).
+* height: MuJoCo's soft contact sinks by g tau_c^2 = 3.9 mm under load (solref
+  time constant tau_c = 0.02 s; Bullet's contacts are near-rigid), plus the
+  trunk drop that joint bound allows, sum_i |dz_toe / dq_i| x sag_i
+  (measured 4 mm at Kp 200, 1.5 cm at Kp 40).
+* orientation: that height difference over the narrower support baseline (the
+  toes' lateral spacing) (measured < 0.2 deg / 3.5 deg).
+* toes: the joint bound moved through the leg, sum_i |dp_toe / dq_i| x sag_i,
+  plus the contact sink (measured 7 mm / 3 cm).
+
+The default pose held at the spec's Kp 40 is only marginally stable: the trunk
+sinks and pitches nose up in both engines; MuJoCo settles (tilt ~15 deg), while
+in PyBullet the stance starts to roll after ~1.2 s and the robot turns over by
+4 s. That is asserted as such (:func:`test_default_pose_at_spec_gains_tips_over_in_pybullet_only`);
+the comparison of the two engines for it is made at 1 s, before the roll.
+Sagging at Kp 40, a rear thigh comes within millimetres of the ground (MuJoCo
+reports it touching now and then, PyBullet not), so body contact is compared
+only at the stiff gains.
 """
 
 import math
 
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -43,13 +53,34 @@ SPEC = get_robot("aliengo")
 DEFAULT = tuple(SPEC.default_joint_pos.tolist())
 CROUCHED = (0.0, 1.0, -1.9) * 4  # about the AlienGo clips' mean stance
 
-# (name, pose, kp, kd, seconds, tolerances: height m, orientation rad, joints rad, toes m)
+# (name, pose, kp, kd, seconds compared)
 CASES = [
-    ("default_stiff", DEFAULT, 200.0, 4.0, 2.0, (0.01, math.radians(1.0), 0.05, 0.015)),
-    ("crouched_stiff", CROUCHED, 200.0, 4.0, 2.0, (0.01, math.radians(1.0), 0.05, 0.015)),
-    ("crouched_spec", CROUCHED, SPEC.kp, SPEC.kd, 2.0, (0.03, math.radians(6.0), 0.25, 0.05)),
-    ("default_spec", DEFAULT, SPEC.kp, SPEC.kd, 1.0, (0.03, math.radians(6.0), 0.25, 0.05)),
+    ("default_stiff", DEFAULT, 200.0, 4.0, 2.0),
+    ("crouched_stiff", CROUCHED, 200.0, 4.0, 2.0),
+    ("crouched_spec", CROUCHED, SPEC.kp, SPEC.kd, 2.0),
+    ("default_spec", DEFAULT, SPEC.kp, SPEC.kd, 1.0),  # PyBullet rolls over after this: see below
 ]
+GRAVITY = 9.81
+
+
+def physics_tolerances(pose, kp: float) -> dict[str, float]:
+    """Bounds on the MuJoCo - PyBullet differences from the models' physics (module docstring)."""
+    model = mujoco_backend.MujocoBackend("aliengo", 1, 0.005, num_threads=1).model
+    mass = float(model.body_mass.sum())
+    ground = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ground")
+    sink = GRAVITY * float(model.geom_solref[ground, 0]) ** 2                 # soft-contact static sink
+    kin = get_kinematics("aliengo")
+    q = torch.tensor(pose, dtype=torch.float64)
+    jac = torch.autograd.functional.jacobian(lambda x: kin.foot_positions_base(x), q)    # (4, 3, 12)
+    torque = (jac[:, 2, :] * (mass * GRAVITY / 4)).abs().max(dim=0).values             # (12,) quarter weight
+    sag = torque / kp                                                                  # rad per joint
+    drop = float((jac[:, 2, :].abs() * sag).sum(dim=1).max())                          # m, worst leg
+    toe_move = float((jac.norm(dim=1) * sag).sum(dim=1).max())
+    toes = kin.foot_positions_base(q)
+    lateral = float(toes[:, 1].max() - toes[:, 1].min())
+    height = sink + drop
+    return {"height_m": height, "orientation_rad": math.asin(min(1.0, height / lateral)),
+            "joints_rad": float(sag.max()), "toes_m": toe_move + sink}
 
 
 def start_state(pose) -> ReferenceState:
@@ -73,8 +104,9 @@ def quat_angle(a: torch.Tensor, b: torch.Tensor) -> float:
     return float(2 * torch.acos((a * b).sum().abs().clamp(max=1.0)))
 
 
-@pytest.mark.parametrize("name,pose,kp,kd,seconds,tol", CASES, ids=[c[0] for c in CASES])
-def test_same_standing_pose_in_mujoco_and_pybullet(name, pose, kp, kd, seconds, tol):
+@pytest.mark.parametrize("name,pose,kp,kd,seconds", CASES, ids=[c[0] for c in CASES])
+def test_same_standing_pose_in_mujoco_and_pybullet(name, pose, kp, kd, seconds):
+    tol = physics_tolerances(pose, kp)
     mj = mujoco_backend.MujocoBackend("aliengo", 1, 0.005, num_threads=1)
     pb = PybulletBackend("aliengo", 1, 0.005)
     try:
@@ -95,5 +127,31 @@ def test_same_standing_pose_in_mujoco_and_pybullet(name, pose, kp, kd, seconds, 
     assert bool(a.foot_contact.all()) and bool(b.foot_contact.all())
     if kp > SPEC.kp:  # with the sagging spec gains a rear thigh may graze the ground in one engine
         assert not bool(a.body_contact.any()) and not bool(b.body_contact.any())
-    for (key, value), limit in zip(diff.items(), tol):
-        assert value <= limit, f"{name}: {key} differs by {value:.4f} > {limit:.4f}"
+    print("  physics bounds:", {k: round(v, 4) for k, v in tol.items()})
+    for key, value in diff.items():
+        assert value <= tol[key], f"{name}: {key} differs by {value:.4f} > {tol[key]:.4f}"
+
+
+def _tilt_rad(quat_wxyz: torch.Tensor) -> float:
+    """Angle between the trunk's z axis and the world's."""
+    _, x, y, _ = quat_wxyz.tolist()
+    return math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y))))
+
+
+def test_default_pose_at_spec_gains_tips_over_in_pybullet_only():
+    """The default pose held at Kp 40 for 4 s: MuJoCo settles crouched and tilted
+    (measured 0.29 m, 14.5 deg, all feet down); PyBullet rolls onto its back
+    (measured 179 deg, no foot in contact). A documented instability, asserted
+    so that a change in either engine's behaviour is seen."""
+    mj = mujoco_backend.MujocoBackend("aliengo", 1, 0.005, num_threads=1)
+    pb = PybulletBackend("aliengo", 1, 0.005)
+    try:
+        a = hold(mj, DEFAULT, SPEC.kp, SPEC.kd, 4.0)
+        b = hold(pb, DEFAULT, SPEC.kp, SPEC.kd, 4.0)
+    finally:
+        mj.close()
+        pb.close()
+    assert _tilt_rad(a.base_quat_w[0]) < math.radians(25) and bool(a.foot_contact.all())
+    assert float(a.base_height[0]) > 0.2
+    assert _tilt_rad(b.base_quat_w[0]) > math.radians(90)          # upside down
+    assert not bool(b.foot_contact.any()) and float(b.base_height[0]) < 0.15
