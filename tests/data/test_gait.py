@@ -160,3 +160,37 @@ def test_real_clips_at_30_fps(mocap_dir):
         if not rel.startswith("amp_a1/"):
             continue
         assert clip_gait(resample(read_clip(mocap_dir / rel), 30.0)) == want, rel
+
+
+def test_tripod_rule_is_not_fitted_to_the_one_tripod_clip(mocap_dir):
+    """The one real tripod clip (arclab limp_tripod) sits well inside the tripod
+    rule, not on its edges; no other real clip (24 of them: A1, Laikago, AlienGo)
+    gets a tripod frame; and tripods made from other real clips' own footfalls, by
+    holding one foot up in a moving trot / pace, are labelled tripod for every
+    foot. The rule was therefore not tuned to pass that single clip."""
+    from quadgen.data.formats import read_clip
+
+    cfg = GaitConfig()
+    clip = read_clip(mocap_dir / "arclab_aliengo" / "limp_tripod.txt")
+    windows = label_windows(clip_contacts(clip, cfg), clip.fps, clip.root_lin_vel_world[:, :2].norm(dim=-1), cfg)
+    assert windows and all(w.label == "tripod" for w in windows)
+    for w in windows:
+        duties = sorted(w.scores[f"duty_{f}"] for f in ("FR", "FL", "RR", "RL"))
+        # measured: lifted foot 0.0, the others 0.40-0.83 (rule: <= 0.15 and [0.2, 0.95])
+        assert duties[0] <= 0.5 * cfg.tripod_off_duty
+        assert duties[1] >= cfg.tripod_support_duty + 0.1 and duties[-1] <= cfg.step_max_duty - 0.1
+    others = [p for folder in ("amp_a1", "motion_imitation_laikago", "arclab_aliengo")
+              for p in sorted((mocap_dir / folder).glob("*.txt"))
+              if "LICENSE" not in p.name and p.name != "limp_tripod.txt"]
+    assert len(others) == 24
+    for path in others:
+        assert "tripod" not in label_clip(read_clip(path), cfg), path.name
+    for rel in ("amp_a1/trot1.txt", "amp_a1/pace1.txt", "motion_imitation_laikago/runningman.txt"):
+        four = read_clip(mocap_dir / rel)
+        contacts = clip_contacts(four, cfg)
+        speed = four.root_lin_vel_world[:, :2].norm(dim=-1)
+        for foot in range(4):
+            held = contacts.clone()
+            held[:, foot] = False
+            labels = label_frames(held, four.fps, speed, cfg)
+            assert Counter(labels)["tripod"] >= 0.8 * len(labels), (rel, foot, Counter(labels))
