@@ -99,15 +99,16 @@ def test_tiny_generator_beats_hold_last_on_fixed_test_windows(gen, dataset):
     last), so losing about half of what the tiny training learnt fails.
 
     Linear interpolation (root and joints lerped, orientation slerped to the
-    target) is NOT beaten by the tiny generator on the whole transition: measured
-    pooled 0.035 m against the generator's 0.073 m (the generator is better only
-    on gallop, 0.046 vs 0.067). Only that linear beats hold-last is asserted; the
-    comparison is printed."""
-    from inbetween_baselines import hold_last, linear
+    target) is not beaten by the tiny generator on the whole transition: measured
+    pooled 0.0344 m against the generator's 0.0349 m. Before the sampler's target
+    correction the generator scored 0.073 m (2.1x the lerp), so it must stay
+    within 1.25x of the lerp: losing the correction (or its training) fails."""
+    from quadgen.baselines.interpolation import hold_last_frame as hold_last, linear_interpolation as linear
 
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween
 
-    cfg = InbetweenBenchmarkConfig(lengths=(10,), context_frames=3, stride=2, max_sequences=512)
+    # the A1 set has synthetic tripods only: included here, where learning is the question
+    cfg = InbetweenBenchmarkConfig(lengths=(10,), context_frames=3, stride=2, max_sequences=512, include_synthetic=True)
     ours = evaluate_inbetween(gen.as_model(), dataset, cfg)
     hold = evaluate_inbetween(hold_last, dataset, cfg)
     lin = evaluate_inbetween(linear, dataset, cfg)
@@ -117,6 +118,7 @@ def test_tiny_generator_beats_hold_last_on_fixed_test_windows(gen, dataset):
             assert o[metric] < h[metric], (metric, o["gait"], o[metric], h[metric])
         assert _pooled(ours, metric) < 0.6 * _pooled(hold, metric), metric
     assert _pooled(lin, "l2_pos_mean") < _pooled(hold, "l2_pos_mean")
+    assert _pooled(ours, "l2_pos_mean") < 1.25 * _pooled(lin, "l2_pos_mean")
     print("l2_pos_mean pooled: generator %.4f, hold-last %.4f, linear %.4f"
           % (_pooled(ours, "l2_pos_mean"), _pooled(hold, "l2_pos_mean"), _pooled(lin, "l2_pos_mean")))
 

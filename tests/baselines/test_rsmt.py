@@ -165,10 +165,11 @@ def test_tiny_rsmt_beats_hold_last_on_fixed_test_windows(trained, dataset):
     (measured 0.37 whole / 0.34 last), so losing about half of what it learnt fails.
     Linear interpolation is not beaten on the whole transition (measured pooled
     0.025 m against RSMT's 0.063 m): not asserted."""
-    from inbetween_baselines import hold_last
+    from quadgen.baselines.interpolation import hold_last_frame as hold_last
 
     out, _, _ = trained
-    cfg = InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, stride=2, max_sequences=512)
+    # the A1 set has synthetic tripods only: included here, where learning is the question
+    cfg = InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, stride=2, max_sequences=512, include_synthetic=True)
     ours = evaluate_inbetween(R.load_rsmt(out).as_model(), dataset, cfg)
     hold = evaluate_inbetween(hold_last, dataset, cfg)
     assert all(r["sequences"] > 0 for r in ours)
