@@ -17,6 +17,7 @@ from quadgen.generate import (
 )
 from quadgen.metrics.inbetween import split_windows as windows_of
 from quadgen.models import state as st
+from quadgen.models.sampler import target_correction
 from quadgen.robots import get_robot
 from quadgen.utils import rotations as rot
 
@@ -132,6 +133,8 @@ def test_fused_rollout_matches_the_modules(gen, dataset):
         fused = gen._rollout(ctx, phase, target, 10, style, 0.0, None)
         ref = gen.reference_rollout(ctx, phase, target, 10, style)
         roll = gen.sampler.rollout(gen.cmoe, ctx, phase, target, 10, style=style)
+    # the sampler's rollout and the generator's both apply the target correction the sampler trained with
+    ref = target_correction(ref, target, gen.sampler.cfg.target_correction)
     torch.testing.assert_close(ref, roll.states, rtol=0, atol=0)
     torch.testing.assert_close(fused, ref, rtol=1e-4, atol=1e-4)
 

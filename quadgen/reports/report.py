@@ -508,7 +508,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
             table1_meta = inputs.table1
         cols = _columns(rows)
         shown = tuple(c for c in TABLE1_REPORT_COLUMNS if c in cols) or cols  # the full table is in table1.csv
-        tables["table1"] = ReportTable("table1", shown, tuple(rows))
+        tables["table1"] = ReportTable("table1", shown, tuple({c: r.get(c) for c in shown} for r in rows))
     if inputs.amp_comparison is not None:
         rows = amp_comparison_rows(inputs.amp_comparison)
         if not rows:

@@ -153,7 +153,8 @@ def test_load_as_model_generates_from_context(trained, dataset):
     assert ph.shape == (w.shape[0], 3, 20)
     with pytest.raises(ValueError, match="context"):
         model.generate(w[:, :1], w[:, -1], 7)
-    rows = evaluate_inbetween(fn, dataset, InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, max_sequences=8))
+    rows = evaluate_inbetween(fn, dataset, InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, max_sequences=8,
+                                                                    include_synthetic=True))  # A1: synthetic tripods
     assert len(rows) == 4 and all(r["sequences"] > 0 and math.isfinite(r["l2_pos_last"]) for r in rows)
 
 

@@ -29,14 +29,15 @@ ROBOT = "aliengo"
 FPS = 30.0
 
 
-def standing(T: int, speed: float = 0.0, yaw: float = 0.3, lift: float = 0.0) -> torch.Tensor:
+def standing(T: int, speed: float = 0.0, yaw: float = 0.3, lift: float = 0.0, joints=None) -> torch.Tensor:
     """Default pose, toe centres at z = 0 (contact), sliding along x at ``speed``; (T, 21) float64."""
     spec = get_robot(ROBOT)
     pos = torch.zeros(T, 3, dtype=torch.float64)
     pos[:, 0] = speed * torch.arange(T, dtype=torch.float64) / FPS
     pos[:, 2] = spec.standing_height + lift
     q = rot.yaw_quaternion(torch.full((T,), yaw, dtype=torch.float64))
-    return st.pack_state(pos, q, spec.default_joint_pos.expand(T, 12))
+    q_joints = spec.default_joint_pos if joints is None else torch.tensor(joints, dtype=torch.float64)
+    return st.pack_state(pos, q, q_joints.expand(T, 12))
 
 
 def test_identical_sequences_score_zero():
@@ -148,8 +149,11 @@ def test_evaluate_inbetween_with_simple_models(tmp_path):
 def test_penetration_is_the_depth_of_the_toe_sphere_below_ground():
     spec = get_robot(ROBOT)
     r = spec.foot_radius
-    above = standing(6, lift=r + 0.01).unsqueeze(0)  # toe centres r + 1 cm up: sphere clear of the ground
-    sunk = standing(6, lift=r - 0.02).unsqueeze(0)  # sphere bottoms 2 cm under z = 0
+    level = (0.0, 0.8, -1.5) * 4  # the same angles on every leg: all four toes at one height
+    base = standing(1, joints=level)
+    toe_z = float(get_kinematics(ROBOT).forward(*st.unpack_state(base)).foot_pos[0, :, 2].max())
+    above = standing(6, lift=r + 0.01 - toe_z, joints=level).unsqueeze(0)  # sphere bottoms 1 cm clear
+    sunk = standing(6, lift=r - 0.02 - toe_z, joints=level).unsqueeze(0)  # sphere bottoms 2 cm under z = 0
     m_above = per_sequence_metrics(above[:, 1:], above[:, 1:], above[:, :1], ROBOT)
     m_sunk = per_sequence_metrics(sunk[:, 1:], above[:, 1:], above[:, :1], ROBOT)
     assert float(m_above["ground_penetration"]) == pytest.approx(0.0, abs=1e-12)

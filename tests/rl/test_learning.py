@@ -55,8 +55,9 @@ def test_discriminator_separates_expert_from_random_policy_transitions(expert):
     with its own loss (LSGAN + gradient penalty) on 75 % and judged on the rest.
 
     Thresholds: >= 95 % of held-out pairs on the right side of 0 (chance is 50 %,
-    measured 100 %), and a style-reward gap of at least 1.0 of its 0-2 range
-    (measured 1.98 vs 0.21; untrained, both score ~1.6)."""
+    measured 100 %), and a style-reward gap of at least half of its 0-1 range
+    (the discriminator's reward is the unit one; its coefficient is the reward
+    config's; measured gap 0.86)."""
     env = _env(expert, RewardConfig(), num_envs=32)
     g = torch.Generator().manual_seed(0)
     s, s_next = [], []
@@ -84,7 +85,7 @@ def test_discriminator_separates_expert_from_random_policy_transitions(expert):
         policy_right = float((disc(ps[k:], ps_next[k:]) < 0).float().mean())
     assert expert_right >= 0.95 and policy_right >= 0.95, (expert_right, policy_right)
     gap = float(disc.style_reward(es[k:], es_next[k:]).mean() - disc.style_reward(ps[k:], ps_next[k:]).mean())
-    assert gap > 1.0, gap
+    assert gap > 0.5, gap
 
 
 def _mean_style(runner, disc, make_env, steps: int = 100) -> float:
@@ -140,11 +141,13 @@ def test_short_ppo_run_raises_tracking_reward_at_a_fixed_command(expert, tmp_pat
     actions over 100 steps of 64 robots, initial vs trained policy.
 
     Thresholds: the tracking term exp(-4 |v_cmd - v|^2) at least 1.5x the initial
-    policy's (measured 0.22 -> 0.49, 2.2x) and the mean forward speed up by more
-    than 0.1 m/s (measured -0.10 -> +0.11 m/s): the trained robot moves toward
+    policy's (measured 0.32 -> 0.54, 1.7x) and the mean forward speed up by more
+    than 0.1 m/s (measured -0.02 -> +0.13 m/s): the trained robot moves toward
     the command, it does not only stop falling over (standing still would score
     exp(-1) = 0.37 at 0 m/s)."""
-    rewards = RewardConfig(task_weight=1.0, regularization_weight=0.5, style_weight=0.0)
+    # the paper's weighted sum, with the style term off: a task-only reward
+    rewards = RewardConfig(preset="paper", combination="weighted", task_weight=1.0, regularization_weight=0.5,
+                           style_weight=0.0)
 
     def make_env():
         return _env(expert, rewards, command=[0.5, 0.0, 0.0])
@@ -156,5 +159,6 @@ def test_short_ppo_run_raises_tracking_reward_at_a_fixed_command(expert, tmp_pat
     initial = make_runner(make_env(), expert, cfg, log_dir=None)
     initial.load(str(tmp_path / "initial.pt"))
     (track0, speed0), (track1, speed1) = _tracking(initial, make_env), _tracking(runner, make_env)
+    print(f"tracking {track0:.3f} -> {track1:.3f}, forward speed {speed0:.3f} -> {speed1:.3f} m/s")
     assert track1 > 1.5 * track0, (track0, track1)
     assert speed1 > speed0 + 0.1, (speed0, speed1)
