@@ -74,7 +74,7 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
 
 def table_metrics(table: dict[str, Any]) -> dict[str, float]:
     out = {}
-    for block in table["blocks"]:
+    for block in table["blocks"] + table.get("plausibility", []):
         for gait, cell in block["cells"].items():
             for method in ("hold", "lerp", "rsmt", "ours"):
                 if method in cell and cell[method]["mean"] is not None:

@@ -192,7 +192,7 @@ def _columns(rows: Sequence[Mapping[str, Any]], first: Sequence[str] = ()) -> tu
 
 # ----------------------------------------------------------------------------- tables
 #: the Table I columns the report shows (every method's mean, the references and verdicts)
-TABLE1_REPORT_COLUMNS = ("block", "gait", "lengths", "hold_mean", "lerp_mean", "rsmt_mean", "rsmt_std", "ours_mean",
+TABLE1_REPORT_COLUMNS = ("block", "block_key", "gait", "lengths", "hold_mean", "lerp_mean", "rsmt_mean", "rsmt_std", "ours_mean",
                          "ours_std", "ground_truth", "ours_better", "ours_beats_lerp",
                          "paper_reference_not_measured_rsmt", "paper_reference_not_measured_ours")
 

@@ -360,7 +360,7 @@ def table1_markdown(table: dict[str, Any]) -> str:
 
 def table1_csv(table: dict[str, Any]) -> str:
     methods = _methods(table)
-    cols = ["block", "metric", "gait", "lengths"]
+    cols = ["block", "block_key", "metric", "gait", "lengths"]
     for m in methods:
         cols += [f"{m}_mean", f"{m}_std", f"{m}_seeds"]
     cols += ["ground_truth", "ratio_ours_over_rsmt", "ours_better", "ratio_ours_over_lerp", "ours_beats_lerp"]
@@ -377,7 +377,7 @@ def table1_csv(table: dict[str, Any]) -> str:
     for b in _blocks(table, True) + _blocks(table, False):
         for g in table["gaits"]:
             c = b["cells"][g]
-            row = [b["label"], b["metric"], g, " ".join(str(n) for n in c["lengths"])]
+            row = [b["label"], b["key"], b["metric"], g, " ".join(str(n) for n in c["lengths"])]
             for m in methods:
                 row += [val(c[m]["mean"]), val(c[m]["std"]), c[m]["n_seeds"]]
             beats = c.get("ours_beats_lerp")

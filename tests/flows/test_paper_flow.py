@@ -77,8 +77,7 @@ def test_report_numbers_equal_mlflow(paper_run):
     table1 = client.get_run(prov["mlflow_table1_run"]).data.metrics
     for r in doc["tables"]["table1"]["rows"]:
         if r["ours_mean"] is not None:
-            block = r["block"].replace(" ", "_")
-            assert math.isclose(r["ours_mean"], table1[f"{block}.ours.{r['gait']}"], rel_tol=1e-9)
+            assert math.isclose(r["ours_mean"], table1[f"{r['block_key']}.ours.{r['gait']}"], rel_tol=1e-9)
 
 
 def test_mlflow_parent_nested_tags_registry(paper_run):

@@ -66,7 +66,8 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
                                    artifact_file="tables/table1.json", run_ids=[result["mlflow_run_id"]])
     for _, row in table_json.iterrows():
         if row["ours_mean"] == row["ours_mean"] and row["ours_mean"] is not None:
-            assert logged[f"{row['block']}.ours.{row['gait']}"] == pytest.approx(row["ours_mean"])
+            # MLflow writes tables through pandas' JSON (10 decimal places): 5e-11 absolute rounding
+            assert logged[f"{row['block']}.ours.{row['gait']}"] == pytest.approx(row["ours_mean"], rel=1e-9, abs=1e-10)
 
 
 def test_provenance_is_complete(table1):
