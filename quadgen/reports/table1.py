@@ -52,6 +52,11 @@ PLAUSIBILITY_BLOCKS = (("target_reach", "target reach (root error / distance)", 
                        ("joint_limits", "joint-limit violation rate", "joint_limit_violation_rate"),
                        ("velocity_error", "speed error, m/s", "velocity_error"))
 PAPER_LABEL = "paper (reference, not measured here)"
+#: metrics where a higher value is better (every other one: lower)
+HIGHER_IS_BETTER = ("style_accuracy",)
+#: differences of means up to this are ties: the networks run in float32, whose rounding of world
+#: positions of a few metres is ~1e-7 m
+TIE_TOLERANCE = 1e-6
 #: the paper's Table I (REFERENCE.md section 1.3); units not stated by the paper.
 PAPER_TABLE1: dict[str, dict[str, dict[str, float]]] = {
     "last_frame": {
@@ -81,11 +86,12 @@ def mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
     return m, math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
 
 
-def _verdict(ours: dict[str, Any], rsmt: dict[str, Any]) -> tuple[str, bool | None]:
+def _verdict(ours: dict[str, Any], rsmt: dict[str, Any], higher_is_better: bool = False) -> tuple[str, bool | None]:
+    """("yes" / "no" / ... , ours better?) for a metric where lower is better unless ``higher_is_better``."""
     mo, mr = ours["mean"], rsmt["mean"]
     if mo is None or mr is None:
         return "n/a", None
-    lower = mo < mr
+    lower = mo > mr if higher_is_better else mo < mr
     if mo == mr:
         return "no (tie)", False
     word = "yes" if lower else "no"
@@ -195,12 +201,16 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
                 cell[m] = {"mean": mean, "std": std, "n_seeds": len(values), "values": values}
             mo, mr = cell["ours"]["mean"], cell["rsmt"]["mean"]
             cell["ratio_ours_over_rsmt"] = mo / mr if mo is not None and mr not in (None, 0.0) else None
-            cell["ours_better"], cell["ours_lower"] = _verdict(cell["ours"], cell["rsmt"])
+            cell["ours_better"], cell["ours_lower"] = _verdict(cell["ours"], cell["rsmt"],
+                                                               higher_is_better=metric in HIGHER_IS_BETTER)
             if "lerp" in cell:
                 ml = cell["lerp"]["mean"]
                 cell["ratio_ours_over_lerp"] = mo / ml if mo is not None and ml not in (None, 0.0) else None
-                cell["ours_beats_lerp"] = None if mo is None or ml is None else (
-                    mo > ml if metric == "style_accuracy" else mo < ml)
+                # a difference below TIE_TOLERANCE is float32 rounding of positions, not a win
+                cell["ours_beats_lerp"] = None if mo is None or ml is None or abs(mo - ml) <= TIE_TOLERANCE else (
+                    mo > ml if metric in HIGHER_IS_BETTER else mo < ml)
+                cell["ours_vs_lerp"] = ("–" if mo is None or ml is None else "tie" if abs(mo - ml) <= TIE_TOLERANCE
+                                        else _yes_no(cell["ours_beats_lerp"]))
             if ground_truth:
                 gv, _ = _seed_values(ground_truth, metric, g, length)
                 cell["ground_truth"] = gv
@@ -309,7 +319,7 @@ def _block_rows(table: dict[str, Any], b: dict[str, Any], with_verdicts: bool) -
         rows.append([f"{b['label']}, ours / RSMT"] + [_num(c[g]["ratio_ours_over_rsmt"]) for g in gaits])
         rows.append([f"{b['label']}, ours better than RSMT?"] + [c[g]["ours_better"] for g in gaits])
     if "lerp" in table["methods"]:
-        rows.append([f"{b['label']}, ours better than lerp?"] + [_yes_no(c[g].get("ours_beats_lerp")) for g in gaits])
+        rows.append([f"{b['label']}, ours better than lerp?"] + [c[g].get("ours_vs_lerp", "–") for g in gaits])
     return rows
 
 
@@ -380,9 +390,8 @@ def table1_csv(table: dict[str, Any]) -> str:
             row = [b["label"], b["key"], b["metric"], g, " ".join(str(n) for n in c["lengths"])]
             for m in methods:
                 row += [val(c[m]["mean"]), val(c[m]["std"]), c[m]["n_seeds"]]
-            beats = c.get("ours_beats_lerp")
             row += [val(c.get("ground_truth")), val(c["ratio_ours_over_rsmt"]), c["ours_better"],
-                    val(c.get("ratio_ours_over_lerp")), "" if beats is None else _yes_no(beats)]
+                    val(c.get("ratio_ours_over_lerp")), c.get("ours_vs_lerp", "")]
             if table["paper_reference"]:
                 p = c["paper"] or {}
                 row += [val(p.get("rsmt")), val(p.get("ours")), val(p.get("ratio_ours_over_rsmt")),

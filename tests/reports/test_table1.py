@@ -152,8 +152,11 @@ def test_baselines_and_plausibility_rows(rows, tmp_path):
     t = build_table1(table_rows, ground_truth=gt)
     assert list(t["methods"]) == ["hold", "lerp", "rsmt", "ours"]
     cell = t["blocks"][0]["cells"]["trotting"]
-    # ours (0.2 + ...) vs lerp (0.25 + ..., seed 0): seed-0 ours equals 0.2 + x, seeds 1, 2 add 0.03 and 0.12
-    assert cell["ours_beats_lerp"] is (cell["ours"]["mean"] < cell["lerp"]["mean"])
+    # ours' mean over seeds 0-2 (0.2 + x + 0.05) equals lerp's seed-0 value (0.25 + x): a tie, not a win
+    assert cell["ours"]["mean"] == pytest.approx(cell["lerp"]["mean"], abs=1e-12)
+    assert cell["ours_beats_lerp"] is None and cell["ours_vs_lerp"] == "tie"
+    hold = t["blocks"][0]["cells"]["trotting"]["hold"]["mean"]
+    assert hold > cell["ours"]["mean"]
     style = {b["key"]: b for b in t["plausibility"]}["style_accuracy"]["cells"]["trotting"]
     assert style["ours_beats_lerp"] is False  # 0.9 < 0.95 and higher is better for style
     assert style["ground_truth"] == pytest.approx(1.0)
@@ -163,3 +166,11 @@ def test_baselines_and_plausibility_rows(rows, tmp_path):
     recs = list(csv.DictReader(paths["csv"].open()))
     assert {"lerp_mean", "hold_mean", "ground_truth", "ours_beats_lerp"} <= set(recs[0])
     assert {r["metric"] for r in recs} == {"l2_pos_last", "l2_pos_mean", "style_accuracy", "foot_skating"}
+
+
+def test_style_accuracy_verdicts_prefer_the_higher_value(rows):
+    table_rows = {"rsmt": [[dict(r, style_accuracy=0.6) for r in seed] for seed in rows["rsmt"]],
+                  "ours": [[dict(r, style_accuracy=0.2) for r in seed] for seed in rows["ours"]]}
+    t = build_table1(table_rows)
+    style = {b["key"]: b for b in t["plausibility"]}["style_accuracy"]["cells"]["pacing"]
+    assert style["ours_lower"] is False and style["ours_better"].startswith("no")
