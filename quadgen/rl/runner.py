@@ -176,7 +176,7 @@ class AMPOnPolicyRunner(OnPolicyRunner):
         from quadgen.training.trainer import CheckpointError
 
         try:
-            loaded = torch.load(path, weights_only=False, map_location=map_location or self.device)
+            loaded = torch.load(path, weights_only=True, map_location=map_location or self.device)
             if not isinstance(loaded, dict) or "iter" not in loaded:
                 raise ValueError("not an rsl-rl checkpoint (no 'iter' entry)")
         except Exception as exc:  # a truncated or overwritten file: torch raises many kinds

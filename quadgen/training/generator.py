@@ -376,7 +376,7 @@ def load_model(path: str | Path) -> nn.Module:
     """Rebuild a network from a ``model.pt`` written by this module (eval mode, CPU)."""
     path = Path(path)
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: model file not found") from None
     except Exception as exc:
@@ -389,7 +389,7 @@ def load_model(path: str | Path) -> nn.Module:
 
 
 def model_info(path: str | Path) -> dict[str, Any]:
-    ckpt = torch.load(Path(path), map_location="cpu", weights_only=False)
+    ckpt = torch.load(Path(path), map_location="cpu", weights_only=True)
     return dict(ckpt.get("quadgen", {}))
 
 
@@ -668,7 +668,7 @@ def _compute_phases(ctx: _Context, header: dict[str, Any], attach: Callable[[Seg
     pae_sha = _sha256(pae_path)
     path = ctx.out_dir / "phases.pt"
     if path.exists():
-        old = torch.load(path, map_location="cpu", weights_only=False)
+        old = torch.load(path, map_location="cpu", weights_only=True)
         if old.get("pae_sha256") == pae_sha and old.get("dataset_hash") == ctx.data_hash:
             return path
     pae = load_model(pae_path).to(ctx.device)
@@ -691,7 +691,7 @@ def load_phases(frames: SegmentFrames, out_dir: str | Path) -> SegmentFrames:
     path = Path(out_dir) / "phases.pt"
     if not path.exists():
         raise FileNotFoundError(f"{path}: phases not computed yet (run compute_phases first)")
-    data = torch.load(path, map_location="cpu", weights_only=False)
+    data = torch.load(path, map_location="cpu", weights_only=True)
     sp = data["splits"].get(frames.split)
     if sp is None or list(sp["segment_ids"]) != list(frames.segment_ids):
         raise ValueError(f"{path}: stored phases do not match the segments of split {frames.split!r}")

@@ -242,7 +242,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     """torch.load with a clear error for a missing, truncated or foreign file."""
     path = Path(path)
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        state = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise CheckpointError(f"{path}: checkpoint not found") from None
     except Exception as exc:  # truncated zip, pickle garbage, ...

@@ -105,3 +105,27 @@ def test_lr_schedules(schedule):
         # restarts at 10, 30, 70 (period 10, then 20, then 40)
         assert factors[10] == pytest.approx(1.0) and factors[30] == pytest.approx(1.0)
         assert factors[9] < 0.1
+
+
+class _Payload:
+    """An object whose unpickling would run code (here it only records that it did)."""
+
+    ran = False
+
+    def __reduce__(self):
+        return (_mark_ran, ())
+
+
+def _mark_ran():
+    _Payload.ran = True
+    return None
+
+
+def test_checkpoint_with_code_is_refused_not_run(tmp_path):
+    """Checkpoints load with weights_only=True: a file carrying a pickled callable is refused
+    before anything in it runs (opening someone else's run directory executes nothing)."""
+    path = tmp_path / "last.pt"
+    torch.save({"model": {}, "step": 1, "extra": _Payload()}, path)
+    with pytest.raises(CheckpointError, match="corrupt or unreadable"):
+        load_checkpoint(path)
+    assert _Payload.ran is False
