@@ -10,8 +10,8 @@ evaluation:
     lengths: [10, 20, 40]
 # AMP: a few iterations of small policies, to run every stage end to end.
 amp:
-  # the two arms of the paper's claim; the controls (timescaled, lerp) run at the cpu and paper profiles
-  arms: [mocap, generated]
+  # the two arms of the paper's claim and the time-scaled mocap control beside them
+  arms: [mocap, generated, timescaled]
   num_envs: 16
   iterations: 3
   generated_per_gait: 8

@@ -16,7 +16,7 @@ GAITS = ("gallop", "tripod", "trotting", "pacing")
 
 def test_all_eight_policies_trained_and_exported(paper_run):
     _, first, _, _ = paper_run
-    assert set(first["policies"]) == {f"{g}-{a}-s0" for g in GAITS for a in ("mocap", "generated")}
+    assert set(first["policies"]) == {f"{g}-{a}-s0" for g in GAITS for a in ("mocap", "generated", "timescaled")}
     for name, d in first["policies"].items():
         doc = json.loads((Path(d) / "policy.json").read_text())
         assert doc["iterations_done"] == 2, name
@@ -61,16 +61,16 @@ def test_report_numbers_equal_mlflow(paper_run):
     assert {(r["gait"], r["simulator"]) for r in rows} == {(g, s) for g in GAITS for s in ("mujoco", "pybullet")}
     checked = 0
     for r in rows:
-        for arm in ("mocap", "generated"):
+        for arm in ("mocap", "generated", "timescaled"):
             if r[arm] is not None:
                 key = f"{r['gait']}.{r['simulator']}.{r['metric']}.{arm}"
                 assert math.isclose(r[arm], comparison[key], rel_tol=1e-9), key
                 checked += 1
-    assert checked >= 8 * 2 * 5
+    assert checked >= 12 * 2 * 5
     # the comparison is the mean of the evaluation runs it names
     runs = json.loads(Path(client.download_artifacts(prov["mlflow_amp_comparison_run"],
                                                       "amp_comparison/evaluation_runs.json")).read_text())
-    assert len(runs) == 16
+    assert len(runs) == 24
     trot = client.get_run(runs["trotting-generated-s0-pybullet"]).data.metrics
     row = next(r for r in rows if (r["gait"], r["simulator"], r["metric"]) == ("trotting", "pybullet", "fall_rate"))
     assert math.isclose(row["generated"], trot["fall_rate"], rel_tol=1e-9)
