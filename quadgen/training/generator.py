@@ -253,11 +253,13 @@ def _profile(name: str, seed: int) -> GeneratorConfig:
             sampler=SamplerConfig(encoder_hidden=256, embedding_dim=128, lstm_hidden=256, decoder_hidden=(256, 128),
                                   style_dim=8, style_dropout=0.1, target_correction="linear"),
             phase_predictor=PhasePredictorConfig(channels=128),
-            pae_train=_trainer(6000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
+            # sized so that 3 seeds of ours and of RSMT (same budget) fit ~80 min on 2 idle cores:
+            # measured 0.01 / 0.22 / ~0.5 / 0.02 s a step (PAE / CMoE / sampler / predictor)
+            pae_train=_trainer(3000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
                                schedule="cosine_restarts", restart_period=375),
-            cmoe_train=_trainer(4000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            sampler_train=_trainer(3500, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            phase_predictor_train=_trainer(3000, 64, 1e-3, s + 4),
+            cmoe_train=_trainer(1000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
+            sampler_train=_trainer(800, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
+            phase_predictor_train=_trainer(1500, 64, 1e-3, s + 4),
             sequences=SequenceConfig(crop_frames=25, context_frames=10, transition_min=10, transition_max=40),
         )
     if name == "paper":
