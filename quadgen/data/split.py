@@ -12,9 +12,13 @@ clip (the clip it was cut from) with a gait label. Let ``W`` =
    ``n_test = max(ceil(test_fraction * n), M)`` frames go to test, the first
    ``n - n_test - G`` (at least ``M``) to train; the ``G`` frames between them
    are dropped, so no window of length <= ``G + 1`` can span both sides.
+   With ``validation_fraction > 0`` and ``n >= 3 M + 2 G``, the end of the
+   train head (``n_val = max(ceil(validation_fraction * n), M)`` frames, after
+   another guard of ``G``) goes to validation instead: train | G | val | G | test.
 2. **Short segment**: the whole segment goes to one side, test when
    ``h < test_fraction`` where ``h`` in [0, 1) is the SHA-256 of
-   ``salt/origin[start:end]`` read as a fraction; else train.
+   ``salt/origin[start:end]`` read as a fraction, validation when
+   ``test_fraction <= h < test_fraction + validation_fraction``; else train.
 3. **Every gait gets test data**: if a gait ends with no test frames, one of
    its short segments moves to test: among those holding at least one window
    (``n >= W``) if there are any, the one with the smallest ``h`` (also when it
@@ -39,8 +43,10 @@ from typing import Any
 
 import torch
 
-TRAIN, TEST = "train", "test"
-SPLITS = (TRAIN, TEST)
+TRAIN, VAL, TEST = "train", "val", "test"
+SPLITS = (TRAIN, VAL, TEST)
+#: the splits a training run never sees
+HELD_OUT = (VAL, TEST)
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,21 @@ class SplitConfig:
     guard_frames: int | None = None  # default: window_frames
     min_part_frames: int | None = None  # default: window_frames
     salt: str = "quadgen-split-v1"
+    #: fraction carved from the training side as a validation split (0: none)
+    validation_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.test_fraction < 1.0:
+            raise ValueError(f"split.test_fraction must be in (0, 1), got {self.test_fraction}")
+        if not 0.0 <= self.validation_fraction < 1.0 - self.test_fraction:
+            raise ValueError(f"split.validation_fraction must be in [0, 1 - test_fraction = "
+                             f"{1.0 - self.test_fraction:g}), got {self.validation_fraction}")
+        if self.window_frames < 1:
+            raise ValueError(f"split.window_frames must be >= 1, got {self.window_frames}")
+        for name in ("guard_frames", "min_part_frames"):
+            v = getattr(self, name)
+            if v is not None and v < 0:
+                raise ValueError(f"split.{name} must be >= 0 or null, got {v}")
 
     @property
     def guard(self) -> int:
@@ -96,7 +117,7 @@ class SplitPart:
     end: int
     label: str
     split: str
-    rule: str  # 'tail', 'head', 'hash', 'gait-test', 'gait-train'
+    rule: str  # 'tail', 'middle', 'head', 'hash', 'gait-test', 'gait-train'
     segment: str  # key of the LabelledRange it came from
 
 
@@ -104,6 +125,22 @@ def name_hash(text: str, salt: str = "") -> float:
     """Deterministic fraction in [0, 1) from SHA-256 of ``salt/text``."""
     digest = hashlib.sha256(f"{salt}/{text}".encode("utf-8")).digest()
     return int.from_bytes(digest[:8], "big") / 2.0**64
+
+
+def split_range_with_validation(n: int, cfg: SplitConfig) -> tuple[int, int, int, int] | None:
+    """For a segment of ``n`` frames: (train_end, val_start, val_end, test_start), or None when
+    it is too short to hold train, validation and test parts (or no validation is asked for)."""
+    M, G = cfg.min_part, cfg.guard
+    if cfg.validation_fraction <= 0.0 or n < 3 * M + 2 * G:
+        return None
+    n_test = max(int(math.ceil(cfg.test_fraction * n)), M)
+    n_val = max(int(math.ceil(cfg.validation_fraction * n)), M)
+    n_train = n - n_test - n_val - 2 * G
+    if n_train < M:
+        return None
+    test_start = n - n_test
+    val_end = test_start - G
+    return n_train, val_end - n_val, val_end, test_start
 
 
 def split_range(n: int, cfg: SplitConfig) -> tuple[int, int] | None:
@@ -133,9 +170,18 @@ def plan_split(
     short: dict[str, list[tuple[float, LabelledRange]]] = {}
     for r in ranges:
         cut = split_range(r.num_frames, cfg)
-        if cut is None:
+        cut3 = split_range_with_validation(r.num_frames, cfg)
+        if cut3 is not None:
+            train_end, val_start, val_end, test_start = cut3
+            decisions[r.key] = [
+                [r.start, r.start + train_end, TRAIN, "head"],
+                [r.start + val_start, r.start + val_end, VAL, "middle"],
+                [r.start + test_start, r.end, TEST, "tail"],
+            ]
+        elif cut is None:
             h = name_hash(r.key, cfg.salt)
-            decisions[r.key] = [[r.start, r.end, TEST if h < cfg.test_fraction else TRAIN, "hash"]]
+            side = TEST if h < cfg.test_fraction else VAL if h < cfg.test_fraction + cfg.validation_fraction else TRAIN
+            decisions[r.key] = [[r.start, r.end, side, "hash"]]
             short.setdefault(r.label, []).append((h, r))
         else:
             train_end, test_start = cut
@@ -169,10 +215,10 @@ def plan_split(
         by_origin.setdefault(r.origin, []).append(r)
     for origin, rs in by_origin.items():
         end = max(r.end for r in rs)
-        test_mask = torch.zeros(end, dtype=torch.bool)
+        test_mask = torch.zeros(end, dtype=torch.bool)  # every held-out frame: test and validation
         for r in rs:
             for s, e, split, _rule in decisions[r.key]:
-                if split == TEST:
+                if split in HELD_OUT:
                     test_mask[s:e] = True
         if G > 0 and test_mask.any():
             near = torch.nn.functional.max_pool1d(
@@ -182,8 +228,8 @@ def plan_split(
             near = test_mask
         for r in rs:
             for s, e, split, rule in decisions[r.key]:
-                if split == TEST:
-                    parts.append(SplitPart(origin, s, e, r.label, TEST, rule, r.key))
+                if split in HELD_OUT:
+                    parts.append(SplitPart(origin, s, e, r.label, split, rule, r.key))
                     continue
                 keep = ~near[s:e]
                 for a, b in _runs(keep):
@@ -201,8 +247,9 @@ def _runs(mask: torch.Tensor) -> list[tuple[int, int]]:
     return list(zip(change[0::2], change[1::2]))
 
 
-def min_train_test_gap(parts: list[SplitPart]) -> int | None:
-    """Smallest number of frames between a train and a test frame of the same origin (None: no pair)."""
+def min_train_test_gap(parts: list[SplitPart], held_out: str = TEST) -> int | None:
+    """Smallest number of frames between a train frame and a ``held_out`` (test or val) frame of the
+    same origin (None: no pair)."""
     best: int | None = None
     by_origin: dict[str, list[SplitPart]] = {}
     for p in parts:
@@ -212,7 +259,7 @@ def min_train_test_gap(parts: list[SplitPart]) -> int | None:
             if a.split != TRAIN:
                 continue
             for b in ps:
-                if b.split != TEST:
+                if b.split != held_out:
                     continue
                 if a.end <= b.start:
                     gap = b.start - a.end

@@ -15,11 +15,13 @@ from quadgen.data.gait import DATASET_GAITS, clip_contacts, clip_gait, ideal_cli
 from quadgen.data.split import (
     TEST,
     TRAIN,
+    VAL,
     LabelledRange,
     SplitConfig,
     min_train_test_gap,
     plan_split,
     split_range,
+    split_range_with_validation,
 )
 
 
@@ -62,6 +64,43 @@ def test_split_deterministic_no_overlap_every_gait_tested():
     for p in parts:
         if p.origin.startswith("short"):
             assert p.start == 0
+
+
+def test_validation_zero_is_the_two_way_split():
+    ranges = _ranges()
+    two_way = plan_split(ranges, SplitConfig(test_fraction=0.15, window_frames=61))
+    assert plan_split(ranges, SplitConfig(test_fraction=0.15, window_frames=61, validation_fraction=0.0)) == two_way
+    assert {p.split for p in two_way} == {TRAIN, TEST}
+
+
+def test_validation_split_is_carved_from_training_with_guards():
+    cfg = SplitConfig(test_fraction=0.15, window_frames=61, validation_fraction=0.15)
+    # a long segment: train | G | val | G | test, with the test tail exactly as in the two-way split
+    train_end, val_start, val_end, test_start = split_range_with_validation(600, cfg)
+    assert (train_end, val_start, val_end, test_start) == (298, 359, 449, 510)  # 90 val, 90 test, two 61-frame guards
+    assert split_range(600, cfg)[1] == test_start
+    assert split_range_with_validation(3 * 61 + 2 * 61 - 1, cfg) is None  # too short for three parts
+    ranges = _ranges()
+    parts = plan_split(ranges, cfg)
+    two_way = plan_split(ranges, SplitConfig(test_fraction=0.15, window_frames=61))
+    # the test split does not move; validation frames only ever come out of the two-way train side
+    assert [p for p in parts if p.split == TEST] == [p for p in two_way if p.split == TEST]
+    def frames(ps, split):
+        return {(p.origin, f) for p in ps if p.split == split for f in range(p.start, p.end)}
+
+    val, train3 = frames(parts, VAL), frames(parts, TRAIN)
+    assert val and not val & frames(two_way, TEST) and not val & train3
+    assert train3 < frames(two_way, TRAIN)  # training only loses frames (to validation and its guard)
+    for held_out in (TEST, VAL):
+        gap = min_train_test_gap(parts, held_out)
+        assert gap is not None and gap >= cfg.guard, held_out
+
+
+@pytest.mark.parametrize("bad", [{"validation_fraction": -0.1}, {"validation_fraction": 0.9},
+                                 {"test_fraction": 0.0}, {"test_fraction": 1.5}])
+def test_split_fractions_are_range_checked(bad):
+    with pytest.raises(ValueError, match="split\\."):
+        SplitConfig(**bad)
 
 
 # ------------------------------------------------------------ augmentation

@@ -215,3 +215,28 @@ def test_real_test_windows_score_their_own_gait_and_lerp_does_not_step(mocap_dir
     assert gt["style_accuracy"] >= 0.9
     assert gt["l2_pos_mean"] == 0.0 and lerp["l2_pos_last"] == pytest.approx(0.0, abs=1e-5)
     assert lerp["foot_skating"] > gt["foot_skating"]
+
+
+def test_benchmark_reads_the_split_it_is_given():
+    """Tuning reads the validation split and Table I the test split: the same model scores the
+    windows of the split asked for, and only those (a val-only gait has no test windows)."""
+    spec_rows = [("trotting", "test", 40, 0.5), ("trotting", "val", 30, 1.0), ("pacing", "val", 30, 0.3)]
+    segs = []
+    for i, (gait, split, T, speed) in enumerate(spec_rows):
+        p, q, j = st.unpack_state(standing(T, speed))
+        clip = MotionClip(f"{gait}{i}", ROBOT, FPS, p, q, j)
+        segs.append(Segment(clip, gait, split, clip.name, 0, T))
+    ds = GaitDataset(segs, DatasetConfig(), ROBOT, FPS)
+
+    def hold_start(context, target, n, gait):
+        return context[:, -1:].expand(-1, n, -1)
+
+    by_split = {}
+    for split in ("val", "test"):
+        cfg = InbetweenBenchmarkConfig(lengths=(5,), context_frames=3, stride=2, split=split, bootstrap=0)
+        by_split[split] = {r["gait"]: r for r in evaluate_inbetween(hold_start, ds, cfg)}
+    assert by_split["val"]["trotting"]["sequences"] == len(split_windows(ds, "trotting", 8, "val", 2)) > 0
+    assert by_split["test"]["pacing"]["sequences"] == 0 and by_split["val"]["pacing"]["sequences"] > 0
+    # the val trot clip runs at 1.0 m/s, the test one at 0.5: a still model misses the target by speed x time
+    assert by_split["val"]["trotting"]["root_err_last"] == pytest.approx(1.0 * 5 / FPS, rel=1e-4)
+    assert by_split["test"]["trotting"]["root_err_last"] == pytest.approx(0.5 * 5 / FPS, rel=1e-4)
