@@ -30,6 +30,7 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.models import state as st
+from quadgen.models.foot_lock import FootLockConfig, lock_feet
 from quadgen.models.sampler import target_correction
 from quadgen.training.sequences import predictor_features
 
@@ -116,7 +117,7 @@ class Generator:
     @torch.inference_mode()
     def generate(self, start: Tensor, target: Tensor, n_frames: int, style=None, *, context_phase: Tensor | None = None,
                  phase_source: str = "auto", latent_noise: float = 0.0, seed: int | None = None,
-                 batch_size: int = 4096) -> Tensor:
+                 batch_size: int = 4096, foot_lock: FootLockConfig | None = None) -> Tensor:
         """Generated states (B, n_frames, 21) from start states (B, 21) or contexts (B, C, 21) to targets (B, 21).
 
         ``phase_source``: "predictor" (phase predictor on the start frame;
@@ -125,6 +126,8 @@ class Generator:
         "auto" (context when C > 1 else predictor). ``context_phase``
         (B, C, 2I) overrides both. ``latent_noise`` adds N(0, sigma^2) to
         the sampler's latent z at every step (variety; 0 = deterministic).
+        ``foot_lock`` (enabled): planted toes pinned by leg IK afterwards
+        (:func:`quadgen.models.foot_lock.lock_feet`; the trunk is unchanged).
         """
         if n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {n_frames}")
@@ -156,8 +159,11 @@ class Generator:
         gen = torch.Generator(device=self.device).manual_seed(int(seed)) if seed is not None else None
         for i in range(0, B, batch_size):
             sl = slice(i, i + batch_size)
-            outs.append(self._rollout(start[sl], context_phase[sl], target[sl], n_frames,
-                                      None if sampler_style is None else sampler_style[sl], latent_noise, gen))
+            out = self._rollout(start[sl], context_phase[sl], target[sl], n_frames,
+                                None if sampler_style is None else sampler_style[sl], latent_noise, gen)
+            if foot_lock is not None and foot_lock.enabled:
+                out = lock_feet(out, start[sl, -1], self.robot, foot_lock)
+            outs.append(out)
         return torch.cat(outs, 0)
 
     def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
@@ -193,12 +199,12 @@ class Generator:
             out[:, k] = s
         return out
 
-    def as_model(self, phase_source: str = "auto"):
+    def as_model(self, phase_source: str = "auto", foot_lock: FootLockConfig | None = None):
         """A callable ``(context_states, target_state, n_frames, gait) -> states (B, n, 21)`` for
         :func:`quadgen.metrics.inbetween.evaluate_inbetween`."""
 
         def model(context: Tensor, target: Tensor, n_frames: int, gait: str) -> Tensor:
-            return self.generate(context, target, n_frames, gait, phase_source=phase_source)
+            return self.generate(context, target, n_frames, gait, phase_source=phase_source, foot_lock=foot_lock)
 
         return model
 

@@ -234,3 +234,20 @@ def test_load_generator_errors(tmp_path):
     (tmp_path / "generator.json").write_text("{\"format\": \"other\"}")
     with pytest.raises(ValueError, match="format"):
         load_generator(tmp_path)
+
+
+def test_foot_lock_at_generation_moves_only_the_legs(gen, dataset):
+    """``foot_lock`` runs after the rollout: the same trunk, the same last frame, the legs of
+    :func:`lock_feet` applied to the raw output, and nothing changes when it is off."""
+    from quadgen.models.foot_lock import FootLockConfig, lock_feet
+
+    w = windows_of(dataset, "trotting", 10 + 20 + 1, "test", 5)[:8]
+    ctx, target = w[:, :10], w[:, -1]
+    raw = gen.generate(ctx, target, 20, "trotting")
+    off = gen.generate(ctx, target, 20, "trotting", foot_lock=FootLockConfig(enabled=False))
+    cfg = FootLockConfig(enabled=True)
+    locked = gen.generate(ctx, target, 20, "trotting", foot_lock=cfg)
+    assert torch.equal(raw, off)
+    assert torch.equal(locked[..., :st.JOINTS.start], raw[..., :st.JOINTS.start])
+    assert torch.equal(locked[:, -1], raw[:, -1])
+    assert torch.allclose(locked, lock_feet(raw, ctx[:, -1].float(), gen.robot, cfg), atol=1e-6)
