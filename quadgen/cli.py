@@ -273,7 +273,9 @@ def _config(args: argparse.Namespace) -> int:
     import yaml
 
     from quadgen.config import component_configs, build_component
+    from quadgen.rl.policy_stage import env_config, train_config
     from tasks.generator import generator_config
+    from tasks.rsmt import rsmt_config
 
     cfg = _load(args)
     doc = cfg.model_dump(mode="json")
@@ -284,6 +286,11 @@ def _config(args: argparse.Namespace) -> int:
         target = doc[section] if name else doc
         target[name or section] = _plain(built)
     doc["generator"] = generator_config(cfg).to_dict()
+    doc["rsmt"] = rsmt_config(cfg).to_dict()
+    # The AMP environment and PPO + AMP settings a policy trains with (before the per-gait
+    # command range, curriculum start and swing time a policy job adds).
+    doc["amp"]["env"] = _plain(env_config(cfg.amp))
+    doc["amp"]["algorithm"] = _plain(train_config(cfg.amp, cfg.seed))
     print(yaml.safe_dump(doc, sort_keys=False), end="")
     return 0
 
