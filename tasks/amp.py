@@ -21,7 +21,8 @@ from quadgen.config import ARMS_FROM_GENERATED, QuadgenConfig
 from quadgen.rl.policy_stage import PolicyJob
 from tasks import stage, tracking
 
-AMP_CODE = ("rl", "sim", "robots", "data", "utils")
+#: The stage runs quadgen.rl.policy_stage.train_policy; its key covers that module's import closure.
+AMP_CODE = ("quadgen.rl.policy_stage",)
 
 
 def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_dir: str | None) -> str:

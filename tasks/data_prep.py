@@ -18,7 +18,8 @@ from quadgen.config import QuadgenConfig
 from quadgen.data import pipeline
 from tasks import stage, tracking
 
-DATA_CODE = ("data", "robots", "utils")
+#: Entry modules of the data stages (their import closure is the code in the key).
+DATA_CODE = ("quadgen.data.pipeline",)
 
 
 def retarget_key(cfg: QuadgenConfig) -> str:

@@ -16,7 +16,8 @@ from prefect import task
 from quadgen.config import QuadgenConfig
 from tasks import stage, tracking
 
-EVAL_CODE = ("evaluation", "metrics", "sim", "robots", "rl/export.py", "rl/policy_stage.py")
+#: Entry module of the evaluation stage (its import closure is the code in the key).
+EVAL_CODE = ("quadgen.evaluation.stage",)
 
 
 def evaluation_key(cfg: QuadgenConfig, policy_dir: str, sim: str, dataset_dir: str) -> str:

@@ -17,7 +17,8 @@ from prefect import task
 from quadgen.config import QuadgenConfig
 from tasks import stage, tracking
 
-GENERATED_CODE = ("models", "generate.py", "data")
+#: Entry module of the generated-clips stage (its import closure is the code in the key).
+GENERATED_CODE = ("quadgen.generate",)
 
 
 def generated_key(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str) -> str:

@@ -20,7 +20,8 @@ from quadgen.config import QuadgenConfig, build_component
 from quadgen.training.generator import GeneratorConfig
 from tasks import stage, training, tracking
 
-GENERATOR_CODE = ("models", "training", "robots", "utils", "generate.py")
+#: Entry modules of the generator stage: the training, and the export logged with it.
+GENERATOR_CODE = ("quadgen.training.generator", "quadgen.generate", "quadgen.models.export")
 
 
 def generator_config(cfg: QuadgenConfig) -> GeneratorConfig:

@@ -15,7 +15,8 @@ from prefect import task
 from quadgen.config import QuadgenConfig, build_component
 from tasks import stage, training, tracking
 
-RSMT_CODE = ("baselines", "models", "training", "robots", "utils", "generate.py")
+#: Entry module of the RSMT stage (its import closure is the code in the key).
+RSMT_CODE = ("quadgen.baselines.rsmt",)
 
 
 def rsmt_config(cfg: QuadgenConfig):

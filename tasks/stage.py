@@ -13,8 +13,10 @@ instead of returning a path to nothing.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
+import re
 import shutil
 import time
 from pathlib import Path
@@ -24,18 +26,82 @@ from quadgen.config import QuadgenConfig
 from quadgen.utils.io import atomic_dir
 
 SUCCESS = "_SUCCESS"
-REPO_PACKAGES = Path(__file__).resolve().parents[1] / "quadgen"
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+#: Top-level packages whose sources count as the project's code.
+PROJECT_PACKAGES = ("quadgen", "tasks", "flows")
+#: A string naming a project module, as rsl-rl's ``resolve_callable`` or a lazy registry takes it
+#: (``"quadgen.rl.amp_ppo:AMPPPO"``): counted like an import.
+_MODULE_STRING = re.compile(rf"^(?:{'|'.join(PROJECT_PACKAGES)})(?:\.\w+)+(?::\w+)?$")
 
 
-def code_fingerprint(*subpackages: str) -> str:
-    """Hash of the Python sources of the given quadgen subpackages (e.g. 'data', 'robots')."""
+def _module_file(name: str, root: Path) -> Path | None:
+    """The source file of the project module ``name`` (a module or a package's ``__init__``), or None."""
+    if name.split(".")[0] not in PROJECT_PACKAGES:
+        return None
+    base = root.joinpath(*name.split("."))
+    for path in (base.with_suffix(".py"), base / "__init__.py"):
+        if path.is_file():
+            return path
+    return None
+
+
+def _imported_names(path: Path, module: str) -> set[str]:
+    """Every module ``path`` may import: top-level and in-function imports, ``from X import Y`` as
+    both ``X`` and ``X.Y`` (Y may be a submodule), relative imports resolved, module-path strings."""
+    tree = ast.parse(path.read_bytes(), filename=str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".")
+                base = ".".join(parts[: len(parts) - node.level + 1])
+                source = f"{base}.{node.module}" if node.module else base
+            else:
+                source = node.module or ""
+            names.add(source)
+            names.update(f"{source}.{alias.name}" for alias in node.names)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str) and _MODULE_STRING.match(node.value):
+            names.add(node.value.split(":")[0])
+    return names
+
+
+def import_closure(*entries: str, root: Path | None = None) -> dict[str, Path]:
+    """Project modules that running ``entries`` can execute: the modules they import, transitively,
+    inside ``quadgen/``, ``tasks/`` and ``flows/`` (imports inside functions included), with the
+    packages that contain them (importing ``a.b.c`` runs ``a/__init__`` and ``a/b/__init__``)."""
+    root = root or PROJECT_ROOT
+    found: dict[str, Path] = {}
+    todo = list(entries)
+    while todo:
+        name = todo.pop()
+        parts = name.split(".")
+        for i in range(1, len(parts) + 1):  # the module and every package above it
+            candidate = ".".join(parts[:i])
+            if candidate in found:
+                continue
+            path = _module_file(candidate, root)
+            if path is None:
+                if candidate == name and name in entries:
+                    raise ValueError(f"code_fingerprint: {name!r} is not a module of {PROJECT_PACKAGES} under {root}")
+                continue
+            found[candidate] = path
+            todo.extend(_imported_names(path, candidate))
+    return found
+
+
+def code_fingerprint(*entries: str, root: Path | None = None) -> str:
+    """Hash of the source a stage runs: the import closure of its entry modules (e.g.
+    ``quadgen.rl.policy_stage``) and the data files (``*.json``) beside those modules."""
+    root = root or PROJECT_ROOT
+    files = set(import_closure(*entries, root=root).values())
+    files |= {data for path in list(files) for data in path.parent.glob("*.json")}
     h = hashlib.sha256()
-    roots = [REPO_PACKAGES / s for s in subpackages] or [REPO_PACKAGES]
-    for root in roots:
-        files = [root] if root.is_file() else sorted(root.rglob("*.py")) + sorted(root.rglob("*.json"))
-        for path in files:
-            h.update(path.relative_to(REPO_PACKAGES).as_posix().encode())
-            h.update(path.read_bytes())
+    for path in sorted(files):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -58,7 +58,49 @@ def test_keys_follow_config_inputs_and_code(cfg):
     assert base != stage.stage_key(other, ("data",), {"takes": "a"}, "code1")
     assert base != stage.stage_key(cfg, ("data",), {"takes": "b"}, "code1")
     assert base != stage.stage_key(cfg, ("data",), {"takes": "a"}, "code2")
-    assert stage.code_fingerprint("data") != stage.code_fingerprint("robots")
+    assert stage.code_fingerprint("quadgen.data.pipeline") != stage.code_fingerprint("quadgen.robots.spec")
+
+
+def _project_copy(tmp_path):
+    """quadgen/, tasks/ and flows/ copied, so a test can edit a module without touching the repo."""
+    import shutil
+
+    for package in stage.PROJECT_PACKAGES:
+        shutil.copytree(stage.PROJECT_ROOT / package, tmp_path / package,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    return tmp_path
+
+
+def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
+    """AMP's commands come from quadgen.generate.gait_velocity_ranges (through rl.policy_stage):
+    editing that function must change the AMP stage's code fingerprint, and so its cache key."""
+    from tasks.amp import AMP_CODE
+
+    root = _project_copy(tmp_path)
+    closure = stage.import_closure(*AMP_CODE, root=root)
+    assert "quadgen.generate" in closure and "quadgen.reports.report" not in closure
+    before = stage.code_fingerprint(*AMP_CODE, root=root)
+    assert before == stage.code_fingerprint(*AMP_CODE)  # the copy hashes like the repo
+    source = root / "quadgen" / "generate.py"
+    text = source.read_text()
+    assert "def gait_velocity_ranges(" in text
+    source.write_text(text.replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
+    assert stage.code_fingerprint(*AMP_CODE, root=root) != before
+    # a module outside the closure does not change it
+    source.write_text(text)
+    (root / "quadgen" / "reports" / "report.py").write_text("# edited\n")
+    assert stage.code_fingerprint(*AMP_CODE, root=root) == before
+
+
+def test_closure_follows_module_strings_and_in_function_imports(tmp_path):
+    """rsl-rl builds the algorithm from the string "quadgen.rl.amp_ppo:AMPPPO"; the simulator
+    registry imports its backends inside functions: both belong to the AMP code."""
+    from tasks.amp import AMP_CODE
+
+    closure = stage.import_closure(*AMP_CODE)
+    assert {"quadgen.rl.amp_ppo", "quadgen.sim.mujoco_backend", "quadgen.sim.pybullet_backend"} <= set(closure)
+    with pytest.raises(ValueError, match="not a module"):
+        stage.code_fingerprint("quadgen.no_such_module")
 
 
 def test_prefect_cache_key_changes_when_the_output_is_deleted(cfg):
