@@ -42,7 +42,7 @@ def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = Non
         data = data_prep_flow(cfg, parent_run_id=run_id)
         check_gaits(cfg, data["dataset_dir"])  # fail before hours of training, not after
         mark("data_prep")
-        table1 = table1_flow(cfg, parent_run_id=run_id)
+        table1 = table1_flow(cfg, parent_run_id=run_id, dataset_dir=data["dataset_dir"])
         mark("table1")
         amp = train_amp_flow(cfg, parent_run_id=run_id, generator_dir=table1["generator_dir"],
                              dataset_dir=table1["dataset_dir"])

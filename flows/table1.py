@@ -12,6 +12,7 @@ from typing import Any
 
 from prefect import flow
 
+from flows.data_prep import data_prep_flow
 from flows.train_generator import train_generator_flow
 from flows.train_rsmt import train_rsmt_flow
 from quadgen.config import QuadgenConfig, load_config
@@ -20,24 +21,28 @@ from tasks.baselines import evaluate_baselines_task
 
 
 @flow(name="table1", log_prints=True, validate_parameters=False)
-def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
+def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None,
+                dataset_dir: str | None = None) -> dict[str, Any]:
+    """``dataset_dir``: the dataset of a data prep the caller already ran; None runs data prep once
+    here. Every seed's generator and RSMT train on that one dataset (data prep does not depend on
+    the seed), so the flow never passes through data prep more than once."""
     from quadgen.reports.table1 import build_table1, write_table1
 
     cfg = cfg or load_config("smoke")
     with tracking.parent_run(cfg, "table1", parent_run_id) as parent_id:
         rows: dict[str, list[list[dict[str, Any]]]] = {"rsmt": [], "ours": []}
         runs: dict[str, list[str]] = {"rsmt": [], "ours": []}
-        dataset_dir = ""
+        if dataset_dir is None:
+            dataset_dir = data_prep_flow(cfg, parent_run_id=parent_id)["dataset_dir"]
         generator_dirs: dict[int, str] = {}
         for seed in cfg.evaluation.table1_seeds:
             seeded = cfg.model_copy(update={"seed": seed})
-            ours = train_generator_flow(seeded, parent_run_id=parent_id)
-            rsmt = train_rsmt_flow(seeded, parent_run_id=parent_id)
+            ours = train_generator_flow(seeded, parent_run_id=parent_id, dataset_dir=dataset_dir)
+            rsmt = train_rsmt_flow(seeded, parent_run_id=parent_id, dataset_dir=dataset_dir)
             rows["ours"].append(ours["evaluation_rows"])
             rows["rsmt"].append(rsmt["evaluation_rows"])
             runs["ours"].append(ours["evaluation_run_id"])
             runs["rsmt"].append(rsmt["evaluation_run_id"])
-            dataset_dir = ours["dataset_dir"]
             generator_dirs[seed] = ours["generator_dir"]
         baselines = evaluate_baselines_task(cfg, dataset_dir, parent_id)
         for method in ("lerp", "hold"):

@@ -1,4 +1,4 @@
-"""Generator flow: data prep (cached), the four networks trained in order, the in-between benchmark.
+"""Generator flow: data prep (or the caller's dataset), the four networks trained in order, the in-between benchmark.
 
 ``quadgen run generator --profile smoke``. Outputs: ``<run_root>/<profile>/generator/<key>/``
 (``generator.json``, one folder per network with ``model.pt`` and checkpoints,
@@ -19,20 +19,24 @@ from tasks import tracking
 
 
 @flow(name="generator", log_prints=True, validate_parameters=False)
-def train_generator_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
+def train_generator_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None,
+                         dataset_dir: str | None = None) -> dict[str, Any]:
+    """``dataset_dir``: the dataset of a data prep the caller already ran (a flow passes its result
+    down instead of re-entering data prep); None runs data prep here."""
     cfg = cfg or load_config("smoke")
     with tracking.parent_run(cfg, "generator", parent_run_id) as run_id:
-        return _run(cfg, run_id)
+        return _run(cfg, run_id, dataset_dir)
 
 
-def _run(cfg: QuadgenConfig, parent_run_id: str) -> dict[str, Any]:
+def _run(cfg: QuadgenConfig, parent_run_id: str, dataset_dir: str | None) -> dict[str, Any]:
     started = time.time()
-    data = data_prep_flow(cfg, parent_run_id=parent_run_id)
-    key = g.generator_key(cfg, data["dataset_dir"])
-    generator_dir = g.train_generator_task(cfg, key, data["dataset_dir"], parent_run_id)
-    evaluation = g.evaluate_generator_task(cfg, generator_dir, data["dataset_dir"], parent_run_id)
+    if dataset_dir is None:
+        dataset_dir = data_prep_flow(cfg, parent_run_id=parent_run_id)["dataset_dir"]
+    key = g.generator_key(cfg, dataset_dir)
+    generator_dir = g.train_generator_task(cfg, key, dataset_dir, parent_run_id)
+    evaluation = g.evaluate_generator_task(cfg, generator_dir, dataset_dir, parent_run_id)
     result = {
-        "dataset_dir": data["dataset_dir"],
+        "dataset_dir": dataset_dir,
         "generator_dir": generator_dir,
         "evaluation_csv": evaluation["csv"],
         "evaluation_markdown": evaluation["markdown"],

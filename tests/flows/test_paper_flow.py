@@ -133,3 +133,22 @@ def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path,
         assert 0 < doc["metrics"]["survival_time_s"] <= 1.0 + 1e-6
         assert f"| trotting | generated | 0 | {sim} |" in out
     assert main(["evaluate", "policy", policy, "--command", "fast", "--set", f"paths.run_root={cfg.paths.run_root}"]) == 2
+
+
+def _data_prep_runs(client, parent_run_id):
+    """The data-prep MLflow runs nested under ``parent_run_id`` (one per pass through data prep)."""
+    exp = client.get_experiment_by_name("quadgen-data_prep")
+    runs = client.search_runs([exp.experiment_id], max_results=1000)
+    return [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parent_run_id
+            and r.data.tags.get("quadgen.stage") == "data_prep"]
+
+
+def test_one_paper_run_passes_through_data_prep_once(paper_run):
+    """Table I's generator and RSMT flows get the paper flow's dataset passed down instead of
+    re-entering data prep: one data-prep run (and dataset upload) per paper run, not one per flow."""
+    cfg, first, second, _ = paper_run
+    client = MlflowClient(cfg.tracking_uri())
+    for result in (first, second):
+        runs = _data_prep_runs(client, result["mlflow_parent_run_id"])
+        assert len(runs) == 1, [r.info.run_id for r in runs]
+        assert runs[0].info.status == "FINISHED"

@@ -76,3 +76,17 @@ def test_provenance_is_complete(table1):
     assert prov["profile"] == "smoke" and prov["seeds"] == [0]
     assert prov["git_commit"] and prov["data_manifest_hash"]
     assert len(prov["mlflow_evaluation_runs_ours"]) == len(prov["mlflow_evaluation_runs_rsmt"]) == 1
+
+
+def test_table1_passes_through_data_prep_once(table1):
+    """Run on its own, Table I does data prep once and hands the dataset to every seed's generator
+    and RSMT flow (they used to re-enter data prep, one data-prep run each)."""
+    cfg, result = table1
+    client = MlflowClient(cfg.tracking_uri())
+    exp = client.get_experiment_by_name("quadgen-data_prep")
+    parent = result["provenance"]["mlflow_parent_run"]
+    runs = [r for r in client.search_runs([exp.experiment_id], max_results=1000)
+            if r.data.tags.get("mlflow.parentRunId") == parent and r.data.tags.get("quadgen.stage") == "data_prep"]
+    assert len(runs) == 1, [r.info.run_id for r in runs]
+    logged = json.loads(Path(client.download_artifacts(runs[0].info.run_id, "manifest.json")).read_text())
+    assert logged["content_hash"] == result["provenance"]["data_manifest_hash"]
