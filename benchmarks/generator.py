@@ -26,6 +26,7 @@ import time
 
 import torch
 
+from quadgen.config import generator_profile
 from quadgen.generate import Generator
 from quadgen.models import state as st
 from quadgen.models.cmoe import CMoEDecoder
@@ -67,7 +68,7 @@ def _states(*lead, gen: torch.Generator) -> torch.Tensor:
 
 
 def build(profile: str):
-    cfg = G.generator_profile(profile).resolved(FPS, GAITS)
+    cfg = generator_profile(profile).resolved(FPS, GAITS)
     torch.manual_seed(0)
     return cfg, PeriodicAutoencoder(cfg.pae), CMoEDecoder(cfg.cmoe), InBetweenSampler(cfg.sampler), PhasePredictor(cfg.phase_predictor)
 

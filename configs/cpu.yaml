@@ -1,4 +1,4 @@
-# cpu: a 2-core machine, hours. Mid-sized networks (generator_profile("cpu")).
+# cpu: a 2-core machine, hours. Mid-sized networks (generator: below).
 profile: cpu
 seed: 0
 evaluation:
@@ -21,3 +21,23 @@ policy_eval:
 # `quadgen serve --profile cpu` runs these (needs `quadgen services up` or another Prefect server).
 schedules:
   - {name: nightly-cpu-paper, flow: paper, profile: cpu, cron: "0 2 * * *"}
+# The generator: mid-sized networks. Step budgets sized so that 3 seeds of ours and of RSMT
+# (same budget) fit ~80 min on 2 idle cores: measured 0.01 / 0.22 / ~0.5 / 0.02 s a step
+# (PAE / CMoE / sampler / predictor). Trainer seeds are offsets (10 * seed + offset).
+generator:
+  profile: cpu
+  pae: {phase_channels: 5, window: 61}
+  cmoe: {latent_dim: 16, num_experts: 8, encoder_hidden: [256, 256], gate_hidden: [64, 64], expert_hidden: [256, 256]}
+  sampler: {encoder_hidden: 256, embedding_dim: 128, lstm_hidden: 256, decoder_hidden: [256, 128], style_dim: 8, style_dropout: 0.1, target_correction: linear}
+  phase_predictor: {channels: 128}
+  pae_train: {steps: 3000, batch_size: 32, lr: 0.001, weight_decay: 0.0001, optimizer: adamw, schedule: cosine_restarts, restart_period: 375, checkpoint_every: 300, log_every: 50, seed: 1}
+  cmoe_train: {steps: 1000, batch_size: 32, lr: 0.001, betas: [0.5, 0.9], amsgrad: true, schedule: linear, log_every: 50, seed: 2}
+  sampler_train: {steps: 800, batch_size: 32, lr: 0.001, betas: [0.5, 0.9], amsgrad: true, schedule: linear, checkpoint_every: 80, log_every: 40, seed: 3}
+  phase_predictor_train: {steps: 1500, batch_size: 64, lr: 0.001, checkpoint_every: 150, log_every: 50, seed: 4}
+  sequences: {crop_frames: 25, context_frames: 10, transition_min: 10, transition_max: 40}
+  device: cpu
+# RSMT: the generator's budget and sizes with its own recipe: 10 phase channels, keypoint-velocity
+# PAE input (0: 3 x links), 10 context frames and transitions 20 -> 40.
+rsmt:
+  pae: {input_channels: 0, phase_channels: 10}
+  sequences: {context_frames: 10, transition_min: 20, transition_max: 40}

@@ -1,4 +1,4 @@
-# paper: GPU scale. The paper's and RSMT's network sizes (generator_profile("paper")),
+# paper: GPU scale. The paper's and RSMT's network sizes (generator: below),
 # device "auto" (CUDA when available).
 profile: paper
 seed: 0
@@ -22,3 +22,25 @@ amp:
   backend: auto
 policy_eval:
   sweep: {episodes_per_command: 4, seconds: 20.0}
+# The generator at RSMT's network sizes (CMoE latent 32, 8 experts, 512 wide; sampler 512 -> 256
+# encoders, LSTM 1024; predictor 1024 channels: the defaults of the model configs). Step counts
+# are our choice (RSMT's scripts count epochs of its own data set); the learning-rate recipes
+# follow RSMT: PAE AdamW 1e-3 / wd 1e-4 / cosine restarts, CVAE and sampler Adam 1e-3, betas
+# (0.5, 0.9), amsgrad, linear decay to 1e-5, grad clip 1, batch 32. Trainer seeds are offsets.
+generator:
+  profile: paper
+  pae: {phase_channels: 5, window: 61}
+  cmoe: {latent_dim: 32, num_experts: 8, encoder_hidden: [512, 512, 512], gate_hidden: [128, 128], expert_hidden: [512, 512]}
+  sampler: {encoder_hidden: 512, embedding_dim: 256, lstm_hidden: 1024, decoder_hidden: [512, 256], style_dim: 16, style_dropout: 0.1, target_correction: linear}
+  phase_predictor: {channels: 1024}
+  pae_train: {steps: 30000, batch_size: 32, lr: 0.001, weight_decay: 0.0001, optimizer: adamw, schedule: cosine_restarts, restart_period: 1000, checkpoint_every: 1000, log_every: 50, seed: 1}
+  cmoe_train: {steps: 100000, batch_size: 32, lr: 0.001, betas: [0.5, 0.9], amsgrad: true, schedule: linear, checkpoint_every: 2000, log_every: 50, seed: 2}
+  sampler_train: {steps: 100000, batch_size: 32, lr: 0.001, betas: [0.5, 0.9], amsgrad: true, schedule: linear, checkpoint_every: 2000, log_every: 50, seed: 3}
+  phase_predictor_train: {steps: 20000, batch_size: 32, lr: 0.001, checkpoint_every: 1000, log_every: 50, seed: 4}
+  sequences: {crop_frames: 25, context_frames: 10, transition_min: 10, transition_max: 40}
+  device: auto
+# RSMT: the generator's budget and sizes with its own recipe: 10 phase channels, keypoint-velocity
+# PAE input (0: 3 x links), 10 context frames and transitions 20 -> 40.
+rsmt:
+  pae: {input_channels: 0, phase_channels: 10}
+  sequences: {context_frames: 10, transition_min: 20, transition_max: 40}

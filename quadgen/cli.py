@@ -272,17 +272,14 @@ def _data(args: argparse.Namespace) -> int:
 def _config(args: argparse.Namespace) -> int:
     import yaml
 
-    from quadgen.config import component_configs, build_component
+    from quadgen.config import component_configs, generator_config, rsmt_config
     from quadgen.rl.policy_stage import env_config, train_config
-    from tasks.generator import generator_config
-    from tasks.rsmt import rsmt_config
 
     cfg = _load(args)
     doc = cfg.model_dump(mode="json")
-    # Free-form sections shown with every default filled in.
-    for key, (cls, values) in component_configs(cfg).items():
+    # Component sections shown with every default filled in.
+    for key, built in component_configs(cfg).items():
         section, _, name = key.partition(".")
-        built = build_component(cls, values, key)
         target = doc[section] if name else doc
         target[name or section] = _plain(built)
     doc["generator"] = generator_config(cfg).to_dict()

@@ -3,9 +3,20 @@
 A profile is a YAML file in ``configs/`` (``smoke``, ``cpu``, ``paper``) that
 overrides the embedded defaults below; the defaults alone are a complete,
 valid configuration. Loading merges defaults <- profile file <- ``--set``
-overrides, then validates the result with pydantic: an unknown key or a value
-of the wrong type fails with :class:`ConfigError` naming the file and the
-dotted key, before anything is read or written.
+overrides, then validates the result with pydantic: an unknown key, a value
+of the wrong type or out of its range fails with :class:`ConfigError` naming
+the file (or ``--set KEY``) and the dotted key, before anything is read or
+written.
+
+Each component owns its config type (a dataclass with its defaults and value
+ranges beside the code that uses it: ``RetargetConfig``, ``GeneratorConfig``,
+``EnvConfig``, ...); this module composes them into one schema. The numbers of
+a profile (network sizes, step counts, trainer settings) live in its YAML file;
+the code keeps the schema and the defaults. Sections that are applied on top of
+values computed per policy (``amp.env``, ``amp.algorithm``, ``policy_eval.env``)
+and RSMT, whose budget follows the generator's, are typed overlays
+(:func:`quadgen.utils.schema.overlay_model`): every key is checked against the
+component's schema, and only the keys given are applied.
 """
 
 from __future__ import annotations
@@ -17,19 +28,57 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+
+from quadgen.baselines.rsmt import RSMTConfig, rsmt_from_generator
+from quadgen.data.augment import TripodAugmentConfig
+from quadgen.data.dataset import DatasetConfig
+from quadgen.data.gait import GaitConfig
+from quadgen.data.retarget import RetargetConfig
+from quadgen.data.split import SplitConfig
+from quadgen.errors import ConfigError
+from quadgen.evaluation.claims import ClaimsConfig
+from quadgen.evaluation.sweep import SweepConfig
+from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
+from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig
+from quadgen.rl.config import RLTrainConfig
+from quadgen.sim.config import EnvConfig, MjwarpConfig
+from quadgen.training.generator import GeneratorConfig
+from quadgen.utils.schema import build_component, format_errors, overlay_model
+
+__all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile", "load_config", "rsmt_profile"]
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PROFILES = ("smoke", "cpu", "paper")
+#: Profiles of the generator and RSMT only (``configs/tiny.yaml``: the test suite's trainings).
+TRAINING_PROFILES = ("tiny", *PROFILES)
 GAITS = ("gallop", "tripod", "trotting", "pacing")
 
 
-class ConfigError(ValueError):
-    """A configuration problem; the message names the file and the key."""
-
-
 class Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+
+def _device(value: str) -> str:
+    import re
+
+    if not re.fullmatch(r"cpu|auto|cuda(:\d+)?", value):
+        raise ValueError("expected cpu, cuda, cuda:N or auto")
+    return value
+
+
+def _tracking_uri(value: str) -> str:
+    """Empty (the embedded store), a path, or a file:, sqlite:, http(s): or databricks URI."""
+    import re
+
+    scheme = re.match(r"^([a-zA-Z][a-zA-Z0-9+.-]*):", value)
+    if value and scheme and len(scheme.group(1)) > 1 and scheme.group(1).lower().split("+")[0] not in (
+            "file", "sqlite", "http", "https", "databricks", "postgresql", "mysql"):
+        raise ValueError("expected a path or a file:, sqlite:, http(s):, databricks, postgresql or mysql URI")
+    return value
+
+
+Device = Annotated[str, AfterValidator(_device)]
 
 
 class PathsConfig(Section):
@@ -43,7 +92,7 @@ class PathsConfig(Section):
 
 class TrackingConfig(Section):
     #: MLflow tracking URI. Empty: an embedded SQLite store ``<run_root>/mlflow.db``.
-    tracking_uri: str = ""
+    tracking_uri: Annotated[str, AfterValidator(_tracking_uri)] = ""
     experiment_prefix: str = "quadgen"
     log_artifacts: bool = True
     #: Register trained models in the MLflow model registry as ``<prefix>-<model>-<profile>``.
@@ -59,31 +108,29 @@ class DownloadConfig(Section):
 
 class DataConfig(Section):
     robot: Literal["aliengo", "a1"] = "aliengo"
-    fps: float = Field(default=30.0, gt=0)
+    fps: float = Field(default=30.0, gt=0, le=1000)
     #: Raw dog takes to retarget (names like ``run04``); empty list: every take found.
     takes: list[str] = Field(default_factory=list)
     #: Use the robot clips of the data directory that fit the robot (AlienGo clips; A1 clips for the A1).
     use_robot_clips: bool = True
-    retarget: dict[str, Any] = Field(default_factory=dict)
-    gait: dict[str, Any] = Field(default_factory=dict)
-    split: dict[str, Any] = Field(default_factory=dict)
-    augment: dict[str, Any] = Field(default_factory=dict)
-    dataset: dict[str, Any] = Field(default_factory=dict)
+    retarget: RetargetConfig = Field(default_factory=RetargetConfig)
+    gait: GaitConfig = Field(default_factory=GaitConfig)
+    split: SplitConfig = Field(default_factory=SplitConfig)
+    augment: TripodAugmentConfig = Field(default_factory=TripodAugmentConfig)
+    dataset: DatasetConfig = Field(default_factory=DatasetConfig)
     download: DownloadConfig = DownloadConfig()
 
 
 class EvaluationConfig(Section):
     #: Frames generated by the exported (MLflow) generator model per call.
     export_frames: int = Field(default=40, ge=1)
-    #: The in-between benchmark (quadgen.metrics.inbetween.InbetweenBenchmarkConfig).
-    inbetween: dict[str, Any] = Field(default_factory=dict)
+    #: The in-between benchmark.
+    inbetween: InbetweenBenchmarkConfig = Field(default_factory=InbetweenBenchmarkConfig)
     #: Seeds of the Table I comparison (each trains ours and RSMT once).
     table1_seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
     #: Transition length of Table I; empty: the mean over the benchmark's lengths.
-    table1_length: int | None = None
+    table1_length: int | None = Field(default=None, ge=1)
 
-
-from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig  # noqa: E402
 
 #: The data arms of the AMP experiment, in table order.
 ARMS = ("mocap", "generated", "timescaled", "lerp")
@@ -104,14 +151,14 @@ class AmpConfig(Section):
     #: Playback speeds of the ``timescaled`` control: 0.5-1.2 x spans the generated arm's speeds
     #: (each gait's 10-90 % data speeds) from its mocap's interquartile speeds.
     timescale_factors: list[Annotated[float, Field(gt=0.0, le=4.0)]] = Field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.2], min_length=1)
-    seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
+    seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0], min_length=1)
     num_envs: int = Field(default=16, ge=1)
     iterations: int = Field(default=3, ge=1)
     #: Checkpoint every this many iterations (the last good one is always kept).
     save_interval: int = Field(default=50, ge=1)
     #: In-between clips per gait made for the ``generated`` arm (``quadgen generate dataset``).
     generated_per_gait: int = Field(default=8, ge=1)
-    generated_frames: tuple[int, int] = (30, 60)
+    generated_frames: tuple[Annotated[int, Field(ge=2)], Annotated[int, Field(ge=2)]] = (30, 60)
     #: Fraction of the expert samples (discriminator pairs and reference resets) drawn from the clips an
     #: arm adds to the mocap (generated, time-scaled, interpolated); the rest from the mocap. Not by
     #: duration: 64 generated clips would otherwise make >98 % of the samples.
@@ -121,29 +168,31 @@ class AmpConfig(Section):
     #: Policies trained at once by the local process pool (a cluster uses its own workers).
     max_workers: int = Field(default=1, ge=1)
     #: torch device of the policy update ("cpu", "cuda", "cuda:1"); with ``backend: mjwarp`` also the rollouts'.
-    device: str = "cpu"
+    device: Device = "cpu"
     #: Simulator of the training rollouts: ``mujoco`` (CPU cores), ``mjwarp`` (MuJoCo Warp on ``device``,
     #: the ``gpu`` extra), ``auto`` (mjwarp on CUDA when a GPU and the extra are there, else mujoco on the
     #: CPU, saying so). Evaluation always runs in CPU MuJoCo and PyBullet.
     backend: Literal["mujoco", "mjwarp", "auto"] = "mujoco"
-    #: MuJoCo Warp settings (quadgen.sim.config.MjwarpConfig).
-    mjwarp: dict[str, Any] = Field(default_factory=dict)
-    #: Overrides of the environment (quadgen.sim.config.EnvConfig); ``num_envs`` comes from above.
-    env: dict[str, Any] = Field(default_factory=dict)
-    #: Overrides of PPO + AMP (quadgen.rl.config.AmpTrainConfig).
-    algorithm: dict[str, Any] = Field(default_factory=dict)
+    #: MuJoCo Warp settings.
+    mjwarp: MjwarpConfig = Field(default_factory=MjwarpConfig)
+    #: Overrides of the environment (EnvConfig); ``num_envs`` and, unless given here, the gait's
+    #: command range, curriculum start and swing time come from the policy job.
+    env: overlay_model(EnvConfig) = Field(default_factory=overlay_model(EnvConfig))
+    #: Overrides of PPO + AMP (RLTrainConfig); iterations, save interval, seed and device come from above.
+    algorithm: overlay_model(RLTrainConfig) = Field(default_factory=overlay_model(RLTrainConfig))
 
 
 class PolicyEvalConfig(Section):
     """Cross-simulator evaluation of the trained policies (quadgen.evaluation)."""
 
     simulators: list[Literal["mujoco", "pybullet"]] = Field(default_factory=lambda: ["mujoco", "pybullet"], min_length=1)
-    #: The command sweep (quadgen.evaluation.sweep.SweepConfig).
-    sweep: dict[str, Any] = Field(default_factory=dict)
-    #: Overrides of the evaluation environment (randomisation off unless set here).
-    env: dict[str, Any] = Field(default_factory=dict)
-    #: The tracking and stability experiments of the paper's claims (quadgen.evaluation.claims.ClaimsConfig).
-    claims: dict[str, Any] = Field(default_factory=dict)
+    #: The command sweep.
+    sweep: SweepConfig = Field(default_factory=SweepConfig)
+    #: Overrides of the evaluation environment, applied on the policy's training environment
+    #: (randomisation off unless set here).
+    env: overlay_model(EnvConfig) = Field(default_factory=overlay_model(EnvConfig))
+    #: The tracking and stability experiments of the paper's claims.
+    claims: ClaimsConfig = Field(default_factory=ClaimsConfig)
 
 
 class ReportConfig(Section):
@@ -161,10 +210,11 @@ class QuadgenConfig(Section):
     paths: PathsConfig = PathsConfig()
     tracking: TrackingConfig = TrackingConfig()
     data: DataConfig = DataConfig()
-    #: The generator's networks, trainers and losses (quadgen.training.generator.GeneratorConfig).
-    generator: dict[str, Any] = Field(default_factory=dict)
-    #: Overrides of the RSMT baseline (quadgen.baselines.rsmt.rsmt_profile; its budget follows the generator's).
-    rsmt: dict[str, Any] = Field(default_factory=dict)
+    #: The generator's networks, trainers and losses. Trainer seeds are offsets: a run at
+    #: ``seed: s`` trains with ``10 * s + offset`` (:func:`generator_config`).
+    generator: GeneratorConfig = Field(default_factory=GeneratorConfig)
+    #: RSMT's own recipe on top of the generator's budget (quadgen.baselines.rsmt.rsmt_from_generator).
+    rsmt: overlay_model(RSMTConfig) = Field(default_factory=overlay_model(RSMTConfig))
     evaluation: EvaluationConfig = EvaluationConfig()
     amp: AmpConfig = AmpConfig()
     policy_eval: PolicyEvalConfig = PolicyEvalConfig()
@@ -233,39 +283,21 @@ def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any
 def parse_override(text: str) -> dict[str, Any]:
     """``data.fps=60`` -> ``{"data": {"fps": 60}}`` (the value parsed as YAML)."""
     if "=" not in text:
-        raise ConfigError(f"override '{text}': expected KEY=VALUE, e.g. data.fps=60")
+        raise ConfigError(f"--set {text}: expected KEY=VALUE, e.g. data.fps=60")
     key, raw = text.split("=", 1)
-    value = yaml.safe_load(raw)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {key.strip()}: value is not valid YAML: {str(exc).splitlines()[0]}") from None
     out: dict[str, Any] = value
     for part in reversed(key.strip().split(".")):
         if not part:
-            raise ConfigError(f"override '{text}': empty key part")
+            raise ConfigError(f"--set {key.strip()}: empty key part")
         out = {part: out}
     return out
 
 
-def _format_errors(where: str, err: ValidationError) -> str:
-    lines = []
-    for e in err.errors():
-        key = ".".join(str(p) for p in e["loc"])
-        if e["type"] in ("extra_forbidden", "unexpected_keyword_argument"):
-            lines.append(f"{where}: unknown key '{key}'")
-        else:
-            lines.append(f"{where}: key '{key}': {e['msg']} (got {e.get('input')!r})")
-    return "\n".join(lines)
-
-
-def load_config(
-    profile: str = "smoke",
-    overrides: list[str] | None = None,
-    path: str | Path | None = None,
-) -> QuadgenConfig:
-    """Load and validate a profile. ``path`` loads a YAML file instead of a named profile."""
-    if path is None:
-        if profile not in PROFILES:
-            raise ConfigError(f"unknown profile '{profile}': choose one of {', '.join(PROFILES)}")
-        path = config_dir() / f"{profile}.yaml"
-    path = Path(path)
+def _read_yaml(path: Path) -> dict[str, Any]:
     if not path.exists():
         raise ConfigError(f"{path}: profile file not found")
     try:
@@ -274,120 +306,138 @@ def load_config(
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: top level must be a mapping, got {type(raw).__name__}")
+    return raw
+
+
+def load_config(
+    profile: str = "smoke",
+    overrides: list[str] | None = None,
+    path: str | Path | None = None,
+) -> QuadgenConfig:
+    """Load and validate a profile. ``path`` loads a YAML file instead of a named profile.
+
+    A file without a ``generator:`` (``rsmt:``) section trains the generator (RSMT) of the
+    named profile's file in :func:`config_dir`."""
+    if path is None:
+        if profile not in PROFILES:
+            raise ConfigError(f"unknown profile '{profile}': choose one of {', '.join(PROFILES)}")
+        path = config_dir() / f"{profile}.yaml"
+    path = Path(path)
+    raw = _read_yaml(path)
     raw.setdefault("profile", profile if path.stem not in PROFILES else path.stem)
+    named = config_dir() / f"{raw['profile']}.yaml"
+    if ("generator" not in raw or "rsmt" not in raw) and raw["profile"] in PROFILES and named.exists() \
+            and named.resolve() != path.resolve():
+        own = _read_yaml(named)
+        for section in ("generator", "rsmt"):
+            if section not in raw and section in own:
+                raw[section] = own[section]
     merged = raw
+    origins: dict[tuple[str, ...], str] = {}
     for text in overrides or []:
-        merged = _deep_merge(merged, parse_override(text))
+        parsed = parse_override(text)
+        merged = _deep_merge(merged, parsed)
+        key = text.split("=", 1)[0].strip()
+        origins[tuple(key.split("."))] = f"--set {key}"
     try:
         cfg = QuadgenConfig.model_validate(merged)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(str(path), exc)) from None
-    _validate_component_configs(cfg, str(path))
+        raise ConfigError(format_errors(str(path), exc, origins=origins)) from None
+    _check_derived(cfg, str(path), origins)
     return cfg
 
 
-def build_component(cls: type, values: dict[str, Any], key: str, where: str = "config") -> Any:
-    """Build the dataclass ``cls`` from a config mapping, rejecting unknown keys and wrong types.
+def _check_derived(cfg: QuadgenConfig, where: str, origins: dict[tuple[str, ...], str]) -> None:
+    """The overlays applied onto whole configs must build (the rules across fields in the
+    component's ``__post_init__``): RSMT on the generator's budget, the AMP environment and
+    PPO + AMP trainer of a policy, the evaluation environment."""
+    def origin(section: str) -> str:
+        return next((o for path, o in origins.items() if ".".join(path).startswith(section)), where)
 
-    Nested dataclass fields are built recursively. The error names ``where`` and
-    the dotted ``key`` of the offending value.
-    """
-    import dataclasses
-    import types
-    import typing
-
-    if not isinstance(values, dict):
-        raise ConfigError(f"{where}: key '{key}': expected a mapping, got {type(values).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    hints = typing.get_type_hints(cls)
-    kwargs: dict[str, Any] = {}
-    for name, value in values.items():
-        if name not in fields:
-            known = ", ".join(sorted(fields))
-            raise ConfigError(f"{where}: unknown key '{key}.{name}' (known: {known})")
-        hint = hints.get(name)
-        if typing.get_origin(hint) in (typing.Union, types.UnionType):
-            # ``SomeConfig | None``: build the dataclass member from a mapping
-            members = [a for a in typing.get_args(hint) if dataclasses.is_dataclass(a)]
-            if members and isinstance(value, dict):
-                hint = members[0]
-        if dataclasses.is_dataclass(hint) and isinstance(value, dict):
-            kwargs[name] = build_component(hint, value, f"{key}.{name}", where)
-            continue
-        kwargs[name] = _check_type(value, hint, f"{key}.{name}", where)
+    amp = cfg.amp
+    build_component(EnvConfig, {**amp.env.model_dump(), "num_envs": amp.num_envs}, "amp.env", origin("amp.env"))
+    build_component(RLTrainConfig, {**amp.algorithm.model_dump(), "max_iterations": amp.iterations,
+                                    "save_interval": amp.save_interval, "seed": cfg.seed, "device": amp.device},
+                    "amp.algorithm", origin("amp.algorithm"))
+    build_component(EnvConfig, cfg.policy_eval.env.model_dump(), "policy_eval.env", origin("policy_eval.env"))
     try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{where}: key '{key}': {exc}") from None
-
-
-def _check_type(value: Any, hint: Any, key: str, where: str) -> Any:
-    import typing
-
-    origin = typing.get_origin(hint)
-    if hint in (float,) and isinstance(value, (int, float)) and not isinstance(value, bool):
-        return float(value)
-    if hint in (int, str, bool):
-        if type(value) is not hint:
-            raise ConfigError(f"{where}: key '{key}': expected {hint.__name__}, got {value!r}")
-        return value
-    if origin in (tuple, list) and isinstance(value, (list, tuple)):
-        args = typing.get_args(hint)
-        if origin is tuple and args and args[-1] is not Ellipsis and len(args) != len(value):
-            raise ConfigError(f"{where}: key '{key}': expected {len(args)} values, got {len(value)}")
-        return tuple(value) if origin is tuple else list(value)
-    if origin is typing.Literal:
-        if value not in typing.get_args(hint):
-            raise ConfigError(f"{where}: key '{key}': expected one of {typing.get_args(hint)}, got {value!r}")
-    return value
-
-
-def _validate_component_configs(cfg: QuadgenConfig, where: str) -> None:
-    """Free-form sections are checked against the dataclass of the component they configure."""
-    for key, (cls, values) in component_configs(cfg).items():
-        build_component(cls, values, key, where)
-    if cfg.generator:
-        from quadgen.training.generator import generator_profile
-
-        try:
-            generator_profile(cfg.profile if cfg.profile in PROFILES else "smoke", overrides=cfg.generator)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{where}: key 'generator': {exc}") from None
-    _validate_amp(cfg, where)
-    if cfg.rsmt:
-        from quadgen.baselines.rsmt import rsmt_profile
-
-        try:
-            rsmt_profile(cfg.profile, overrides=cfg.rsmt)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{where}: key 'rsmt': {exc}") from None
-
-
-def _validate_amp(cfg: QuadgenConfig, where: str) -> None:
-    """The AMP and evaluation sections build real environment / training / sweep configs."""
-    from quadgen.rl.policy_stage import env_config, train_config
-
-    try:
-        env_config(cfg.amp)
-        train_config(cfg.amp, cfg.seed)
+        rsmt_config(cfg)
     except ConfigError as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+        raise ConfigError(f"{origin('rsmt')}: {str(exc).split(': ', 1)[-1]}") from None
+
+
+# ---------------------------------------------------------------- generator and RSMT of a profile
+def seeded_generator(gen: GeneratorConfig, seed: int) -> GeneratorConfig:
+    """``gen`` with each trainer's seed offset by ``10 * seed`` (the profile gives offsets 1-4), so the
+    Table I seeds train four different, reproducible networks each."""
+    import copy
+
+    out = copy.deepcopy(gen)
+    for name in ("pae_train", "cmoe_train", "sampler_train", "phase_predictor_train"):
+        trainer = getattr(out, name)
+        trainer.seed = trainer.seed + 10 * int(seed)
+    return out
+
+
+def generator_config(cfg: QuadgenConfig) -> GeneratorConfig:
+    """The generator a run of ``cfg`` trains: the profile's ``generator:`` section at ``cfg.seed``."""
+    return seeded_generator(cfg.generator, cfg.seed)
+
+
+def rsmt_config(cfg: QuadgenConfig) -> RSMTConfig:
+    """RSMT of a run of ``cfg``: the generator's budget with the ``rsmt:`` recipe applied."""
+    try:
+        return rsmt_from_generator(generator_config(cfg), cfg.rsmt.model_dump())
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"{where}: key 'amp': {exc}") from None
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"config: key 'rsmt': {exc}") from None
 
 
-def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any]]]:
-    """Free-form config key -> (the dataclass it configures, its values)."""
-    from quadgen.data.pipeline import component_configs as data_components
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
-    from quadgen.evaluation.claims import ClaimsConfig
-    from quadgen.evaluation.sweep import SweepConfig
-    from quadgen.sim.config import EnvConfig, MjwarpConfig
+def _training_sections(name: str, kind: str = "generator") -> dict[str, Any]:
+    if name not in TRAINING_PROFILES:
+        raise ConfigError(f"unknown {kind} profile '{name}': choose one of {', '.join(TRAINING_PROFILES)}")
+    return _read_yaml(config_dir() / f"{name}.yaml")
 
-    return data_components(cfg) | {
-        "evaluation.inbetween": (InbetweenBenchmarkConfig, cfg.evaluation.inbetween),
-        "policy_eval.sweep": (SweepConfig, cfg.policy_eval.sweep),
-        "policy_eval.env": (EnvConfig, cfg.policy_eval.env),
-        "amp.mjwarp": (MjwarpConfig, cfg.amp.mjwarp),
-        "policy_eval.claims": (ClaimsConfig, cfg.policy_eval.claims),
+
+def generator_profile(name: str, seed: int = 0, overrides: dict[str, Any] | None = None) -> GeneratorConfig:
+    """The ``generator:`` section of ``configs/<name>.yaml`` (``tiny``: the test suite's, ``smoke``,
+    ``cpu``, ``paper``) with ``overrides`` (a nested mapping) merged on, at ``seed``."""
+    path = config_dir() / f"{name}.yaml"
+    values = _deep_merge(_training_sections(name).get("generator", {}), dict(overrides or {}))
+    return seeded_generator(build_component(GeneratorConfig, values, "generator", str(path)), seed)
+
+
+def rsmt_profile(name: str, seed: int = 0, overrides: dict[str, Any] | None = None,
+                 generator_overrides: dict[str, Any] | None = None) -> RSMTConfig:
+    """RSMT of ``configs/<name>.yaml``: the budget of :func:`generator_profile` (with
+    ``generator_overrides``) and the file's ``rsmt:`` recipe with ``overrides`` merged on."""
+    path = config_dir() / f"{name}.yaml"
+    recipe = _deep_merge(_training_sections(name, "RSMT").get("rsmt", {}), dict(overrides or {}))
+    model = overlay_model(RSMTConfig)
+    try:
+        recipe = model.model_validate(recipe).model_dump()
+    except ValidationError as exc:
+        raise ConfigError(format_errors(str(path), exc, prefix=("rsmt",))) from None
+    try:
+        return rsmt_from_generator(generator_profile(name, seed, generator_overrides), recipe)
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"{path}: key 'rsmt': {exc}") from None
+
+
+def component_configs(cfg: QuadgenConfig) -> dict[str, Any]:
+    """Every component config of ``cfg`` with its defaults filled in, by dotted key."""
+    return {
+        "data.retarget": cfg.data.retarget,
+        "data.gait": cfg.data.gait,
+        "data.split": cfg.data.split,
+        "data.augment": cfg.data.augment,
+        "data.dataset": cfg.data.dataset,
+        "evaluation.inbetween": cfg.evaluation.inbetween,
+        "policy_eval.sweep": cfg.policy_eval.sweep,
+        "policy_eval.env": build_component(EnvConfig, cfg.policy_eval.env.model_dump(), "policy_eval.env"),
+        "amp.mjwarp": cfg.amp.mjwarp,
+        "policy_eval.claims": cfg.policy_eval.claims,
     }

@@ -9,8 +9,11 @@ class QuadgenError(Exception):
     """Base of every error whose message is meant for the user."""
 
 
+class ConfigError(QuadgenError, ValueError):
+    """A configuration problem; the message names the file (or ``--set KEY``) and the key."""
+
+
 def user_error_types() -> tuple[type[BaseException], ...]:
-    from quadgen.config import ConfigError
     from quadgen.data.clip import ClipError
     from quadgen.data.download import DownloadError
     from quadgen.data.formats import MotionFormatError

@@ -7,6 +7,7 @@ arm, seed and simulator as params and every locomotion metric.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -40,7 +41,7 @@ def evaluate_policy_task(cfg: QuadgenConfig, key: str, policy_dir: str, sim: str
             tracking.log_params({"gait": result["gait"], "arm": result["arm"], "seed": result["seed"],
                                  "simulator": sim, "policy_dir": policy_dir,
                                  "output_dir": str(stage.stage_dir(cfg, "evaluation", key)),
-                                 "sweep": json.dumps(cfg.policy_eval.sweep, sort_keys=True)}, run_id)
+                                 "sweep": json.dumps(dataclasses.asdict(cfg.policy_eval.sweep), sort_keys=True)}, run_id)
             tracking.log_metrics(run_id, {k: v for k, v in result["metrics"].items() if v is not None})
             tracking.log_artifact(run_id, work / "metrics.json", "evaluation")
         return {"mlflow_run_id": run_id}

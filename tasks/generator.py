@@ -16,23 +16,12 @@ from typing import Any
 import mlflow
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component
+from quadgen.config import QuadgenConfig, build_component, generator_config
 from quadgen.training.generator import GeneratorConfig
 from tasks import stage, training, tracking
 
 #: Entry modules of the generator stage: the training, and the export logged with it.
 GENERATOR_CODE = ("quadgen.training.generator", "quadgen.generate", "quadgen.models.export")
-
-
-def generator_config(cfg: QuadgenConfig) -> GeneratorConfig:
-    """The profile's generator (quadgen.training.generator.generator_profile) with the YAML ``generator:`` overrides."""
-    from quadgen.config import ConfigError
-    from quadgen.training.generator import generator_profile
-
-    try:
-        return generator_profile(cfg.profile, seed=cfg.seed, overrides=cfg.generator)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"generator: {exc}") from None
 
 
 def generator_key(cfg: QuadgenConfig, dataset_dir: str) -> str:

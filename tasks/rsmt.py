@@ -1,7 +1,7 @@
 """Prefect tasks of the RSMT baseline: retrain it on our data and evaluate it like ours.
 
-RSMT gets the training budget of our generator (``rsmt_profile`` copies it
-from ``generator_profile``, including the YAML ``generator:`` overrides), the
+RSMT gets the training budget of our generator (``quadgen.config.rsmt_config``
+copies it from the profile's ``generator:`` section, overrides included), the
 same dataset and split, and the same in-between benchmark.
 """
 
@@ -12,21 +12,11 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component
+from quadgen.config import QuadgenConfig, build_component, rsmt_config
 from tasks import stage, training, tracking
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
 RSMT_CODE = ("quadgen.baselines.rsmt",)
-
-
-def rsmt_config(cfg: QuadgenConfig):
-    from quadgen.baselines.rsmt import rsmt_profile
-    from quadgen.config import ConfigError
-
-    try:
-        return rsmt_profile(cfg.profile, seed=cfg.seed, overrides=cfg.rsmt, generator_overrides=cfg.generator)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"rsmt: {exc}") from None
 
 
 def rsmt_key(cfg: QuadgenConfig, dataset_dir: str) -> str:

@@ -51,11 +51,12 @@ def tiny_generator(tmp_path_factory, a1_dataset):
     """The tiny generator, trained once per session in its own directory, with
     the metrics that training logged: whichever test asks first, the training
     (and its records) happen here, so no test depends on the order."""
+    from quadgen.config import generator_profile
     from quadgen.training import generator as G
 
     out = tmp_path_factory.mktemp("tiny_generator")
     records: list = []
-    G.train_generator(a1_dataset, G.generator_profile("tiny"), out,
+    G.train_generator(a1_dataset, generator_profile("tiny"), out,
                       on_metrics=lambda step, rec: records.append((step, rec)))
     return out, records
 

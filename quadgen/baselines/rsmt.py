@@ -41,8 +41,8 @@ RSMT does differently (``docs/RSMT_DIFFERENCES.md`` lists every difference):
   shortened sequences (the test data is too short for 50-frame windows).
 
 The training budget (steps and batch of the PAE, CMoE and sampler, learning
-rates, schedules and seeds) of :func:`rsmt_profile` is copied from
-:func:`quadgen.training.generator.generator_profile` of the same name, so
+rates, schedules and seeds) of :func:`rsmt_from_generator` is copied from
+the generator config of the same profile (``quadgen.config.rsmt_profile``), so
 Table I compares methods, not budgets. Our generator additionally trains
 its first-frame phase predictor (RSMT has none).
 
@@ -92,7 +92,7 @@ from quadgen.training.generator import (
     _train_pae,
     _train_sampler,
     effective_transition_range,
-    generator_profile,
+    GeneratorConfig,
     read_model_doc,
 )
 from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed
@@ -104,7 +104,6 @@ log = logging.getLogger(__name__)
 RSMT_FORMAT = "quadgen.rsmt"
 RSMT_VERSION = 1
 NETWORKS = ("pae", "cmoe", "sampler")
-PROFILES = ("tiny", "smoke", "cpu", "paper")
 PAE_INPUT = "keypoint_velocity_root_frame"
 
 #: the CMoE's rot term covers every rotation of the frame: root 6D + joint angles.
@@ -190,41 +189,35 @@ class RSMTConfig:
         return _config_from_dict(cls, d, sub)
 
 
-def rsmt_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None = None,
-                 generator_overrides: Mapping[str, Any] | None = None) -> RSMTConfig:
-    """RSMT's recipe with the training budget of ``generator_profile(name, seed, generator_overrides)``.
+def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = None) -> RSMTConfig:
+    """RSMT with the training budget of the generator config ``g``, then ``recipe`` merged on.
 
-    Copied from the generator profile: the three trainer configs (steps,
-    batch, learning rate, schedule, seed), the CMoE and sampler network
-    sizes, crop length, gait balance, device and threads. RSMT's own: 10
-    phase channels, keypoint-velocity PAE input, no style, its losses and --
-    for ``cpu``/``paper`` -- 10 context frames and transitions 20 -> 40.
-    ``overrides`` (nested mapping) is merged onto the result.
+    Copied from ``g``: the three trainer configs (steps, batch, learning rate,
+    schedule, seed), the CMoE and sampler network sizes, the sequence settings,
+    PAE window, foot threshold, device and threads. RSMT's own, always: no
+    style, no output correction. ``recipe`` (a nested mapping of
+    :class:`RSMTConfig` keys, a profile's ``rsmt:`` section) gives the rest of
+    RSMT's recipe: its 10 phase channels, keypoint-velocity PAE input and, for
+    ``cpu``/``paper``, 10 context frames and transitions 20 -> 40.
     """
-    if name not in PROFILES:
-        raise ValueError(f"unknown RSMT profile {name!r}; choose one of {PROFILES}")
-    g = generator_profile(name, seed, generator_overrides)
-    seq = copy.deepcopy(g.sequences)
-    if name in ("cpu", "paper"):
-        seq = dataclasses.replace(seq, context_frames=10, transition_min=20, transition_max=40)
+    defaults = RSMTConfig()
     cfg = RSMTConfig(
-        profile=name,
-        pae=PAEConfig(input_channels=0, phase_channels=10, window=g.pae.window, fps=g.pae.fps,
-                      center_windows=g.pae.center_windows),
+        profile=g.profile,
+        pae=dataclasses.replace(defaults.pae, window=g.pae.window, fps=g.pae.fps, center_windows=g.pae.center_windows),
         cmoe=copy.deepcopy(g.cmoe),
         sampler=dataclasses.replace(copy.deepcopy(g.sampler), style_names=(), style_dropout=0.0,
                                     target_correction="none"),  # RSMT has no output correction
         pae_train=copy.deepcopy(g.pae_train),
         cmoe_train=copy.deepcopy(g.cmoe_train),
         sampler_train=copy.deepcopy(g.sampler_train),
-        sequences=seq,
+        sequences=copy.deepcopy(g.sequences),
         foot_height_threshold=g.foot_height_threshold,
         device=g.device,
         threads=g.threads,
         progress=g.progress,
     )
-    if overrides:
-        cfg = RSMTConfig.from_dict(_deep_merge(cfg.to_dict(), overrides))
+    if recipe:
+        cfg = RSMTConfig.from_dict(_deep_merge(cfg.to_dict(), recipe))
     return cfg
 
 

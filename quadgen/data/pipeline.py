@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
-from quadgen.config import QuadgenConfig, build_component
+from quadgen.config import QuadgenConfig
+from quadgen.utils.schema import build_component
 from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset, build_dataset
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary

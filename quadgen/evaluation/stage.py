@@ -12,7 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from quadgen.config import QuadgenConfig, build_component
+from quadgen.config import QuadgenConfig
+from quadgen.utils.schema import build_component
 from quadgen.utils.io import atomic_write_json
 
 
@@ -36,7 +37,7 @@ def evaluation_env(cfg: QuadgenConfig, trained_env):
     from quadgen.config import _deep_merge
     from quadgen.sim.config import EnvConfig
 
-    values = _deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env)
+    values = _deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env.model_dump(mode="json"))
     return build_component(EnvConfig, values, "policy_eval.env")
 
 

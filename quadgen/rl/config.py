@@ -9,7 +9,7 @@ discriminator [1024, 512] ReLU with a gradient penalty of weight 10 and a
 replay buffer of 8 iterations of policy transitions (their 1e6 at 5480 robots).
 
 Every class is built from a config mapping with
-:func:`quadgen.config.build_component`, so unknown keys fail naming the key::
+:func:`quadgen.utils.schema.build_component`, so unknown keys fail naming the key::
 
     cfg = rl_train_config({"ppo": {"num_steps_per_env": 8}, "max_iterations": 10})
     train_cfg = rsl_rl_train_cfg(cfg)   # the dict OnPolicyRunner(env, train_cfg, ...) takes
@@ -21,7 +21,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from quadgen.config import ConfigError, build_component
+from quadgen.errors import ConfigError
+from quadgen.utils.schema import build_component
 
 #: How rsl-rl finds the algorithm: ``rsl_rl.utils.resolve_callable`` imports
 #: a "module:Attr" path (names without a module are looked up inside rsl_rl only).

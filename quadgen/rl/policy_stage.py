@@ -27,7 +27,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 
-from quadgen.config import AmpConfig, build_component
+from quadgen.config import AmpConfig
+from quadgen.utils.schema import build_component
 from quadgen.data.clip import MotionClip
 from quadgen.utils.io import atomic_write_json
 
@@ -81,7 +82,7 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
 
     from quadgen.sim.config import EnvConfig
 
-    values = json.loads(json.dumps(amp.env))
+    values = amp.env.model_dump(mode="json")  # the keys given in amp.env
     values["num_envs"] = int(num_envs or amp.num_envs)
     if gait_speed_range is not None:
         commands = values.setdefault("commands", {})
@@ -97,7 +98,7 @@ def train_config(amp: AmpConfig, seed: int, device: str | None = None):
     """PPO + AMP settings of a policy; ``device``: where the update runs (default ``amp.device``)."""
     from quadgen.rl.config import rl_train_config
 
-    values = json.loads(json.dumps(amp.algorithm))
+    values = amp.algorithm.model_dump(mode="json")  # the keys given in amp.algorithm
     values.update({"max_iterations": amp.iterations, "save_interval": amp.save_interval, "seed": seed,
                    "device": amp.device if device is None else device})
     return rl_train_config(values, "amp.algorithm")

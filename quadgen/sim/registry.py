@@ -34,12 +34,12 @@ def _mujoco(cfg: EnvConfig, device: str, options: Mapping[str, Any]) -> SimBacke
 
 
 def _mjwarp(cfg: EnvConfig, device: str, options: Mapping[str, Any]) -> SimBackend:
-    from quadgen.config import build_component
+    from quadgen.utils.schema import build_component
 
     missing = mjwarp_missing_reason()
     if missing:
         raise BackendUnavailable(f"simulator backend mjwarp: {missing}")
-    settings = build_component(MjwarpConfig, dict(options), "amp.mjwarp")
+    settings = build_component(MjwarpConfig, options, "amp.mjwarp")
     from quadgen.sim.mjwarp_backend import MjwarpBackend
 
     return MjwarpBackend(cfg.robot, cfg.num_envs, cfg.physics_dt, device=device,
@@ -68,7 +68,8 @@ def make_backend(name: str, cfg: EnvConfig, device: str = "cpu", options: Mappin
     ``options`` are that backend's settings (``mjwarp``: :class:`~quadgen.sim.config.MjwarpConfig`)."""
     if name not in BACKENDS:
         raise BackendUnavailable(f"unknown simulator backend {name!r}; choose from {sorted(BACKENDS)}")
-    return BACKENDS[name](cfg, str(device), dict(options or {}))
+    # options: a MjwarpConfig (a profile's amp.mjwarp) or a mapping of its keys
+    return BACKENDS[name](cfg, str(device), options if isinstance(options, MjwarpConfig) else dict(options or {}))
 
 
 def mjwarp_missing_reason() -> str | None:

@@ -62,7 +62,6 @@ from quadgen.utils.io import atomic_path, atomic_write_json
 NETWORKS = ("pae", "cmoe", "sampler", "phase_predictor")
 GENERATOR_FORMAT = "quadgen.generator"
 GENERATOR_VERSION = 1
-PROFILES = ("tiny", "smoke", "cpu", "paper")
 
 MetricsFn = Callable[[int, dict[str, float]], None]
 
@@ -176,110 +175,11 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def _trainer(steps: int, batch: int, lr: float, seed: int, *, schedule: str = "cosine", optimizer: str = "adam",
-             betas=(0.9, 0.999), amsgrad: bool = False, weight_decay: float = 0.0, min_lr: float = 1e-5,
-             restart_period: int = 100, checkpoint_every: int | None = None, log_every: int | None = None,
-             grad_clip: float = 1.0) -> TrainerConfig:
-    return TrainerConfig(
-        steps=steps, batch_size=batch, lr=lr, min_lr=min_lr, weight_decay=weight_decay, optimizer=optimizer,
-        betas=betas, amsgrad=amsgrad, schedule=schedule, restart_period=restart_period, grad_clip=grad_clip,
-        checkpoint_every=checkpoint_every or max(1, steps // 10), log_every=log_every or max(1, min(50, steps // 20)),
-        seed=seed)
-
-
 def _deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for k, v in over.items():
         out[k] = _deep_merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
     return out
-
-
-def generator_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None = None) -> GeneratorConfig:
-    """Defaults of a profile: ``tiny`` (the test suite's, well under a minute), ``smoke`` (small
-    networks, a couple of CPU minutes), ``cpu`` (about an hour on 2 cores), ``paper`` (RSMT's
-    network sizes, GPU).
-
-    ``overrides`` (a nested mapping like ``{"cmoe_train": {"steps": 50}}``,
-    e.g. a YAML ``generator:`` section) is merged onto the profile.
-
-    Step counts of ``paper`` are our choice (RSMT's scripts count epochs of
-    its own data set, not steps); its learning-rate recipes follow RSMT:
-    PAE AdamW 1e-3 / wd 1e-4 / cosine restarts, CVAE and sampler Adam 1e-3,
-    betas (0.5, 0.9), amsgrad, linear decay to 1e-5, grad clip 1, batch 32.
-    """
-    cfg = _profile(name, seed)
-    if overrides:
-        cfg = GeneratorConfig.from_dict(_deep_merge(cfg.to_dict(), overrides))
-    return cfg
-
-
-def _profile(name: str, seed: int) -> GeneratorConfig:
-    s = seed * 10
-    if name == "tiny":  # the test suite's: smoke sizes, fewer steps, shorter sequences (~20-30 s on 1 core)
-        cfg = _profile("smoke", seed)
-        cfg.profile = "tiny"
-        cfg.pae_train = _trainer(40, 32, 3e-3, s + 1, optimizer="adamw", weight_decay=1e-4)
-        cfg.cmoe_train = _trainer(100, 32, 3e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear")
-        cfg.sampler_train = _trainer(150, 32, 5e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear")
-        cfg.phase_predictor_train = _trainer(30, 64, 3e-3, s + 4)
-        cfg.sequences = SequenceConfig(crop_frames=8, context_frames=3, transition_min=6, transition_max=10)
-        cfg.threads = 1
-        cfg.progress = False
-        return cfg
-    if name == "smoke":
-        return GeneratorConfig(
-            profile="smoke",
-            pae=PAEConfig(phase_channels=5, window=61),
-            cmoe=CMoEConfig(latent_dim=8, num_experts=4, encoder_hidden=(64, 64), gate_hidden=(32, 32),
-                            expert_hidden=(64, 64)),
-            sampler=SamplerConfig(encoder_hidden=64, embedding_dim=32, lstm_hidden=64, decoder_hidden=(64,),
-                                  style_dim=4, style_dropout=0.1, noise_tta_far=15.0, target_correction="linear"),
-            phase_predictor=PhasePredictorConfig(channels=32, sequence_length=8, dropout=0.1),
-            pae_train=_trainer(300, 32, 3e-3, s + 1, optimizer="adamw", weight_decay=1e-4),
-            cmoe_train=_trainer(300, 32, 2e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            sampler_train=_trainer(300, 32, 3e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            phase_predictor_train=_trainer(200, 64, 2e-3, s + 4),
-            # the benchmark's context (10); transitions up to 20 only, to keep the smoke flow in minutes
-            # (40-frame rollouts cost ~2x a step): its 40-frame cells are extrapolation (cpu/paper train 10 -> 40)
-            sequences=SequenceConfig(crop_frames=12, context_frames=10, transition_min=10, transition_max=20,
-                                     curriculum_fraction=0.5),
-        )
-    if name == "cpu":
-        return GeneratorConfig(
-            profile="cpu",
-            pae=PAEConfig(phase_channels=5, window=61),
-            cmoe=CMoEConfig(latent_dim=16, num_experts=8, encoder_hidden=(256, 256), gate_hidden=(64, 64),
-                            expert_hidden=(256, 256)),
-            sampler=SamplerConfig(encoder_hidden=256, embedding_dim=128, lstm_hidden=256, decoder_hidden=(256, 128),
-                                  style_dim=8, style_dropout=0.1, target_correction="linear"),
-            phase_predictor=PhasePredictorConfig(channels=128),
-            # sized so that 3 seeds of ours and of RSMT (same budget) fit ~80 min on 2 idle cores:
-            # measured 0.01 / 0.22 / ~0.5 / 0.02 s a step (PAE / CMoE / sampler / predictor)
-            pae_train=_trainer(3000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
-                               schedule="cosine_restarts", restart_period=375),
-            cmoe_train=_trainer(1000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            sampler_train=_trainer(800, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear"),
-            phase_predictor_train=_trainer(1500, 64, 1e-3, s + 4),
-            sequences=SequenceConfig(crop_frames=25, context_frames=10, transition_min=10, transition_max=40),
-        )
-    if name == "paper":
-        return GeneratorConfig(
-            profile="paper",
-            pae=PAEConfig(phase_channels=5, window=61),
-            cmoe=CMoEConfig(),  # latent 32, 8 experts, 512-wide (RSMT)
-            sampler=SamplerConfig(style_dropout=0.1, target_correction="linear"),  # 512 -> 256 encoders, LSTM 1024 (RSMT)
-            phase_predictor=PhasePredictorConfig(),  # 1024 channels (paper's table)
-            pae_train=_trainer(30_000, 32, 1e-3, s + 1, optimizer="adamw", weight_decay=1e-4,
-                               schedule="cosine_restarts", restart_period=1000, checkpoint_every=1000),
-            cmoe_train=_trainer(100_000, 32, 1e-3, s + 2, betas=(0.5, 0.9), amsgrad=True, schedule="linear",
-                                checkpoint_every=2000),
-            sampler_train=_trainer(100_000, 32, 1e-3, s + 3, betas=(0.5, 0.9), amsgrad=True, schedule="linear",
-                                   checkpoint_every=2000),
-            phase_predictor_train=_trainer(20_000, 32, 1e-3, s + 4, checkpoint_every=1000),
-            sequences=SequenceConfig(transition_min=10),  # crops 25, context 10, transitions 10 -> 40
-            device="auto",
-        )
-    raise ValueError(f"unknown generator profile {name!r}; choose one of {PROFILES}")
 
 
 # ============================================================================ helpers

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from quadgen.config import TRAINING_PROFILES, generator_profile, rsmt_profile
 from quadgen.baselines import rsmt as R
 from quadgen.data.dataset import build_dataset
 from quadgen.data.formats import read_clip
@@ -34,7 +35,7 @@ def dataset(mocap_dir):
 def trained(tmp_path_factory, dataset):
     out = tmp_path_factory.mktemp("rsmt_tiny")
     records: list = []
-    path = R.train_rsmt(dataset, R.rsmt_profile("tiny"), out, on_metrics=lambda s, r: records.append((s, r)))
+    path = R.train_rsmt(dataset, rsmt_profile("tiny"), out, on_metrics=lambda s, r: records.append((s, r)))
     return out, path, records
 
 
@@ -66,7 +67,7 @@ def test_keypoint_velocity_is_root_frame_link_velocity(dataset):
 
 
 def test_pae_input_shape_is_keypoint_channels(dataset):
-    cfg = R.rsmt_profile("tiny").for_robot("a1").resolved(dataset.fps)
+    cfg = rsmt_profile("tiny").for_robot("a1").resolved(dataset.fps)
     kin = get_kinematics("a1")
     assert cfg.pae.input_channels == 3 * kin.num_links == 66
     assert cfg.pae.phase_channels == 10 and cfg.cmoe.phase_dim == 20 and cfg.sampler.phase_channels == 10
@@ -81,12 +82,12 @@ def test_pae_input_shape_is_keypoint_channels(dataset):
     assert out.reconstruction.shape == (8, 66, 61) and out.latent.shape == (8, 10, 61)
     assert pae.phase_manifold(win).phase.shape == (8, 20)
     with pytest.raises(ValueError, match="channels"):
-        R.rsmt_profile("tiny", overrides={"pae": {"input_channels": 12}}).for_robot("a1")
+        rsmt_profile("tiny", overrides={"pae": {"input_channels": 12}}).for_robot("a1")
 
 
 def test_profiles_have_our_budget_and_rsmt_recipe():
-    for name in R.PROFILES:
-        r, g = R.rsmt_profile(name), G.generator_profile(name)
+    for name in TRAINING_PROFILES:
+        r, g = rsmt_profile(name), generator_profile(name)
         for net in R.NETWORKS:
             rt, gt = getattr(r, f"{net}_train"), getattr(g, f"{net}_train")
             assert (rt.steps, rt.batch_size, rt.lr, rt.schedule, rt.seed) == (gt.steps, gt.batch_size, gt.lr, gt.schedule, gt.seed)
@@ -97,13 +98,13 @@ def test_profiles_have_our_budget_and_rsmt_recipe():
         assert r.cmoe_loss_weights == {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
         assert R.RSMTConfig.from_dict(r.to_dict()).to_dict() == r.to_dict()
     for name in ("cpu", "paper"):
-        s = R.rsmt_profile(name).sequences
+        s = rsmt_profile(name).sequences
         assert (s.context_frames, s.transition_min, s.transition_max) == (10, 20, 40)
     # a generator override of the budget follows into RSMT's profile
-    r = R.rsmt_profile("smoke", generator_overrides={"cmoe_train": {"steps": 7}}, overrides={"sampler_train": {"batch_size": 8}})
+    r = rsmt_profile("smoke", generator_overrides={"cmoe_train": {"steps": 7}}, overrides={"sampler_train": {"batch_size": 8}})
     assert r.cmoe_train.steps == 7 and r.sampler_train.batch_size == 8
     with pytest.raises(ValueError, match="unknown RSMT profile"):
-        R.rsmt_profile("huge")
+        rsmt_profile("huge")
 
 
 # ----------------------------------------------------------------------------- training
@@ -112,7 +113,7 @@ def test_train_tiny_rsmt_losses_finite_no_joint_limit(trained):
     doc = json.loads(path.read_text())
     assert doc["format"] == R.RSMT_FORMAT and doc["robot"] == "a1" and set(doc["networks"]) == set(R.NETWORKS)
     assert doc["pae_input"]["channels"] == 66 and doc["phase_channels"] == 10 and doc["style_conditioning"] is None
-    assert doc["budget"] == R.rsmt_profile("tiny").budget()
+    assert doc["budget"] == rsmt_profile("tiny").budget()
     for net in R.NETWORKS:
         hist = G.model_info(out / net / "model.pt")["loss_history"]
         losses = torch.tensor([l for _, l in hist])
@@ -129,10 +130,10 @@ def test_finished_rsmt_is_not_retrained_and_changed_config_refused(trained, data
     out, _, _ = trained
     mtimes = {n: (out / n / "model.pt").stat().st_mtime_ns for n in R.NETWORKS}
     records: list = []
-    R.train_rsmt(dataset, R.rsmt_profile("tiny"), out, on_metrics=lambda s, r: records.append(s))
+    R.train_rsmt(dataset, rsmt_profile("tiny"), out, on_metrics=lambda s, r: records.append(s))
     assert records == [] and mtimes == {n: (out / n / "model.pt").stat().st_mtime_ns for n in R.NETWORKS}
     with pytest.raises(CheckpointError, match="different"):
-        R.train_rsmt_cmoe(dataset, R.rsmt_profile("tiny", overrides={"cmoe_loss_weights": {"kl": 0.01}}), out)
+        R.train_rsmt_cmoe(dataset, rsmt_profile("tiny", overrides={"cmoe_loss_weights": {"kl": 0.01}}), out)
 
 
 # ----------------------------------------------------------------------------- inference

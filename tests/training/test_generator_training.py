@@ -10,6 +10,7 @@ import json
 import pytest
 import torch
 
+from quadgen.config import TRAINING_PROFILES, ConfigError, generator_profile
 from quadgen.models import state as st
 from quadgen.training import generator as G
 from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, transition_length
@@ -88,29 +89,29 @@ def test_transition_curriculum():
 
 
 def test_profiles_are_consistent():
-    for name in G.PROFILES:
-        c = G.generator_profile(name).resolved(30.0, ("gallop", "tripod", "trotting", "pacing"))
+    for name in TRAINING_PROFILES:
+        c = generator_profile(name).resolved(30.0, ("gallop", "tripod", "trotting", "pacing"))
         assert c.cmoe.phase_dim == 2 * c.pae.phase_channels == 2 * c.sampler.phase_channels
         assert c.sampler.latent_dim == c.cmoe.latent_dim
         assert c.phase_predictor.input_dim == st.STATE_DIM + 4
         assert G.GeneratorConfig.from_dict(c.to_dict()).to_dict() == c.to_dict()
-    paper = G.generator_profile("paper")
+    paper = generator_profile("paper")
     assert paper.cmoe.latent_dim == 32 and paper.cmoe.num_experts == 8 and paper.sampler.lstm_hidden == 1024
     assert paper.sequences.crop_frames == 25 and paper.sequences.context_frames == 10
     # cpu and paper train what their benchmark evaluates: its context and every length it scores
     from quadgen.config import load_config
 
     for name in ("cpu", "paper"):
-        seq, bench = G.generator_profile(name).sequences, load_config(name).evaluation.inbetween
-        assert seq.context_frames == bench.get("context_frames", 10)
-        lengths = bench.get("lengths", (10, 20, 40))
+        seq, bench = generator_profile(name).sequences, load_config(name).evaluation.inbetween
+        assert seq.context_frames == bench.context_frames
+        lengths = bench.lengths
         assert seq.transition_min <= min(lengths) and seq.transition_max >= max(lengths)
     with pytest.raises(ValueError, match="unknown generator profile"):
-        G.generator_profile("huge")
-    c = G.generator_profile("smoke", overrides={"cmoe_train": {"steps": 7}, "cmoe": {"expert_hidden": [32, 32]}})
+        generator_profile("huge")
+    c = generator_profile("smoke", overrides={"cmoe_train": {"steps": 7}, "cmoe": {"expert_hidden": [32, 32]}})
     assert c.cmoe_train.steps == 7 and c.cmoe.expert_hidden == (32, 32) and c.pae_train.steps == 300
-    with pytest.raises(TypeError, match="stepz"):
-        G.generator_profile("smoke", overrides={"cmoe_train": {"stepz": 7}})
+    with pytest.raises(ConfigError, match=r"unknown key 'generator\.cmoe_train\.stepz'"):
+        generator_profile("smoke", overrides={"cmoe_train": {"stepz": 7}})
 
 
 # ----------------------------------------------------------------------------- end to end
@@ -143,14 +144,14 @@ def test_finished_networks_are_not_retrained(trained, dataset):
     out, _ = trained
     mtimes = {n: (out / n / "model.pt").stat().st_mtime_ns for n in G.NETWORKS}
     records: list = []
-    G.train_generator(dataset, G.generator_profile("tiny"), out, on_metrics=lambda s, r: records.append((s, r)))
+    G.train_generator(dataset, generator_profile("tiny"), out, on_metrics=lambda s, r: records.append((s, r)))
     assert records == []
     assert mtimes == {n: (out / n / "model.pt").stat().st_mtime_ns for n in G.NETWORKS}
 
 
 def test_changed_config_is_refused(trained, dataset):
     out, _ = trained
-    cfg = G.generator_profile("tiny")
+    cfg = generator_profile("tiny")
     cfg.pae_train.steps += 1
     with pytest.raises(CheckpointError, match="different"):
         G.train_pae(dataset, cfg, out)
@@ -162,7 +163,7 @@ class _Kill(Exception):
 
 def test_resume_after_kill_continues_and_matches(trained, dataset, tmp_path):
     ref, _ = trained
-    cfg = G.generator_profile("tiny")
+    cfg = generator_profile("tiny")
     G.train_pae(dataset, cfg, tmp_path)
     G.compute_phases(dataset, cfg, tmp_path)
     kill_at = 3 * cfg.cmoe_train.checkpoint_every + 2

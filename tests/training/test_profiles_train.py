@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from quadgen.baselines.rsmt import rsmt_profile, train_rsmt
-from quadgen.training.generator import generator_profile, train_generator
+from quadgen.baselines.rsmt import train_rsmt
+from quadgen.config import generator_profile, rsmt_profile
+from quadgen.training.generator import train_generator
 
 TRAINERS = ("pae_train", "cmoe_train", "sampler_train", "phase_predictor_train")
 
