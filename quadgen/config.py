@@ -21,9 +21,11 @@ component's schema, and only the keys given are applied.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import os
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -44,7 +46,7 @@ from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.training.generator import GeneratorConfig
-from quadgen.utils.schema import build_component, format_errors, overlay_model
+from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
 
 __all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile", "load_config", "rsmt_profile"]
 
@@ -59,18 +61,8 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
 
 
-def _device(value: str) -> str:
-    import re
-
-    if not re.fullmatch(r"cpu|auto|cuda(:\d+)?", value):
-        raise ValueError("expected cpu, cuda, cuda:N or auto")
-    return value
-
-
 def _tracking_uri(value: str) -> str:
     """Empty (the embedded store), a path, or a file:, sqlite:, http(s): or databricks URI."""
-    import re
-
     scheme = re.match(r"^([a-zA-Z][a-zA-Z0-9+.-]*):", value)
     if value and scheme and len(scheme.group(1)) > 1 and scheme.group(1).lower().split("+")[0] not in (
             "file", "sqlite", "http", "https", "databricks", "postgresql", "mysql"):
@@ -78,7 +70,6 @@ def _tracking_uri(value: str) -> str:
     return value
 
 
-Device = Annotated[str, AfterValidator(_device)]
 
 
 class PathsConfig(Section):
@@ -370,8 +361,6 @@ def _check_derived(cfg: QuadgenConfig, where: str, origins: dict[tuple[str, ...]
 def seeded_generator(gen: GeneratorConfig, seed: int) -> GeneratorConfig:
     """``gen`` with each trainer's seed offset by ``10 * seed`` (the profile gives offsets 1-4), so the
     Table I seeds train four different, reproducible networks each."""
-    import copy
-
     out = copy.deepcopy(gen)
     for name in ("pae_train", "cmoe_train", "sampler_train", "phase_predictor_train"):
         trainer = getattr(out, name)

@@ -45,7 +45,7 @@ def _module_file(name: str, root: Path) -> Path | None:
     return None
 
 
-def _imported_names(path: Path, module: str) -> set[str]:
+def imported_names(path: Path, module: str) -> set[str]:
     """Every module ``path`` may import: top-level and in-function imports, ``from X import Y`` as
     both ``X`` and ``X.Y`` (Y may be a submodule), relative imports resolved, module-path strings."""
     tree = ast.parse(path.read_bytes(), filename=str(path))
@@ -88,7 +88,7 @@ def import_closure(*entries: str, root: Path | None = None) -> dict[str, Path]:
                     raise ValueError(f"code_fingerprint: {name!r} is not a module of {PROJECT_PACKAGES} under {root}")
                 continue
             found[candidate] = path
-            todo.extend(_imported_names(path, candidate))
+            todo.extend(imported_names(path, candidate))
     return found
 
 

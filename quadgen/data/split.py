@@ -39,14 +39,16 @@ from typing import Any
 
 import torch
 
+from quadgen.utils.schema import OpenFraction, PositiveInt
+
 TRAIN, TEST = "train", "test"
 SPLITS = (TRAIN, TEST)
 
 
 @dataclass(frozen=True)
 class SplitConfig:
-    test_fraction: float = 0.15
-    window_frames: int = 61
+    test_fraction: OpenFraction = 0.15
+    window_frames: PositiveInt = 61
     guard_frames: int | None = None  # default: window_frames
     min_part_frames: int | None = None  # default: window_frames
     salt: str = "quadgen-split-v1"

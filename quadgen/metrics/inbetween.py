@@ -63,6 +63,7 @@ import torch
 from torch import Tensor
 
 from quadgen.models import state as st
+from quadgen.utils.schema import NonNegativeInt, PositiveInt
 
 Model = Callable[[Tensor, Tensor, int, str], Tensor]
 
@@ -79,19 +80,19 @@ GROUND_TRUTH = None
 
 @dataclass
 class InbetweenBenchmarkConfig:
-    lengths: tuple[int, ...] = (10, 20, 40)
-    context_frames: int = 10
+    lengths: tuple[PositiveInt, ...] = (10, 20, 40)
+    context_frames: PositiveInt = 10
     split: str = "test"
     gaits: tuple[str, ...] | None = None  # None: every gait of the dataset
-    stride: int = 5  # frames between the starts of consecutive test windows
-    max_sequences: int = 512  # per (gait, length); evenly spaced subset beyond that
+    stride: PositiveInt = 5  # frames between the starts of consecutive test windows
+    max_sequences: PositiveInt = 512  # per (gait, length); evenly spaced subset beyond that
     foot_height_threshold: float = 0.03
     joint_limit_tolerance: float = 1e-6
-    batch_size: int = 512
+    batch_size: PositiveInt = 512
     #: False: windows of augmented (synthetic) frames are left out of the test numbers
     include_synthetic: bool = False
     #: bootstrap resamples of the test windows for the confidence intervals (0: none)
-    bootstrap: int = 1000
+    bootstrap: NonNegativeInt = 1000
     bootstrap_seed: int = 0
     #: style accuracy: label the generated frames with the project's gait labeller
     style_accuracy: bool = True

@@ -17,6 +17,7 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.schema import PositiveInt
 
 _ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
 
@@ -120,11 +121,11 @@ class CMoEConfig:
     state_dim: int = st.STATE_DIM
     velocity_dim: int = st.VELOCITY_DIM
     phase_dim: int = 10  # 2 x phase channels (the phase vector)
-    latent_dim: int = 32
-    num_experts: int = 8
-    encoder_hidden: Sequence[int] = (512, 512, 512)
-    gate_hidden: Sequence[int] = (128, 128)
-    expert_hidden: Sequence[int] = (512, 512)
+    latent_dim: PositiveInt = 32
+    num_experts: PositiveInt = 8
+    encoder_hidden: Sequence[PositiveInt] = (512, 512, 512)
+    gate_hidden: Sequence[PositiveInt] = (128, 128)
+    expert_hidden: Sequence[PositiveInt] = (512, 512)
     gate_uses_latent: bool = True  # RSMT: gate input = phase + z
     latent_every_layer: bool = True
     #: start the experts' output layer at zero, so the untrained decoder predicts the mean

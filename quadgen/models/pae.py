@@ -17,14 +17,15 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.schema import NonNegativeInt, PositiveFloat, PositiveInt
 
 
 @dataclass
 class PAEConfig:
-    input_channels: int = 12  # joint angular velocities
-    phase_channels: int = 5  # I in the paper
-    window: int = 61  # frames (2 s at 30 fps)
-    fps: float = 30.0
+    input_channels: NonNegativeInt = 12  # joint angular velocities
+    phase_channels: PositiveInt = 5  # I in the paper
+    window: PositiveInt = 61  # frames (2 s at 30 fps)
+    fps: PositiveFloat = 30.0
     hidden_channels: int | None = None  # default input_channels // 3
     center_windows: bool = True  # subtract each window's per-channel mean
     fft_eps: float = 1e-12

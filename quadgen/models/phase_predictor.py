@@ -14,17 +14,18 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.schema import DropoutRate, PositiveInt
 
 
 @dataclass
 class PhasePredictorConfig:
     input_dim: int = st.STATE_DIM  # features of the start frame
     phase_channels: int = 5  # PhaseDim
-    sequence_length: int = 16  # copies of the start frame
-    channels: int = 1024
+    sequence_length: PositiveInt = 16  # copies of the start frame
+    channels: PositiveInt = 1024
     kernel_sizes: Sequence[int] = (5, 3, 3)
     paddings: Sequence[int] = (2, 1, 1)
-    dropout: float = 0.4  # after every conv block but the last
+    dropout: DropoutRate = 0.4  # after every conv block but the last
 
 
 class PhasePrediction(NamedTuple):

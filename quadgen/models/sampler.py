@@ -18,6 +18,7 @@ from torch import Tensor, nn
 from quadgen.models import state as st
 from quadgen.models.cmoe import mlp
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.schema import DropoutRate, NonNegativeFloat, PositiveInt
 
 DEFAULT_STYLES = ("gallop", "tripod", "trotting", "pacing")
 
@@ -76,12 +77,12 @@ class SamplerConfig:
     velocity_dim: int = st.VELOCITY_DIM
     phase_channels: int = 5
     latent_dim: int = 32
-    encoder_hidden: int = 512
-    embedding_dim: int = 256
-    lstm_hidden: int = 1024
-    decoder_hidden: Sequence[int] = (512, 256)
+    encoder_hidden: PositiveInt = 512
+    embedding_dim: PositiveInt = 256
+    lstm_hidden: PositiveInt = 1024
+    decoder_hidden: Sequence[PositiveInt] = (512, 256)
     activation: str = "plu"  # "plu" (Harvey / RSMT) or "elu"
-    target_noise_std: float = 0.5  # N(0, 0.5) on target/offset embeddings, training only
+    target_noise_std: NonNegativeFloat = 0.5  # N(0, 0.5) on target/offset embeddings, training only
     noise_tta_near: float = 5.0  # noise scale ramps 0 -> 1 between these tta (frames)
     noise_tta_far: float = 30.0
     tta_basis: float = 10000.0
@@ -89,8 +90,8 @@ class SamplerConfig:
     phase_blend: float = 0.5  # weight of the advanced phase vs the predicted one
     dt: float = 1.0 / 30.0
     style_names: Sequence[str] = DEFAULT_STYLES  # empty: no style conditioning
-    style_dim: int = 16
-    style_dropout: float = 0.0  # training: replace the label by "unspecified" with this prob.
+    style_dim: PositiveInt = 16
+    style_dropout: DropoutRate = 0.0  # training: replace the label by "unspecified" with this prob.
     #: "linear": the miss at the last frame is spread back over the transition (see
     #: :func:`target_correction`), in training and at inference; "none": raw rollout (RSMT).
     target_correction: str = "none"

@@ -58,6 +58,7 @@ from quadgen.training.sequences import (
 )
 from quadgen.training.trainer import CheckpointError, Trainer, TrainerConfig
 from quadgen.utils.io import atomic_path, atomic_write_json
+from quadgen.utils.schema import Device, DropoutRate, PositiveFloat
 
 NETWORKS = ("pae", "cmoe", "sampler", "phase_predictor")
 GENERATOR_FORMAT = "quadgen.generator"
@@ -92,15 +93,15 @@ class GeneratorConfig:
     sampler_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_SAMPLER_WEIGHTS))
     phase_predictor_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PREDICTOR_WEIGHTS))
     #: L_foot counts a foot's horizontal speed while its contact point is below this height (m), delta in the paper.
-    foot_height_threshold: float = 0.03
+    foot_height_threshold: PositiveFloat = 0.03
     #: distance of the sampler's state/position terms: RSMT uses L1.
     sampler_distance: Literal["l1", "l2"] = "l1"
     #: phase predictor input = state (+ one-hot of the style when True).
     phase_predictor_style_input: bool = True
     #: training: replace the predictor's style one-hot by "unspecified" (zeros) with this probability.
-    phase_predictor_style_dropout: float = 0.1
-    #: "cpu", "cuda", "auto" (cuda when available).
-    device: str = "cpu"
+    phase_predictor_style_dropout: DropoutRate = 0.1
+    #: "cpu", "cuda", "cuda:N", "auto" (cuda when available).
+    device: Device = "cpu"
     #: torch CPU threads while training (None: leave torch's setting); restored afterwards.
     threads: int | None = None
     progress: bool = True

@@ -37,6 +37,7 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from quadgen.models import state as st
+from quadgen.utils.schema import PositiveInt
 
 
 @dataclass
@@ -47,10 +48,10 @@ class SequenceConfig:
     #: frames (as :meth:`PAE.sequence_manifold` does at inference). False: only windows
     #: that fit inside a segment (segments shorter than the window are skipped).
     pae_pad_edges: bool = True
-    crop_frames: int = 25  # CMoE autoregressive crops (RSMT)
-    context_frames: int = 10  # sampler context (RSMT)
-    transition_min: int = 20  # sampler transition length: curriculum from min ...
-    transition_max: int = 40  # ... up to max (RSMT: 20 -> 40)
+    crop_frames: PositiveInt = 25  # CMoE autoregressive crops (RSMT)
+    context_frames: PositiveInt = 10  # sampler context (RSMT)
+    transition_min: PositiveInt = 20  # sampler transition length: curriculum from min ...
+    transition_max: PositiveInt = 40  # ... up to max (RSMT: 20 -> 40)
     #: fraction of the sampler's steps over which the longest length drawn grows from
     #: ``transition_min`` to ``transition_max``; each batch then draws its length
     #: uniformly in ``[transition_min, current max]``.

@@ -31,6 +31,7 @@ from torch import nn
 
 from quadgen.errors import QuadgenError
 from quadgen.utils.io import atomic_path
+from quadgen.utils.schema import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt
 
 
 class TrainingDiverged(QuadgenError):
@@ -43,21 +44,21 @@ class CheckpointError(QuadgenError):
 
 @dataclass
 class TrainerConfig:
-    steps: int = 1000
-    batch_size: int = 32
-    lr: float = 1e-3
-    min_lr: float = 1e-5
-    weight_decay: float = 0.0
+    steps: PositiveInt = 1000
+    batch_size: PositiveInt = 32
+    lr: PositiveFloat = 1e-3
+    min_lr: NonNegativeFloat = 1e-5
+    weight_decay: NonNegativeFloat = 0.0
     optimizer: Literal["adam", "adamw"] = "adam"
     betas: tuple[float, float] = (0.9, 0.999)
     amsgrad: bool = False
     #: constant | linear (to min_lr) | cosine (to min_lr) | cosine_restarts (SGDR: period, then x2)
     schedule: Literal["constant", "linear", "cosine", "cosine_restarts"] = "cosine"
-    restart_period: int = 100
-    warmup_steps: int = 0
-    grad_clip: float = 1.0
-    checkpoint_every: int = 100
-    log_every: int = 10
+    restart_period: PositiveInt = 100
+    warmup_steps: NonNegativeInt = 0
+    grad_clip: NonNegativeFloat = 1.0
+    checkpoint_every: PositiveInt = 100
+    log_every: PositiveInt = 10
     explode_factor: float = 1.0e4
     seed: int = 0
 

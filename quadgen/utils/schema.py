@@ -19,9 +19,35 @@ import typing
 from collections.abc import Mapping
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, ValidationError, create_model, model_serializer
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, create_model, model_serializer
 
 from quadgen.errors import ConfigError
+
+# Value ranges of config fields, used in the components' dataclasses (checked when a config is
+# built through the schema; a dataclass constructed directly in code is not checked).
+#: A count or a size: 1 or more.
+PositiveInt = typing.Annotated[int, Field(ge=1)]
+NonNegativeInt = typing.Annotated[int, Field(ge=0)]
+PositiveFloat = typing.Annotated[float, Field(gt=0)]
+NonNegativeFloat = typing.Annotated[float, Field(ge=0)]
+#: A probability: [0, 1].
+Probability = typing.Annotated[float, Field(ge=0, le=1)]
+#: A dropout rate: [0, 1).
+DropoutRate = typing.Annotated[float, Field(ge=0, lt=1)]
+#: A proper fraction of a whole: (0, 1).
+OpenFraction = typing.Annotated[float, Field(gt=0, lt=1)]
+
+
+def _device(value: str) -> str:
+    import re
+
+    if not re.fullmatch(r"cpu|auto|cuda(:\d+)?", value):
+        raise ValueError("expected cpu, cuda, cuda:N or auto")
+    return value
+
+
+#: A torch device name: cpu, cuda, cuda:N or auto (CUDA when available).
+Device = typing.Annotated[str, AfterValidator(_device)]
 
 #: What every config schema forbids or requires: unknown keys, NaN / infinite floats.
 SCHEMA_CONFIG = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
