@@ -35,17 +35,6 @@ from quadgen.utils.io import atomic_write_json, atomic_write_text
 ROBOT_CLIP_FOLDERS = {"aliengo": ("arclab_aliengo",), "a1": ("amp_a1",)}
 
 
-def component_configs(cfg: QuadgenConfig) -> dict[str, tuple[type, dict[str, Any]]]:
-    """Config key -> (dataclass it configures, its values). Used for validation and building."""
-    return {
-        "data.retarget": (RetargetConfig, cfg.data.retarget),
-        "data.gait": (GaitConfig, cfg.data.gait),
-        "data.split": (SplitConfig, cfg.data.split),
-        "data.augment": (TripodAugmentConfig, cfg.data.augment),
-        "data.dataset": (DatasetConfig, cfg.data.dataset),
-    }
-
-
 def retarget_config(cfg: QuadgenConfig) -> RetargetConfig:
     return build_component(RetargetConfig, cfg.data.retarget, "data.retarget")
 
