@@ -123,9 +123,9 @@ class CMoEConfig:
     phase_dim: int = 10  # 2 x phase channels (the phase vector)
     latent_dim: PositiveInt = 32
     num_experts: PositiveInt = 8
-    encoder_hidden: Sequence[PositiveInt] = (512, 512, 512)
-    gate_hidden: Sequence[PositiveInt] = (128, 128)
-    expert_hidden: Sequence[PositiveInt] = (512, 512)
+    encoder_hidden: tuple[PositiveInt, ...] = (512, 512, 512)
+    gate_hidden: tuple[PositiveInt, ...] = (128, 128)
+    expert_hidden: tuple[PositiveInt, ...] = (512, 512)
     gate_uses_latent: bool = True  # RSMT: gate input = phase + z
     latent_every_layer: bool = True
     #: start the experts' output layer at zero, so the untrained decoder predicts the mean

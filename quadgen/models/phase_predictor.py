@@ -23,8 +23,8 @@ class PhasePredictorConfig:
     phase_channels: int = 5  # PhaseDim
     sequence_length: PositiveInt = 16  # copies of the start frame
     channels: PositiveInt = 1024
-    kernel_sizes: Sequence[int] = (5, 3, 3)
-    paddings: Sequence[int] = (2, 1, 1)
+    kernel_sizes: tuple[PositiveInt, ...] = (5, 3, 3)
+    paddings: tuple[int, ...] = (2, 1, 1)
     dropout: DropoutRate = 0.4  # after every conv block but the last
 
 

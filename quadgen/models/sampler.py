@@ -80,7 +80,7 @@ class SamplerConfig:
     encoder_hidden: PositiveInt = 512
     embedding_dim: PositiveInt = 256
     lstm_hidden: PositiveInt = 1024
-    decoder_hidden: Sequence[PositiveInt] = (512, 256)
+    decoder_hidden: tuple[PositiveInt, ...] = (512, 256)
     activation: str = "plu"  # "plu" (Harvey / RSMT) or "elu"
     target_noise_std: NonNegativeFloat = 0.5  # N(0, 0.5) on target/offset embeddings, training only
     noise_tta_near: float = 5.0  # noise scale ramps 0 -> 1 between these tta (frames)
@@ -89,7 +89,7 @@ class SamplerConfig:
     max_tta: float | None = None  # clamp of the tta fed to the embedding (None: no clamp)
     phase_blend: float = 0.5  # weight of the advanced phase vs the predicted one
     dt: float = 1.0 / 30.0
-    style_names: Sequence[str] = DEFAULT_STYLES  # empty: no style conditioning
+    style_names: tuple[str, ...] = DEFAULT_STYLES  # empty: no style conditioning
     style_dim: PositiveInt = 16
     style_dropout: DropoutRate = 0.0  # training: replace the label by "unspecified" with this prob.
     #: "linear": the miss at the last frame is spread back over the transition (see
