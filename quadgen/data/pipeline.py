@@ -18,10 +18,8 @@ import hashlib
 import io
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
-from quadgen.config import QuadgenConfig
-from quadgen.utils.schema import build_component
 from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset, build_dataset
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
@@ -30,6 +28,10 @@ from quadgen.data.gait import GaitConfig, clip_contacts, label_frames
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
 from quadgen.data.split import SplitConfig
 from quadgen.utils.io import atomic_write_json, atomic_write_text
+from quadgen.utils.schema import build_component
+
+if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
+    from quadgen.config import QuadgenConfig
 
 #: Robot clips of the data directory usable for each robot (folder names).
 ROBOT_CLIP_FOLDERS = {"aliengo": ("arclab_aliengo",), "a1": ("amp_a1",)}

@@ -110,3 +110,22 @@ def test_prefect_cache_key_changes_when_the_output_is_deleted(cfg):
     assert missing_a != missing_b  # no output: never a cache hit
     stage.run_stage(cfg, "demo", "k1", lambda tmp: {})
     assert key_fn(None, params) == key_fn(None, params)
+
+
+def test_imports_for_annotations_only_do_not_count(tmp_path):
+    """Data prep's entry imports the profile schema under ``if TYPE_CHECKING:`` only: that import never
+    runs, so the data stages' key does not follow the AMP or training code."""
+    from tasks.data_prep import DATA_CODE
+
+    closure = stage.import_closure(*DATA_CODE)
+    assert "quadgen.data.retarget" in closure and "quadgen.robots.kinematics" in closure
+    assert not [m for m in closure if m.startswith(("quadgen.rl", "quadgen.training", "quadgen.sim"))]
+    assert "quadgen.config" not in closure
+    root = _project_copy(tmp_path)
+    before = stage.code_fingerprint(*DATA_CODE, root=root)
+    policy = root / "quadgen" / "rl" / "policy_stage.py"
+    policy.write_text(policy.read_text() + "\n# edited\n")
+    assert stage.code_fingerprint(*DATA_CODE, root=root) == before
+    retarget = root / "quadgen" / "data" / "retarget.py"
+    retarget.write_text(retarget.read_text() + "\n# edited\n")
+    assert stage.code_fingerprint(*DATA_CODE, root=root) != before
