@@ -92,6 +92,27 @@ def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
     assert stage.code_fingerprint(*AMP_CODE, root=root) == before
 
 
+def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeypatch, cfg):
+    """The AMP stage's cache key itself (not only the fingerprint) changes when
+    quadgen.generate.gait_velocity_ranges changes; the repo is not touched (a copy is hashed)."""
+    import json
+
+    from quadgen.rl.policy_stage import PolicyJob
+    from tasks.amp import policy_key
+
+    dataset = tmp_path / "dataset"
+    dataset.mkdir()
+    (dataset / "manifest.json").write_text(json.dumps({"content_hash": "abc"}))
+    root = _project_copy(tmp_path / "copy")
+    monkeypatch.setattr(stage, "PROJECT_ROOT", root)
+    job = PolicyJob("trotting", "mocap", 0)
+    before = policy_key(cfg, job, str(dataset), None)
+    assert before == policy_key(cfg, job, str(dataset), None)
+    source = root / "quadgen" / "generate.py"
+    source.write_text(source.read_text().replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
+    assert policy_key(cfg, job, str(dataset), None) != before
+
+
 def test_closure_follows_module_strings_and_in_function_imports(tmp_path):
     """rsl-rl builds the algorithm from the string "quadgen.rl.amp_ppo:AMPPPO"; the simulator
     registry imports its backends inside functions: both belong to the AMP code."""
