@@ -70,8 +70,6 @@ def _tracking_uri(value: str) -> str:
     return value
 
 
-
-
 class PathsConfig(Section):
     #: Motion data directory. Empty: $QUADGEN_DATA_DIR, else ``../shared/mocap`` beside the repo.
     data_dir: str = ""
