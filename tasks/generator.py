@@ -17,7 +17,6 @@ import mlflow
 from prefect import task
 
 from quadgen.config import QuadgenConfig, build_component, generator_config
-from quadgen.training.generator import GeneratorConfig
 from tasks import stage, training, tracking
 
 #: Entry modules of the generator stage: the training, and the export logged with it.

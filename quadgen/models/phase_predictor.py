@@ -7,7 +7,7 @@ Locomotion", Table "Init Phase Prediction Network Architecture".
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import torch
 from torch import Tensor, nn
