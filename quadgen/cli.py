@@ -385,7 +385,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     gdir = resolve_output(cfg, args.which, "generator", "generator.json")
     ddir = resolve_output(cfg, args.dataset, "dataset", "manifest.json")
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
-    rows = evaluate_inbetween(load_generator(gdir).as_model(), load_dataset(ddir), bcfg)
+    rows = evaluate_inbetween(load_generator(gdir).as_model(foot_lock=cfg.inference.foot_lock), load_dataset(ddir), bcfg)
     out = Path(args.out) if args.out else gdir / "evaluation"
     out.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")

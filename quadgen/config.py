@@ -42,6 +42,7 @@ from quadgen.errors import ConfigError
 from quadgen.evaluation.claims import ClaimsConfig
 from quadgen.evaluation.sweep import SweepConfig
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
+from quadgen.models.foot_lock import FootLockConfig
 from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.sim.config import EnvConfig, MjwarpConfig
@@ -119,6 +120,13 @@ class EvaluationConfig(Section):
     table1_seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
     #: Transition length of Table I; empty: the mean over the benchmark's lengths.
     table1_length: int | None = Field(default=None, ge=1)
+
+
+class InferenceConfig(Section):
+    """How a trained generator is run (evaluation, ``quadgen generate``); never part of a training key."""
+
+    #: Footskate cleanup after the rollout (quadgen.models.foot_lock); off: the networks' raw motion.
+    foot_lock: FootLockConfig = Field(default_factory=FootLockConfig)
 
 
 #: The data arms of the AMP experiment, in table order.
@@ -205,6 +213,7 @@ class QuadgenConfig(Section):
     #: RSMT's own recipe on top of the generator's budget (quadgen.baselines.rsmt.rsmt_from_generator).
     rsmt: overlay_model(RSMTConfig) = Field(default_factory=overlay_model(RSMTConfig))
     evaluation: EvaluationConfig = EvaluationConfig()
+    inference: InferenceConfig = InferenceConfig()
     amp: AmpConfig = AmpConfig()
     policy_eval: PolicyEvalConfig = PolicyEvalConfig()
     report: ReportConfig = ReportConfig()

@@ -71,20 +71,24 @@ def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir:
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     dataset = load_dataset(dataset_dir)
     generator = load_generator(generator_dir)
-    rows = evaluate_inbetween(generator.as_model(), dataset, bcfg)
+    foot_lock = cfg.inference.foot_lock
+    rows = evaluate_inbetween(generator.as_model(foot_lock=foot_lock), dataset, bcfg)
     out = Path(generator_dir) / "evaluation"
     out.mkdir(exist_ok=True)
-    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
+    variant = "_foot_lock" if foot_lock.enabled else ""
+    csv_path, md_path = write_tables(rows, out, name=f"inbetween{variant}", model_name=f"ours{variant}")
     run_id = log_evaluation(cfg, "generator", "evaluate_generator", parent_run_id, rows, bcfg, generator_dir,
-                            csv_path, md_path)
+                            csv_path, md_path, extra_params={"inference.foot_lock": json.dumps(foot_lock.to_dict())})
     return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
 
 
 def log_evaluation(cfg: QuadgenConfig, flow: str, stage_name: str, parent_run_id: str, rows: list[dict[str, Any]],
-                   bcfg: Any, model_dir: str, csv_path: Path, md_path: Path) -> str:
+                   bcfg: Any, model_dir: str, csv_path: Path, md_path: Path,
+                   extra_params: dict[str, str] | None = None) -> str:
     """One MLflow run per evaluation: metrics ``<gait>.len<L>.<metric>``, the table, the files."""
     with tracking.stage_run(cfg, flow, stage_name, parent_run_id) as run_id:
-        tracking.log_params({"model.dir": model_dir, "benchmark": json.dumps(bcfg.__dict__, default=str)}, run_id)
+        tracking.log_params({"model.dir": model_dir, "benchmark": json.dumps(bcfg.__dict__, default=str),
+                             **(extra_params or {})}, run_id)
         tracking.log_metrics(run_id, evaluation_metrics(rows))
         tracking.log_table(run_id, rows, "tables/inbetween.json")
         tracking.log_artifact(run_id, csv_path, "tables")
