@@ -92,6 +92,19 @@ def _services(cfg, services: ServicesConfig | None) -> ServicesConfig:
     return getattr(cfg, "services", None) or ServicesConfig()
 
 
+def allowed_hosts(host: str) -> list[str]:
+    """Host header values a server on ``host`` answers: the host, and ``localhost`` for the loopback."""
+    hosts = [host]
+    if host in ("127.0.0.1", "localhost"):
+        hosts = ["127.0.0.1", "localhost"]
+    return hosts
+
+
+def own_origins(host: str, port: int) -> list[str]:
+    """The browser origins of a dashboard on ``host:port`` (the only ones allowed cross-origin reads)."""
+    return [f"http://{h}:{port}" for h in allowed_hosts(host)]
+
+
 def service_specs(cfg, services: ServicesConfig | None = None,
                   names: Sequence[str] | None = None) -> dict[str, ServiceSpec]:
     """The Prefect and MLflow server commands for this config (``names``: a subset of both)."""
@@ -104,14 +117,20 @@ def service_specs(cfg, services: ServicesConfig | None = None,
 
     prefect_home = state / "prefect-home"
     prefect_api = f"{svc.prefect_url()}/api"
+    prefect_hosts = allowed_hosts(svc.host)
     prefect = ServiceSpec(
         name="prefect",
-        argv=[sys.executable, "-m", "prefect", "server", "start",
-              "--host", svc.host, "--port", str(svc.prefect_port), "--analytics-off"],
+        # Prefect's server app behind a Host header check (Prefect has no setting for it).
+        argv=[sys.executable, "-m", "quadgen.ops.prefect_server", "--host", svc.host,
+              "--port", str(svc.prefect_port), *[f"--allowed-host={h}" for h in prefect_hosts]],
         env=base_env | {
             "PREFECT_HOME": str(prefect_home),
             "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
             "PREFECT_API_URL": prefect_api,
+            # Only the dashboard's own origin may read answers cross-origin (Prefect's default is *),
+            # and state-changing requests need Prefect's CSRF token, which its UI and client fetch.
+            "PREFECT_SERVER_CORS_ALLOWED_ORIGINS": ",".join(own_origins(svc.host, svc.prefect_port)),
+            "PREFECT_SERVER_CSRF_PROTECTION_ENABLED": "true",
             "PYTHONUNBUFFERED": "1",
         },
         url=svc.prefect_url(),
@@ -131,7 +150,10 @@ def service_specs(cfg, services: ServicesConfig | None = None,
                   "--backend-store-uri", uri,
                   "--artifacts-destination", str(cfg.run_root() / "mlartifacts"),
                   "--host", svc.host, "--port", str(svc.mlflow_port),
-                  "--workers", str(svc.mlflow_workers)],
+                  "--workers", str(svc.mlflow_workers),
+                  # Explicit rather than MLflow's defaults (any localhost port may make CORS requests).
+                  "--allowed-hosts", ",".join(f"{h}:{svc.mlflow_port}" for h in allowed_hosts(svc.host)),
+                  "--cors-allowed-origins", ",".join(own_origins(svc.host, svc.mlflow_port))],
             # Job execution would add a job-runner process per worker; nothing here uses it.
             env=base_env | {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false", "PYTHONUNBUFFERED": "1"},
             url=svc.mlflow_url(),
@@ -267,6 +289,17 @@ def services_status(cfg, services: ServicesConfig | None = None,
     return [_status_of(spec, state) for spec in service_specs(cfg, services, names).values()]
 
 
+def running_prefect_api(cfg, services: ServicesConfig | None = None) -> str | None:
+    """The API URL of the Prefect server ``services up`` started, when it runs and answers; else None.
+
+    Flow commands report to it (``PREFECT_API_URL``), so their runs show in its
+    dashboard instead of a temporary server's that vanishes with the command.
+    """
+    spec = service_specs(cfg, services, ["prefect"])["prefect"]
+    status = _status_of(spec, state_dir(cfg, services))
+    return f"{status.url}/api" if status.state == "running" else None
+
+
 # --------------------------------------------------------------------- up
 def _start(spec: ServiceSpec, state: Path) -> dict[str, Any]:
     state.mkdir(parents=True, exist_ok=True)
@@ -310,7 +343,8 @@ def services_up(cfg, services: ServicesConfig | None = None,
 
     results: dict[str, ServiceStatus] = {}
     waiting: dict[str, dict[str, Any]] = {}
-    started: list[str] = []
+    to_start: list[str] = []
+    # Every check before anything starts, so a refusal (a taken port) leaves nothing running.
     for name, spec in specs.items():
         current = _status_of(spec, state)
         if current.state in ("running", "external"):
@@ -327,23 +361,31 @@ def services_up(cfg, services: ServicesConfig | None = None,
         if _port_in_use(spec.host, spec.port):
             raise ServiceError(f"{name}: port {spec.port} on {spec.host} is in use by another program; "
                                f"stop it or choose another port (services.{name}_port)")
-        waiting[name] = _start(spec, state)
-        started.append(name)
+        to_start.append(name)
 
+    started: list[str] = []
     errors = []
-    for name, record in waiting.items():
-        try:
-            seconds = _wait_healthy(specs[name], record, state, svc.startup_timeout_s)
-            results[name] = ServiceStatus(name, "running", specs[name].url, pid=record["pid"],
-                                          log=str(state / f"{name}.log"),
-                                          startup_s=round(seconds, 2) if name in started else None)
-        except ServiceError as exc:
-            errors.append(str(exc))
+    try:
+        for name in to_start:
+            waiting[name] = _start(specs[name], state)
+            started.append(name)
+        for name, record in waiting.items():
+            try:
+                seconds = _wait_healthy(specs[name], record, state, svc.startup_timeout_s)
+                results[name] = ServiceStatus(name, "running", specs[name].url, pid=record["pid"],
+                                              log=str(state / f"{name}.log"),
+                                              startup_s=round(seconds, 2) if name in started else None)
+            except ServiceError as exc:
+                errors.append(str(exc))
+    except BaseException:
+        # Ctrl-C or a failed start while waiting: stop what this call started.
+        for name in started:
+            _stop(name, state, svc.stop_timeout_s)
+        raise
     if errors:
         # Leave nothing half-up: stop the servers this call started.
         for name in started:
-            if name in results:
-                _stop(name, state, svc.stop_timeout_s)
+            _stop(name, state, svc.stop_timeout_s)
         raise ServiceError("\n".join(errors))
     return [results[name] for name in specs]
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import os
 import socket
 import subprocess
 import sys
+import urllib.error
 import urllib.request
 from pathlib import Path
 
@@ -111,6 +113,22 @@ def test_port_taken_by_another_program_is_a_clear_error(tmp_path):
     assert not (svc.resolve_state_dir(cfg.run_root()) / "prefect.json").exists()
 
 
+def test_mlflow_port_taken_starts_no_prefect(tmp_path):
+    """A refusal leaves nothing running: Prefect is not started when MLflow's port is taken."""
+    with socket.socket() as other:
+        other.bind(("127.0.0.1", 0))
+        other.listen()
+        mlflow_port = other.getsockname()[1]
+        svc = ServicesConfig(prefect_port=_free_port(), mlflow_port=mlflow_port)
+        cfg = _cfg(tmp_path)
+        with pytest.raises(ServiceError, match=f"mlflow: port {mlflow_port} on 127.0.0.1 is in use"):
+            services_up(cfg, svc)
+    state = svc.resolve_state_dir(cfg.run_root())
+    assert not list(state.glob("*.json"))
+    assert not (state / "prefect.log").exists()  # never started, not started and stopped
+    assert [s.state for s in services_status(cfg, svc)] == ["stopped", "stopped"]
+
+
 def test_stale_pid_files_are_reported_and_never_signalled(tmp_path):
     cfg = _cfg(tmp_path)
     svc = ServicesConfig(prefect_port=_free_port(), mlflow_port=_free_port())
@@ -179,7 +197,7 @@ def test_up_status_down_real_servers(tmp_path):
         assert (state / "prefect-home" / "prefect.db").exists()
         # The MLflow server shows the store the flows write to.
         names = [e.name for e in MlflowClient(tracking_uri=first["mlflow"].url).search_experiments()]
-        assert "quadgen-generator" in names
+        assert "quadgen-generator-smoke" in names
 
         again = {s.name: s for s in services_up(cfg, svc)}  # idempotent: no second copy
         assert {n: s.pid for n, s in again.items()} == {n: s.pid for n, s in first.items()}
@@ -187,6 +205,11 @@ def test_up_status_down_real_servers(tmp_path):
         text = format_status(services_status(cfg, svc))
         assert f"prefect   running      {svc.prefect_url()}  pid {first['prefect'].pid}" in text
         assert f"mlflow    running      {svc.mlflow_url()}  pid {first['mlflow'].pid}" in text
+        _check_origin_and_host(first["prefect"].url, "/api/health", svc.prefect_port)
+        _check_origin_and_host(first["mlflow"].url, "/api/2.0/mlflow/experiments/search?max_results=1",
+                               svc.mlflow_port, other_local_ports_refused=False)
+        # The Prefect client (CSRF tokens on) can run a flow against it, and the run shows in its API.
+        _run_flow_against(f"{first['prefect'].url}/api", tmp_path)
         # MLflow runs its web workers as children in the same process group.
         assert len(_group_members(first["mlflow"].pid)) >= 2
     finally:
@@ -198,8 +221,80 @@ def test_up_status_down_real_servers(tmp_path):
     assert not list(state.glob("*.json"))
     # Each server's output went to its log in the state dir.
     assert f"Check out the dashboard at {svc.prefect_url()}" in (state / "prefect.log").read_text()
+    assert "--allowed-hosts 127.0.0.1:" in (state / "mlflow.log").read_text()
     assert f"--port {svc.mlflow_port}" in (state / "mlflow.log").read_text()
     print(f"startup: prefect {first['prefect'].startup_s} s, mlflow {first['mlflow'].startup_s} s")
+
+
+def _request(url: str, headers: dict[str, str], method: str = "GET"):
+    """(status, headers) of one request; an HTTP error status is an answer, not an exception."""
+    request = urllib.request.Request(url, headers=headers, method=method)
+    try:
+        with urllib.request.urlopen(request, timeout=10) as r:
+            return r.status, r.headers
+    except urllib.error.HTTPError as err:
+        return err.code, err.headers
+
+
+def _check_origin_and_host(base: str, path: str, port: int, other_local_ports_refused: bool = True) -> None:
+    """CORS answers only the server's own origin; a foreign Host header (DNS rebinding) is refused.
+
+    MLflow 3.18 always lets ``http://localhost:<any port>`` make CORS requests (a
+    built-in pattern no setting removes), so for it only non-local origins are checked.
+    """
+    own = f"http://127.0.0.1:{port}"
+    status, headers = _request(base + path, {"Origin": own})
+    assert status == 200 and headers.get("Access-Control-Allow-Origin") == own, (base, status, dict(headers))
+    foreigners = ["http://evil.example"] + ([f"http://localhost:{port + 1}"] if other_local_ports_refused else [])
+    for foreign in foreigners:
+        status, headers = _request(base + path, {"Origin": foreign})
+        assert headers.get("Access-Control-Allow-Origin") is None, (base, foreign, dict(headers))
+        # The CORS preflight of a state-changing request from that page is not granted either.
+        status, headers = _request(base + path, {"Origin": foreign, "Access-Control-Request-Method": "POST"},
+                                   method="OPTIONS")
+        assert headers.get("Access-Control-Allow-Origin") is None, (base, foreign, status)
+    status, _ = _request(base + path, {"Host": f"evil.example:{port}"})
+    assert status in (400, 403), (base, status)
+    status, _ = _request(base + path, {"Host": f"localhost:{port}"})
+    assert status == 200, (base, status)
+
+
+def _run_flow_against(api: str, tmp_path: Path) -> None:
+    code = (
+        "from prefect import flow\n"
+        "@flow(name='services-probe')\n"
+        "def probe():\n    return 41 + 1\n"
+        "assert probe() == 42\n"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")} | {
+        "PREFECT_API_URL": api, "PREFECT_HOME": str(tmp_path / "client-home")}
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    runs = _post_json(f"{api}/flow_runs/filter", {"flows": {"name": {"any_": ["services-probe"]}}})
+    assert [r["state_type"] for r in runs] == ["COMPLETED"]
+
+
+def _post_json(url: str, body: dict) -> list:
+    """A filter query: refused without Prefect's CSRF token, answered with one."""
+    data = json.dumps(body).encode()
+    status, _ = _request_body(url, data, {"Content-Type": "application/json"})
+    assert status == 403
+    api = url.split("/api/")[0] + "/api"
+    with urllib.request.urlopen(f"{api}/csrf-token?client=quadgen-test", timeout=10) as r:
+        token = json.loads(r.read())["token"]
+    headers = {"Content-Type": "application/json", "Prefect-Csrf-Token": token, "Prefect-Csrf-Client": "quadgen-test"}
+    with urllib.request.urlopen(urllib.request.Request(url, data=data, headers=headers, method="POST"),
+                                timeout=10) as r:
+        return json.loads(r.read())
+
+
+def _request_body(url: str, data: bytes, headers: dict[str, str]):
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, data=data, headers=headers, method="POST"),
+                                    timeout=10) as r:
+            return r.status, r.headers
+    except urllib.error.HTTPError as err:
+        return err.code, err.headers
 
 
 def test_services_command_status_and_errors(tmp_path, capsys):
