@@ -41,7 +41,7 @@ def main() -> None:
         from mlflow.tracking import MlflowClient
 
         client = MlflowClient(f"sqlite:///{work / 'runs' / 'mlflow.db'}")
-        exp = client.get_experiment_by_name("quadgen-paper")
+        exp = client.get_experiment_by_name(f"quadgen-paper-{args.profile}")
         first = client.search_runs([exp.experiment_id], order_by=["attributes.start_time ASC"], max_results=1)[0]
         print(f"profile: {args.profile}")
         print(f"cold wall time: {cold:.1f} s (process start to exit)")

@@ -179,12 +179,55 @@ def _dispatch(args: argparse.Namespace) -> int:
     raise AssertionError(args.command)
 
 
+def _report_to_services(cfg) -> str | None:
+    """Point this process's flow runs at the Prefect server of ``quadgen services up`` when it answers.
+
+    Without it every command runs on a temporary Prefect server, and the
+    dashboard of ``services up`` stays empty. ``$PREFECT_API_URL`` set by the
+    user wins. Must run before Prefect is imported (it reads the variable then).
+    """
+    import os
+
+    from quadgen.ops.services import running_prefect_api
+
+    if os.environ.get("PREFECT_API_URL", "").strip():
+        return os.environ["PREFECT_API_URL"]
+    api = running_prefect_api(cfg)
+    if api:
+        os.environ["PREFECT_API_URL"] = api
+    return api
+
+
+def _print_links(cfg, result: dict, prefect_api: str | None) -> None:
+    """Where to look at the run: the MLflow runs table (model-training view) and the Prefect flow run."""
+    parent = result.get("mlflow_parent_run_id")
+    if not parent:
+        return
+    from mlflow.tracking import MlflowClient
+
+    from quadgen.ops.services import services_status
+    from tasks.tracking import experiment_url
+
+    run = MlflowClient(cfg.tracking_uri()).get_run(parent)
+    (mlflow_status,) = services_status(cfg, names=["mlflow"])
+    if mlflow_status.state in ("running", "external"):
+        print(f"MLflow runs:  {experiment_url(mlflow_status.url, run.info.experiment_id)}", file=sys.stderr)
+        print(f"MLflow run:   {experiment_url(mlflow_status.url, run.info.experiment_id, parent)}", file=sys.stderr)
+    else:
+        print(f"MLflow: experiment {run.info.experiment_id}, run {parent}; browse with `quadgen services up` "
+              f"(or mlflow ui --backend-store-uri {cfg.tracking_uri()})", file=sys.stderr)
+    flow_run_id = run.data.tags.get("prefect.flow_run_id")
+    if prefect_api and flow_run_id:
+        print(f"Prefect run:  {prefect_api.removesuffix('/api')}/runs/flow-run/{flow_run_id}", file=sys.stderr)
+
+
 def _run_flow(args: argparse.Namespace) -> int:
     cfg = _load(args)
     if args.flow not in IMPLEMENTED_FLOWS:
         print(f"quadgen: flow '{args.flow}' is not implemented yet (implemented: {', '.join(IMPLEMENTED_FLOWS)})",
               file=sys.stderr)
         return 3
+    prefect_api = _report_to_services(cfg)
     if args.flow == "data_prep":
         from flows.data_prep import data_prep_flow
 
@@ -218,6 +261,7 @@ def _run_flow(args: argparse.Namespace) -> int:
         print(Path(result["report"]["markdown"]).read_text())
     result.pop("evaluation_rows", None)
     print(json.dumps(result, indent=2, default=str))
+    _print_links(cfg, result, prefect_api)
     return 0
 
 

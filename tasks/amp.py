@@ -48,7 +48,8 @@ def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir:
 
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
-        with tracking.stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id) as run_id:
+        with tracking.stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id,
+                                tags={"gait": job.gait, "arm": job.arm, "seed": job.seed}) as run_id:
             tracking.log_params({"gait": job.gait, "arm": job.arm, "seed": job.seed, "dataset_dir": dataset_dir,
                                  "generated_dir": generated_dir or "",
                                  "output_dir": str(stage.stage_dir(cfg, "amp", key))}

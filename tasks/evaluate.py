@@ -35,7 +35,9 @@ def evaluate_policy_task(cfg: QuadgenConfig, key: str, policy_dir: str, sim: str
     def build(work: Path) -> dict[str, Any]:
         result = evaluate_trained_policy(cfg, policy_dir, sim, load_dataset(dataset_dir), work)
         name = f"evaluate-{result['gait']}-{result['arm']}-s{result['seed']}-{sim}"
-        with tracking.stage_run(cfg, "evaluate", name, parent_run_id) as run_id:
+        with tracking.stage_run(cfg, "evaluate", name, parent_run_id,
+                                tags={"gait": result["gait"], "arm": result["arm"], "seed": result["seed"],
+                                      "simulator": sim}) as run_id:
             tracking.log_params({"gait": result["gait"], "arm": result["arm"], "seed": result["seed"],
                                  "simulator": sim, "policy_dir": policy_dir,
                                  "output_dir": str(stage.stage_dir(cfg, "evaluation", key)),

@@ -91,10 +91,15 @@ def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir:
     return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
 
 
+#: Table I's method name of each evaluation stage (the baselines' stages are ``evaluate_<method>``).
+METHOD_OF_STAGE = {"evaluate_generator": "ours", "evaluate_rsmt": "rsmt"}
+
+
 def log_evaluation(cfg: QuadgenConfig, flow: str, stage_name: str, parent_run_id: str, rows: list[dict[str, Any]],
                    bcfg: Any, model_dir: str, csv_path: Path, md_path: Path) -> str:
-    """One MLflow run per evaluation: metrics ``<gait>.len<L>.<metric>``, the table, the files."""
-    with tracking.stage_run(cfg, flow, stage_name, parent_run_id) as run_id:
+    """One MLflow run per evaluation: metrics ``eval/<gait>.len<L>.<metric>``, the table, the files."""
+    method = METHOD_OF_STAGE.get(stage_name, stage_name.removeprefix("evaluate_"))
+    with tracking.stage_run(cfg, flow, stage_name, parent_run_id, tags={"method": method}) as run_id:
         tracking.log_params({"model.dir": model_dir, "benchmark": json.dumps(bcfg.__dict__, default=str)}, run_id)
         tracking.log_metrics(run_id, evaluation_metrics(rows))
         tracking.log_table(run_id, rows, "tables/inbetween.json")
@@ -108,5 +113,5 @@ def evaluation_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
     for r in rows:
         for k, v in r.items():
             if isinstance(v, float) and k not in ("length", "context_frames") and v == v:  # NaN: no test window
-                out[f"{r['gait']}.len{r['length']}.{k}"] = v
+                out[f"eval/{r['gait']}.len{r['length']}.{k}"] = v
     return out

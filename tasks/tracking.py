@@ -1,8 +1,18 @@
 """MLflow conventions shared by every task.
 
-* one experiment per flow, named ``<prefix>-<flow>``;
-* a parent run per flow run, tagged with the Prefect flow-run id, the profile,
-  the config hash and the git commit; one nested run per stage;
+* one experiment per flow and profile, named ``<prefix>-<flow>-<profile>``,
+  holding the whole tree of a flow run: its parent run and every nested run
+  (a sub-flow's stages sit in the caller's experiment, ``mlflow.parentRunId``
+  set), so the MLflow UI shows the tree under one experiment;
+* every run tagged with ``profile``, ``commit``, ``stage``, ``seed`` and, where
+  a stage has them, ``gait``, ``arm``, ``simulator``, ``method``, so the runs
+  table can group by them (plus the ``quadgen.*`` bookkeeping tags and the
+  Prefect flow-run id);
+* metric names grouped by ``/`` (``pae/loss``, ``eval/<gait>.len<L>.<metric>``),
+  which the MLflow UI turns into chart sections;
+* experiments tagged ``mlflow.experimentKind = custom_model_development``, so
+  MLflow 3 opens them in its model-training view (runs, charts), not the GenAI
+  one; :func:`experiment_url` builds the link;
 * the embedded default store is SQLite under the run root, artifacts beside it,
   so nothing needs a server (``mlflow ui --backend-store-uri <uri>`` shows it).
 
@@ -35,19 +45,40 @@ def configure(cfg: QuadgenConfig) -> str:
     return uri
 
 
+#: The experiment tag MLflow 3's UI reads to pick its view; this value selects the model-training one.
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"
+
+
+def experiment_name(cfg: QuadgenConfig, flow: str) -> str:
+    return f"{cfg.tracking.experiment_prefix}-{flow}-{cfg.profile}"
+
+
 def experiment_id(cfg: QuadgenConfig, flow: str) -> str:
     configure(cfg)
-    name = f"{cfg.tracking.experiment_prefix}-{flow}"
+    name = experiment_name(cfg, flow)
     client = MlflowClient()
     exp = client.get_experiment_by_name(name)
     if exp is not None:
         return exp.experiment_id
     artifacts = cfg.run_root() / "mlartifacts" / name
     try:
-        return client.create_experiment(name, artifact_location=artifacts.as_uri())
+        return client.create_experiment(name, artifact_location=artifacts.as_uri(),
+                                        tags={EXPERIMENT_KIND_TAG: EXPERIMENT_KIND})
     except mlflow.exceptions.MlflowException:
         # Another process created it between our lookup and create.
         return client.get_experiment_by_name(name).experiment_id
+
+
+def experiment_url(ui_url: str, experiment: str, run_id: str | None = None) -> str:
+    """The MLflow UI link of an experiment's runs table (or of one run) in the model-training view.
+
+    MLflow 3's UI opens an experiment in its GenAI view unless the URL's
+    ``workflowType`` says otherwise (or the experiment's kind tag does).
+    """
+    base = ui_url.rstrip("/")
+    page = f"runs/{run_id}" if run_id else "runs"
+    return f"{base}/#/experiments/{experiment}/{page}?workflowType=machine_learning"
 
 
 @functools.lru_cache(maxsize=1)
@@ -76,13 +107,19 @@ def prefect_flow_run_id() -> str:
 
 
 def base_tags(cfg: QuadgenConfig, flow: str) -> dict[str, str]:
+    commit = git_commit()
     return {
+        # Short names for the runs table's group-by and columns.
+        "flow": flow,
+        "profile": cfg.profile,
+        "seed": str(cfg.seed),
+        "commit": commit[:12] + ("-dirty" if commit.endswith("-dirty") else ""),
         "quadgen.host": socket.gethostname(),
         "quadgen.pid": str(os.getpid()),
         "quadgen.flow": flow,
         "quadgen.profile": cfg.profile,
         "quadgen.config_hash": cfg.section_hash(),
-        "quadgen.git_commit": git_commit(),
+        "quadgen.git_commit": commit,
         "prefect.flow_run_id": prefect_flow_run_id(),
     }
 
@@ -131,7 +168,7 @@ def flow_run(cfg: QuadgenConfig, flow: str, run_name: str | None = None) -> Iter
     reap_orphan_runs(cfg)
     exp = experiment_id(cfg, flow)
     with mlflow.start_run(experiment_id=exp, run_name=run_name or f"{flow}-{cfg.profile}",
-                          tags=base_tags(cfg, flow)) as run:
+                          tags=base_tags(cfg, flow) | {"stage": flow}) as run:
         log_params(flatten(cfg.model_dump(mode="json")))
         yield run
 
@@ -159,13 +196,25 @@ def parent_run(cfg: QuadgenConfig, flow: str, parent_run_id: str | None) -> Iter
         raise
 
 
+@functools.lru_cache(maxsize=256)
+def _run_experiment(uri: str, run_id: str) -> str:
+    return MlflowClient(uri).get_run(run_id).info.experiment_id
+
+
 @contextlib.contextmanager
-def stage_run(cfg: QuadgenConfig, flow: str, stage: str, parent_run_id: str | None) -> Iterator[str]:
-    """A nested run for one stage; yields its run id. Safe to use from worker threads."""
-    configure(cfg)
+def stage_run(cfg: QuadgenConfig, flow: str, stage: str, parent_run_id: str | None,
+              tags: dict[str, Any] | None = None) -> Iterator[str]:
+    """A nested run for one stage; yields its run id. Safe to use from worker threads.
+
+    With a parent the run goes into the parent's experiment (the tree stays in
+    one place); ``tags`` (``gait``, ``arm``, ``seed``, ...) are added to the base tags.
+    """
+    uri = configure(cfg)
     client = MlflowClient()
-    exp = experiment_id(cfg, flow)
-    tags = base_tags(cfg, flow) | {"quadgen.stage": stage}
+    exp = _run_experiment(uri, parent_run_id) if parent_run_id else experiment_id(cfg, flow)
+    # `stage` groups the runs of one kind (train_policy-trotting-mocap-s0 -> train_policy).
+    tags = base_tags(cfg, flow) | {"quadgen.stage": stage, "stage": stage.split("-")[0]} | {
+        k: str(v) for k, v in (tags or {}).items()}
     if parent_run_id:
         tags["mlflow.parentRunId"] = parent_run_id
     run = client.create_run(exp, tags=tags, run_name=stage)

@@ -28,21 +28,22 @@ def tracked_training(
 ) -> str:
     """Run ``train(dataset, work_dir, on_metrics) -> doc path`` as a resumable stage with its own MLflow run.
 
-    Per-step records go to MLflow as they come (``cmoe/pos`` becomes ``cmoe.pos``);
+    Per-step records go to MLflow as they come, grouped by network (``cmoe/pos``);
     ``log_outputs(run_id, work_dir, dataset)`` logs the finished models.
     """
     from quadgen.data.pipeline import load_dataset
 
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
-        with tracking.stage_run(cfg, flow, f"train_{flow}", parent_run_id) as run_id:
+        method = {"generator": "ours"}.get(flow, flow)
+        with tracking.stage_run(cfg, flow, f"train_{flow}", parent_run_id, tags={"method": method}) as run_id:
             tracking.log_params(tracking.flatten(params), run_id)
             tracking.log_params({"dataset.content_hash": dataset.content_hash(), "dataset.dir": dataset_dir,
                                  "output_dir": str(stage.stage_dir(cfg, flow, key))}, run_id)
 
             def on_metrics(step: int, record: dict[str, float]) -> None:
-                tracking.log_metrics(run_id, {k.replace("/", "."): v for k, v in record.items()
-                                              if not k.endswith("/step")}, step=step)
+                tracking.log_metrics(run_id, {k: v for k, v in record.items() if not k.endswith("/step")},
+                                     step=step)
 
             train(dataset, work, on_metrics)
             log_outputs(run_id, work, dataset)

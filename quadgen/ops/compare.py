@@ -32,8 +32,13 @@ def _experiments(client, experiment: str | None, prefix: str) -> list[Any]:
             found = client.get_experiment_by_name(name)
             if found is not None:
                 return [found]
-        names = sorted(e.name for e in client.search_experiments())
-        raise CompareError(f"no experiment '{experiment}' (nor '{prefix}-{experiment}'); "
+        # A flow name: its experiments of every profile (``<prefix>-<flow>-<profile>``).
+        every = client.search_experiments()
+        found = [e for e in every if e.name.startswith(f"{prefix}-{experiment}-")]
+        if found:
+            return found
+        names = sorted(e.name for e in every)
+        raise CompareError(f"no experiment '{experiment}' (nor '{prefix}-{experiment}[-<profile>]'); "
                            f"experiments: {', '.join(names) or 'none'}")
     return [e for e in client.search_experiments() if e.name.startswith(f"{prefix}-")]
 
@@ -67,8 +72,8 @@ def compare_runs(
 ) -> pd.DataFrame:
     """The newest ``max_runs`` parent runs, one row each (index: run id), newest first.
 
-    ``experiment``: an experiment name, or a flow name that ``<prefix>-`` is put
-    before; default every ``<prefix>-*`` experiment. ``metrics``: metric names or
+    ``experiment``: an experiment name, or a flow name (its ``<prefix>-<flow>-<profile>``
+    experiments); default every ``<prefix>-*`` experiment. ``metrics``: metric names or
     glob patterns to keep (``loss``, ``train_*``, ``pae.*``); a bare name also
     matches that metric of every stage. Columns: :data:`IDENTITY_COLUMNS`, then
     ``param.<key>`` for the parameters that differ, then the metrics.

@@ -63,7 +63,7 @@ def test_mlflow_records_every_run(flow_runs):
     cfg, first, second, _ = flow_runs
     mlflow.set_tracking_uri(cfg.tracking_uri())
     client = MlflowClient()
-    exp = client.get_experiment_by_name("quadgen-data_prep")
+    exp = client.get_experiment_by_name("quadgen-data_prep-smoke")
     runs = client.search_runs([exp.experiment_id])
     assert len(runs) == 4  # two parents, two stage runs
     assert all(r.info.status == "FINISHED" for r in runs)

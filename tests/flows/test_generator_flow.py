@@ -62,15 +62,15 @@ def test_mlflow_has_losses_checkpoints_and_model(generator_run):
     cfg, first, _, _ = generator_run
     mlflow.set_tracking_uri(cfg.tracking_uri())
     client = MlflowClient()
-    exp = client.get_experiment_by_name("quadgen-generator")
+    exp = client.get_experiment_by_name("quadgen-generator-smoke")
     runs = {r.info.run_name: r for r in client.search_runs([exp.experiment_id])}
     train = runs["train_generator"]
     assert train.info.status == "FINISHED"
     for net in ("pae", "cmoe", "sampler", "phase_predictor"):
-        history = client.get_metric_history(train.info.run_id, f"{net}.loss")
+        history = client.get_metric_history(train.info.run_id, f"{net}/loss")
         assert len(history) >= 3, net
         assert all(torch.isfinite(torch.tensor(m.value)) for m in history)
-    for key in ("cmoe.kl", "cmoe.foot", "cmoe.pos", "cmoe.rot", "cmoe.ori", "cmoe.root_pos", "cmoe.joint_limit"):
+    for key in ("cmoe/kl", "cmoe/foot", "cmoe/pos", "cmoe/rot", "cmoe/ori", "cmoe/root_pos", "cmoe/joint_limit"):
         assert key in train.data.metrics, key
     assert {a.path for a in client.list_artifacts(train.info.run_id, "networks")} >= {
         "networks/pae", "networks/cmoe", "networks/sampler", "networks/phase_predictor"}

@@ -54,7 +54,7 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
             for method, source in (("ours", ours_eval), ("rsmt", rsmt_eval), ("lerp", lerp_eval),
                                    ("hold", hold_eval)):
                 key = f"{block}.{method}.{gait}"
-                per_length = [v for k, v in source.items() if k.startswith(f"{gait}.len") and k.endswith(f".{metric}")]
+                per_length = [v for k, v in source.items() if k.startswith(f"eval/{gait}.len") and k.endswith(f".{metric}")]
                 if not per_length:
                     assert key not in logged
                     continue

@@ -51,7 +51,7 @@ def test_compare_latest_parent_runs_side_by_side(tmp_path, restore_tracking_uri)
     assert list(df.index) == [new, mid]  # newest first, children never listed as runs
     assert list(df["status"]) == ["FINISHED", "FAILED"]
     assert list(df["profile"]) == ["smoke", "smoke"]
-    assert list(df["experiment"]) == ["quadgen-generator"] * 2
+    assert list(df["experiment"]) == ["quadgen-generator-smoke"] * 2
     assert df.loc[new, "config_hash"] == cfg1.section_hash()
     assert df.loc[mid, "config_hash"] == cfg0.section_hash()
     assert df.loc[new, "git_commit"] == tracking.git_commit()
@@ -66,11 +66,11 @@ def test_compare_latest_parent_runs_side_by_side(tmp_path, restore_tracking_uri)
     assert math.isnan(df.loc[mid, "cmoe.mse"])  # the failed run never reached that stage
 
     everything = compare_runs(uri, max_runs=10)
-    assert set(everything["experiment"]) == {"quadgen-generator", "quadgen-data_prep"}
+    assert set(everything["experiment"]) == {"quadgen-generator-smoke", "quadgen-data_prep-smoke"}
     assert len(everything) == 4 and old in everything.index
     assert "retarget.foot_error" in everything.columns
 
-    only_loss = compare_runs(uri, experiment="quadgen-generator", max_runs=3, metrics=["loss"])
+    only_loss = compare_runs(uri, experiment="quadgen-generator-smoke", max_runs=3, metrics=["loss"])
     metric_columns = [c for c in only_loss.columns if c not in ("run_name", "experiment", "status", "start_time",
                                                                  "profile", "config_hash", "git_commit")
                       and not c.startswith("param.")]
@@ -89,7 +89,7 @@ def test_compare_errors_and_empty_store(tmp_path, restore_tracking_uri):
     tracking.experiment_id(cfg, "generator")
     assert compare_runs(uri).empty
     assert format_comparison(compare_runs(uri)) == "no runs to compare"
-    with pytest.raises(CompareError, match="no experiment 'amp'.*quadgen-generator"):
+    with pytest.raises(CompareError, match="no experiment 'amp'.*quadgen-generator-smoke"):
         compare_runs(uri, experiment="amp")
     with pytest.raises(CompareError, match="max_runs 0"):
         compare_runs(uri, max_runs=0)

@@ -39,7 +39,7 @@ def test_two_flows_at_once_share_one_store(tmp_path, mocap_dir):
         assert p.returncode == 0, out[-3000:]
 
     client = MlflowClient(f"sqlite:///{root / 'mlflow.db'}")
-    exp = client.get_experiment_by_name("quadgen-amp")
+    exp = client.get_experiment_by_name("quadgen-amp-smoke")
     runs = client.search_runs([exp.experiment_id], max_results=100)
     parents = [r for r in runs if "mlflow.parentRunId" not in r.data.tags]
     assert len(parents) == 2 and all(r.info.status == "FINISHED" for r in parents)
