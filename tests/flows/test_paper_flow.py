@@ -95,6 +95,12 @@ def test_mlflow_parent_nested_tags_registry(paper_run):
     assert not [r.info.run_name for r in everything if r.info.status == "RUNNING"]
     stages = [r for r in everything if r.data.tags.get("mlflow.parentRunId") == parent.info.run_id]
     names = {r.info.run_name for r in stages}
+    # The whole tree sits in the parent's experiment (sub-flows' stages included), tagged to group by.
+    assert {r.info.experiment_id for r in stages} == {parent.info.experiment_id}
+    tops = [r for r in everything if "mlflow.parentRunId" not in r.data.tags]
+    assert len(tops) == 2  # the cold and the cached paper run; every other run is a stage of one
+    policy_tags = next(r for r in stages if r.info.run_name == "train_policy-trotting-generated-s0").data.tags
+    assert (policy_tags["gait"], policy_tags["arm"], policy_tags["seed"]) == ("trotting", "generated", "0")
     assert {"build_report", "train_policy-trotting-generated-s0", "generate_amp_clips"} <= names
     train = next(r for r in stages if r.info.run_name == "train_policy-pacing-mocap-s0")
     style = client.get_metric_history(train.info.run_id, "rl/Loss/amp_style_reward")
