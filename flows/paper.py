@@ -31,13 +31,17 @@ from tasks.report import build_report_task
 @flow(name="paper", log_prints=True, validate_parameters=False)
 def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
     cfg = cfg or load_config("smoke")
+    from quadgen.utils.progress import StageProgress
+
+    previous = tracking.previous_stage_seconds(cfg, "paper")
     with tracking.parent_run(cfg, "paper", parent_run_id) as run_id:
         started = time.time()
         stamps: dict[str, float] = {}
+        progress = StageProgress("paper", ["data_prep", "table1", "amp", "evaluate", "report"], previous)
 
         def mark(stage: str) -> None:
-            stamps[f"seconds.{stage}"] = round(time.time() - started - sum(stamps.values()), 2)
-            print(f"[paper] {stage} done after {time.time() - started:.0f} s", flush=True)
+            progress.done(stage)  # one line per stage with elapsed time and ETA
+            stamps[f"seconds.{stage}"] = progress.seconds[stage]
 
         data = data_prep_flow(cfg, parent_run_id=run_id)
         check_gaits(cfg, data["dataset_dir"])  # fail before hours of training, not after

@@ -161,6 +161,22 @@ def reap_orphan_runs(cfg: QuadgenConfig) -> list[str]:
     return reaped
 
 
+def previous_stage_seconds(cfg: QuadgenConfig, flow: str) -> dict[str, float]:
+    """``{stage: seconds}`` of the newest FINISHED run of this flow and profile (its ``seconds.<stage>``
+    metrics), for a flow's ETA; empty when there is none."""
+    configure(cfg)
+    client = MlflowClient()
+    exp = client.get_experiment_by_name(experiment_name(cfg, flow))
+    if exp is None:
+        return {}
+    runs = client.search_runs([exp.experiment_id], filter_string="attributes.status = 'FINISHED'",
+                              order_by=["attributes.start_time DESC"], max_results=20)
+    for run in runs:
+        if "mlflow.parentRunId" not in run.data.tags:
+            return {k.removeprefix("seconds."): v for k, v in run.data.metrics.items() if k.startswith("seconds.")}
+    return {}
+
+
 @contextlib.contextmanager
 def flow_run(cfg: QuadgenConfig, flow: str, run_name: str | None = None) -> Iterator[mlflow.ActiveRun]:
     """The parent run of a flow run. Ends FAILED if the body raises (SIGTERM included, see

@@ -11,7 +11,7 @@ What it guarantees, so the individual trainers do not each re-implement it:
 * divergence detection: a non-finite loss or one that explodes past
   ``explode_factor`` times its running median stops training with
   :class:`TrainingDiverged`; ``last.pt`` is then still the last good state;
-* a progress line with rate and ETA (tqdm), and a metrics callback so the
+* progress with rate and ETA (a bar on a terminal, plain lines in a log file), and a metrics callback so the
   orchestration layer can forward losses to MLflow without this module
   importing it.
 """
@@ -170,14 +170,13 @@ class Trainer:
 
     # ----------------------------------------------------------------- train
     def fit(self) -> list[dict[str, float]]:
-        from tqdm import tqdm
-
         from quadgen.utils.interrupt import check as check_stop
+        from quadgen.utils.progress import Progress
 
         self.resume()
         self.model.train()
-        bar = tqdm(total=self.cfg.steps, initial=self.step, desc=self.name, disable=not self.progress,
-                   mininterval=2.0, dynamic_ncols=True, unit="step")
+        # A bar on a terminal; plain rate / ETA lines in a log file.
+        bar = Progress(total=self.cfg.steps, initial=self.step, desc=self.name, enabled=self.progress)
         started, first_step = time.perf_counter(), self.step
         try:
             while self.step < self.cfg.steps:
