@@ -44,8 +44,12 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
         if cfg.profile == "smoke":
             notes.insert(0, "Smoke profile: every stage runs end to end on tiny budgets; the numbers show that the "
                             "pipeline works, not what the method achieves.")
+        uri = cfg.tracking_uri()
+        # Run ids link to the tracking server, or to the one `quadgen services up` serves the local store with.
+        ui = uri.rstrip("/") if uri.startswith(("http://", "https://")) else cfg.services.mlflow_url()
         inputs = report_inputs(cfg.profile, (table1 or {}).get("table_data"), evaluation["comparison_rows"],
-                               figures, manifest, provenance, notes)
+                               figures, manifest, provenance, notes, mlflow_ui_url=ui,
+                               evaluations=evaluation["results"])
         extra = {}
         for name in ("table1.md", "table1.csv", "table1.tex"):
             src = Path((table1 or {}).get("table", {}).get(name.split(".")[1], ""))

@@ -390,6 +390,9 @@ def figure_learning_curves(history: Any, panels: Mapping[str, Sequence[str]] | N
         ax.set_ylabel(panel, fontsize=9)
         ax.legend(loc="best", fontsize=7, frameon=False)
         _style_axes(ax)
+    from matplotlib.ticker import MaxNLocator
+
+    axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))  # iterations are whole numbers
     axes[-1].set_xlabel("iteration", fontsize=9)
     axes[0].set_title(title, fontsize=10)
     fig.tight_layout()

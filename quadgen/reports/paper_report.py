@@ -124,13 +124,18 @@ def _first_generated_clip(generated_dir: str | None, gait: str, robot: str):
 
 def report_inputs(profile: str, table1: dict[str, Any] | None, comparison_rows: list[dict[str, Any]],
                   figures: Sequence[ReportFigure], manifest: dict[str, Any] | None, provenance: dict[str, Any],
-                  notes: Sequence[str]) -> ReportInputs:
-    rows = [{k: r[k] for k in ("gait", "simulator", "metric", "unit", "mocap", "generated", "timescaled", "lerp",
-                               "mocap_std", "generated_std", "timescaled_std", "lerp_std", "higher_is_better")
-             if k in r} for r in comparison_rows]
+                  notes: Sequence[str], mlflow_ui_url: str | None = None,
+                  evaluations: Sequence[dict[str, Any]] = ()) -> ReportInputs:
+    """``evaluations``: the evaluation results (gait, arm, seed, simulator, mlflow_run_id) the AMP table links."""
+    arms = ("mocap", "generated", "timescaled", "lerp")
+    keys = ("gait", "simulator", "metric", "unit", *arms, *(f"{a}_std" for a in arms), *(f"{a}_seeds" for a in arms),
+            "higher_is_better")
+    rows = [{k: r[k] for k in keys if k in r} for r in comparison_rows]
+    runs = [{k: e.get(k) for k in ("gait", "arm", "seed", "simulator", "mlflow_run_id")} for e in evaluations]
     return ReportInputs(profile=profile, table1=table1, amp_comparison=rows, figures=list(figures),
                         manifest=manifest, provenance=provenance, notes=list(notes),
-                        title=f"quadgen report: in-between motion generation and AMP ({profile} profile)")
+                        title=f"quadgen report: in-between motion generation and AMP ({profile} profile)",
+                        mlflow_ui_url=mlflow_ui_url, amp_evaluations=runs)
 
 
 #: Caveats every report states (the numbers come from the run; these say how to read them).

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
+from quadgen.reports.layout import Cell, GridTable, amp_grid, run_url, table1_grids
 from quadgen.utils.io import atomic_dir
 
 __all__ = [
@@ -102,6 +103,10 @@ class ReportInputs:
     provenance: Mapping[str, Any] = field(default_factory=dict)
     notes: Sequence[str] = ()
     title: str = "quadgen experiment report"
+    #: The MLflow UI (``quadgen services up``'s server): run ids become links to ``<url>/#/runs/<id>``.
+    mlflow_ui_url: str | None = None
+    #: One entry per policy evaluation (``gait, arm, seed, simulator, mlflow_run_id``): the AMP table's run links.
+    amp_evaluations: Sequence[Mapping[str, Any]] = ()
 
 
 @dataclass(frozen=True)
@@ -246,10 +251,15 @@ def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
                 better += " (within std)"
         row = {"gait": r["gait"], "simulator": r["simulator"], "metric": r["metric"], "unit": r.get("unit"),
                "mocap": mocap, "mocap_std": ms, "generated": gen, "generated_std": gs}
+        for arm in ("mocap", "generated"):
+            if f"{arm}_seeds" in r:
+                row[f"{arm}_seeds"] = r[f"{arm}_seeds"]
         for control in CONTROL_ARMS:  # the controls separate "more speeds" from "a better generator"
             if control in r:
                 value = _number(r, control, i)
                 row[control], row[f"{control}_std"] = value, _number(r, f"{control}_std", i)
+                if f"{control}_seeds" in r:
+                    row[f"{control}_seeds"] = r[f"{control}_seeds"]
                 row[f"generated_minus_{control}"] = None if value is None or gen is None else gen - value
         row.update({
                "generated_minus_mocap": diff,
@@ -352,7 +362,15 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
             if table1_meta.get("warnings"):
                 doc.append(("p", "Protocol warnings:"))
                 doc.append(("ul", list(table1_meta["warnings"])))
-        doc.append(("table", tables["table1"]))
+        if table1_meta and "blocks" in table1_meta:
+            # The paper's layout; every number of every method and metric is in table1.csv.
+            grids = table1_grids(table1_meta, inputs.mlflow_ui_url)
+            doc.append(("grid", grids[0]))
+            if len(grids) > 1:
+                doc.append(("h", 3, "Plausibility and style (same windows; lower is better unless said)"))
+                doc.append(("grid", grids[1]))
+        else:
+            doc.append(("table", tables["table1"]))
         if table1_meta and table1_meta.get("notes"):
             doc.append(("ul", list(table1_meta["notes"])))
     else:
@@ -360,10 +378,11 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
 
     doc.append(("h", 2, "AMP: policies imitating mocap vs generated reference motion"))
     if "amp_comparison" in tables:
-        doc.append(("p", "Per gait and simulator; 'generated_minus_mocap' = generated arm minus mocap arm; "
-                         "'better' follows each metric's direction and says '(within std)' when the "
-                         "difference is not larger than the sum of the two standard deviations."))
-        doc.append(("table", tables["amp_comparison"]))
+        doc.append(("p", "Per gait, arm and simulator, the main locomotion metrics. The long table "
+                         "(amp_comparison.csv) has every metric with 'generated_minus_mocap' (generated arm minus "
+                         "mocap arm) and 'better', which follows each metric's direction and says '(within std)' "
+                         "when the difference is not larger than the sum of the two standard deviations."))
+        doc.append(("grid", amp_grid(tables["amp_comparison"].rows, inputs.amp_evaluations, inputs.mlflow_ui_url)))
     else:
         doc.append(("p", "Not produced by this run."))
 
@@ -388,15 +407,73 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
         doc.append(("p", "No dataset manifest given."))
 
     doc.append(("h", 2, "Provenance"))
+    if inputs.mlflow_ui_url:
+        doc.append(("p", f"Run ids link to the MLflow UI at {inputs.mlflow_ui_url} (`quadgen services up`)."))
     doc.append(("table", tables["provenance"]))
     return doc
 
 
-def _md_cell(v: Any) -> str:
-    return format_value(v).replace("|", "\\|").replace("\n", " ")
+def _md_cell(v: Any, ui_url: str | None = None) -> str:
+    text = format_value(v).replace("|", "\\|").replace("\n", " ")
+    href = run_url(ui_url, v)
+    return f"[{text}]({href})" if href else text
 
 
-def _render_markdown(doc: list[tuple]) -> str:
+def _md_grid_cell(c: Cell) -> str:
+    text = c.text.replace("|", "\\|").replace("\n", " ")
+    if c.href:
+        text = f"[{text}]({c.href})"
+    if c.links:
+        text = " ".join([text] * bool(text) + [f"[{t}]({h})" if h else t for t, h in c.links])
+    if c.bold and text:
+        text = f"**{text}**"
+    if c.italic and text:
+        text = f"*{text}*"
+    return text
+
+
+def _md_grid(g: GridTable) -> list[str]:
+    out = ["| " + " | ".join(g.columns) + " |", "|" + "|".join("---" for _ in g.columns) + "|"]
+    for i, row in enumerate(g.rows):
+        if i in g.sections:
+            out.append("| " + " | ".join([f"**{g.sections[i]}**"] + [""] * (len(g.columns) - 1)) + " |")
+        out.append("| " + " | ".join(_md_grid_cell(c) for c in row) + " |")
+    out.append("")
+    out += [f"- {n}" for n in g.notes]
+    if g.csv:
+        out.append(f"- Every number: [{g.csv}.csv]({g.csv}.csv).")
+    return out + [""]
+
+
+def _html_grid_cell(c: Cell) -> str:
+    e = html.escape
+    text = e(c.text)
+    if c.href:
+        text = f'<a href="{e(c.href)}">{text}</a>'
+    if c.links:
+        text = " ".join([text] * bool(text) + [f'<a href="{e(h)}">{e(t)}</a>' if h else e(t) for t, h in c.links])
+    if c.bold:
+        text = f"<b>{text}</b>"
+    if c.italic:
+        text = f"<i>{text}</i>"
+    return f"<td>{text}</td>"
+
+
+def _html_grid(g: GridTable) -> str:
+    e = html.escape
+    head = "".join(f"<th>{e(c)}</th>" for c in g.columns)
+    body = []
+    for i, row in enumerate(g.rows):
+        if i in g.sections:
+            body.append(f'<tr class="section"><th colspan="{len(g.columns)}">{e(g.sections[i])}</th></tr>')
+        body.append("<tr>" + "".join(_html_grid_cell(c) for c in row) + "</tr>")
+    notes = list(g.notes) + ([f"Every number: {g.csv}.csv."] if g.csv else [])
+    foot = ("<ul>" + "".join(f"<li>{e(n)}</li>" for n in notes) + "</ul>") if notes else ""
+    return (f'<table id="table-{e(g.name)}" class="grid"><thead><tr>{head}</tr></thead>'
+            f"<tbody>{''.join(body)}</tbody></table>{foot}")
+
+
+def _render_markdown(doc: list[tuple], ui_url: str | None = None) -> str:
     out: list[str] = []
     for block in doc:
         kind = block[0]
@@ -410,8 +487,10 @@ def _render_markdown(doc: list[tuple]) -> str:
             t: ReportTable = block[1]
             out.append("| " + " | ".join(t.columns) + " |")
             out.append("|" + "|".join("---" for _ in t.columns) + "|")
-            out += ["| " + " | ".join(_md_cell(r.get(c)) for c in t.columns) + " |" for r in t.rows]
+            out += ["| " + " | ".join(_md_cell(r.get(c), ui_url) for c in t.columns) + " |" for r in t.rows]
             out += ["", f"(CSV: [{t.name}.csv]({t.name}.csv))", ""]
+        elif kind == "grid":
+            out += _md_grid(block[1])
         elif kind == "figure":
             _, rel, cap, n = block
             out += [f"![Figure {n}: {cap}]({rel})", "", f"*Figure {n}: {cap}*", ""]
@@ -422,10 +501,17 @@ _CSS = """body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max
 padding:0 1em;color:#222;line-height:1.45}table{border-collapse:collapse;margin:0.8em 0;font-size:0.85em}
 th,td{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}
 td:first-child,th:first-child{text-align:left}figure{margin:1.2em 0}img{max-width:100%}
-figcaption{font-style:italic;font-size:0.9em;color:#444}"""
+figcaption{font-style:italic;font-size:0.9em;color:#444}
+table.grid td{white-space:nowrap}tr.section th{text-align:left;background:#e8eef6}"""
 
 
-def _render_html(doc: list[tuple], out_dir: Path) -> str:
+def _html_cell(v: Any, ui_url: str | None) -> str:
+    text = html.escape(format_value(v))
+    href = run_url(ui_url, v)
+    return f'<td><a href="{html.escape(href)}">{text}</a></td>' if href else f"<td>{text}</td>"
+
+
+def _render_html(doc: list[tuple], out_dir: Path, ui_url: str | None = None) -> str:
     e = html.escape
     title = next((b[2] for b in doc if b[0] == "h" and b[1] == 1), "report")
     out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">', f"<title>{e(title)}</title>",
@@ -441,9 +527,11 @@ def _render_html(doc: list[tuple], out_dir: Path) -> str:
         elif kind == "table":
             t: ReportTable = block[1]
             head = "".join(f"<th>{e(c)}</th>" for c in t.columns)
-            body = "".join("<tr>" + "".join(f"<td>{e(format_value(r.get(c)))}</td>" for c in t.columns) + "</tr>"
+            body = "".join("<tr>" + "".join(_html_cell(r.get(c), ui_url) for c in t.columns) + "</tr>"
                            for r in t.rows)
             out.append(f'<table id="table-{e(t.name)}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
+        elif kind == "grid":
+            out.append(_html_grid(block[1]))
         elif kind == "figure":
             _, rel, cap, n = block
             data = base64.b64encode((out_dir / rel).read_bytes()).decode("ascii")
@@ -539,8 +627,8 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
             shutil.copyfile(f.path, tmp / rel)
         for t in tables.values():
             (tmp / f"{t.name}.csv").write_text(_csv_text(t), encoding="utf-8")
-        (tmp / "report.md").write_text(_render_markdown(doc), encoding="utf-8")
-        (tmp / "report.html").write_text(_render_html(doc, tmp), encoding="utf-8")
+        (tmp / "report.md").write_text(_render_markdown(doc, inputs.mlflow_ui_url), encoding="utf-8")
+        (tmp / "report.html").write_text(_render_html(doc, tmp, inputs.mlflow_ui_url), encoding="utf-8")
         (tmp / "report.json").write_text(json.dumps(_json_ready(summary), indent=2, allow_nan=False) + "\n",
                                          encoding="utf-8")
     return ReportResult(

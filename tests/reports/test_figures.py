@@ -184,6 +184,11 @@ def test_learning_curves_groups_and_data(tmp_path):
     assert len(fig.axes) == 1
     np.testing.assert_allclose(lines_by_label(fig.axes[0])["disc_loss"].get_xdata(), iters)
     assert_png(F.plot_learning_curves(history, tmp_path / "curves.png"), min_h=500)
+    # two iterations (a smoke run): the axis ticks whole iterations, not 0.25 steps
+    fig = F.figure_learning_curves({"iteration": [0, 1], "style_reward": [0.2, 0.3]})
+    fig.canvas.draw()
+    ticks = [t for t in fig.axes[-1].get_xticks() if 0 <= t <= 1]
+    assert ticks and all(float(t).is_integer() for t in ticks), ticks
     with pytest.raises(ValueError, match="different lengths"):
         F.figure_learning_curves({"a": [1, 2], "b": [1, 2, 3]})
     with pytest.raises(ValueError, match="not in the history"):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from quadgen.reports import report as R
+from quadgen.reports.layout import num_text, pm_text, table1_grids
 from quadgen.reports.figures import save_figure
 from quadgen.reports.table1 import TABLE_GAITS, build_table1
 
@@ -104,11 +105,23 @@ def test_report_contains_every_table_value_and_figure(inputs, tmp_path):
     res = R.build_report(inputs, out)
     md, page = res.markdown.read_text(), res.html.read_text()
     assert set(res.tables) == {"table1", "amp_comparison", "manifest", "provenance"}
-    for name, rows in res.tables.items():
-        assert rows, name
-        for row in rows:
+    for name in ("manifest", "provenance"):  # printed as they are
+        for row in res.tables[name]:
             for v in row.values():
                 assert R.format_value(v) in md, (name, v)
+    # Table I in the paper's layout: every method's mean ± std, every gait, both blocks; the long rows in the CSV
+    for block in inputs.table1["blocks"]:
+        assert f"| **{block['label']}** |" in md
+        for cell in block["cells"].values():
+            for m in ("rsmt", "ours"):
+                assert pm_text(cell[m]) in md, (block["key"], m)
+    # The AMP table: one row per gait, arm and simulator
+    for r in res.tables["amp_comparison"]:
+        if r["metric"] == "fall_rate":
+            for arm in ("mocap", "generated"):
+                assert f"| {arm} | {r['simulator']} | – | " in md  # no seed counts given
+                assert num_text(r[arm]) in md
+    assert "[table1.csv](table1.csv)" in md and "[amp_comparison.csv](amp_comparison.csv)" in md
     # spot checks that the values are the inputs' ones
     t1 = {(r["block"], r["gait"]): r for r in res.tables["table1"]}
     cell = inputs.table1["blocks"][0]["cells"]["gallop"]
@@ -120,7 +133,6 @@ def test_report_contains_every_table_value_and_figure(inputs, tmp_path):
     assert r["better"] == "generated"  # lower RMSE
     assert amp[("pacing", "pybullet", "gait_similarity")]["better"] == "mocap"  # higher similarity
     assert amp[("trotting", "mujoco", "energy")]["better"] == "mocap"
-    assert R.format_value(1334.5) in md and R.format_value(-0.1) in md
     man = {(r["gait"], r["split"]): r for r in res.tables["manifest"]}
     assert man[("pacing", "test")]["frames"] == 550 and man[("pacing", "test")]["synthetic_frames"] == 150
     prov = {r["key"]: r["value"] for r in res.tables["provenance"]}
@@ -147,11 +159,20 @@ def test_html_is_well_formed_self_contained_and_has_the_same_tables(inputs, tmp_
     res = R.build_report(inputs, tmp_path / "report")
     page = res.html.read_text()
     p = parse_html(page)
-    assert set(p.tables) == {f"table-{n}" for n in res.tables}
-    for name, rows in res.tables.items():
+    assert set(p.tables) == {"table-table1_layout", "table-amp_layout", "table-manifest", "table-provenance"}
+    for name in ("manifest", "provenance"):
+        rows = res.tables[name]
         cols = list(rows[0])
         expected = cols + [R.format_value(r.get(c)) for r in rows for c in cols]
         assert p.tables[f"table-{name}"] == expected, name
+    # the paper-layout grids hold the same cells as the Markdown
+    grid = table1_grids(inputs.table1)[0]
+    expected = list(grid.columns)
+    for i, row in enumerate(grid.rows):
+        if i in grid.sections:
+            expected.append(grid.sections[i])
+        expected += [c.text for c in row]
+    assert p.tables["table-table1_layout"] == expected
     assert len(p.imgs) == len(res.figures)
     for img, rel in zip(p.imgs, res.figures):  # figures embedded, no external file needed
         assert img["src"].startswith("data:image/png;base64,") and img["data-source"] == rel
