@@ -86,17 +86,13 @@ def log_policy(cfg: QuadgenConfig, run_id: str, job: PolicyJob, work: Path) -> N
     policy = load_policy(work / "export" / "policy.pt")
     example = np.zeros((1, POLICY_OBS_DIM), dtype=np.float32)
 
-    class PolicyModel(mlflow.pyfunc.PythonModel):
-        def load_context(self, context):
-            self.policy = load_policy(context.artifacts["torchscript"])
-
-        def predict(self, context, model_input, params=None):
-            obs = torch.as_tensor(np.asarray(model_input, dtype=np.float32))
-            return self.policy(obs).numpy()
+    from tasks.generator import MODEL_CODE
 
     signature = mlflow.models.infer_signature(example, policy(torch.as_tensor(example)).numpy())
     with mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
+        # A model from code (no cloudpickled class): loading runs mlflow_code/policy_model.py on the TorchScript.
         mlflow.pyfunc.log_model(
-            name="policy", python_model=PolicyModel(), artifacts={"torchscript": str(work / "export" / "policy.pt")},
+            name="policy", python_model=str(MODEL_CODE / "policy_model.py"),
+            artifacts={"torchscript": str(work / "export" / "policy.pt")},
             signature=signature, input_example=example, pip_requirements=["torch==2.13.0", "numpy==2.4.6"],
             registered_model_name=f"{cfg.tracking.experiment_prefix}-policy-{job.gait}-{job.arm}-{cfg.profile}")

@@ -3,7 +3,8 @@
 Training is cached on (dataset content hash, generator config, code) and
 resumable: it works in ``<key>.partial/`` so a killed run continues from its
 checkpoints. Its MLflow run receives per-step losses as they happen, the
-checkpoints, and the final models (``mlflow.pytorch`` with a signature); a
+checkpoints, and the final models (an MLflow model from code with the state
+dicts as artifacts, and a signature: no pickle); a
 cached rerun points at that run instead of logging the models again.
 """
 
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import mlflow
+import torch
 from prefect import task
 
 from quadgen.config import QuadgenConfig, build_component
@@ -21,6 +23,8 @@ from quadgen.training.generator import GeneratorConfig
 from tasks import stage, training, tracking
 
 GENERATOR_CODE = ("models", "training", "robots", "utils", "generate.py")
+#: The MLflow models-from-code files (loading them runs their code; nothing is unpickled).
+MODEL_CODE = Path(__file__).resolve().parent / "mlflow_code"
 
 
 def generator_config(cfg: QuadgenConfig) -> GeneratorConfig:
@@ -52,7 +56,11 @@ def train_generator_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_
 
 
 def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, dataset) -> None:
-    """Checkpoints as artifacts; the whole generator as an ``mlflow.pytorch`` model with a signature."""
+    """Checkpoints as artifacts; the whole generator as an MLflow model with a signature, logged as code
+    plus state dicts (``mlflow_code/generator_model.py``), so loading it unpickles nothing."""
+    import shutil
+    import tempfile
+
     from quadgen.generate import clip_state, load_generator
     from quadgen.models.export import InbetweenExport
 
@@ -66,11 +74,23 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
     clip = dataset.segments[0].clip
     start = clip_state(clip, 0).unsqueeze(0).float()
     target = clip_state(clip, min(cfg.evaluation.export_frames, clip.num_frames - 1)).unsqueeze(0).float()
-    example = export.pack(start, target, [generator.gaits[0]])
-    with mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
-        mlflow.pytorch.log_model(export, name="generator", input_example=example.numpy(), serialization_format="pickle",
-                                 registered_model_name=f"{cfg.tracking.experiment_prefix}-generator-{cfg.profile}"
-                                 if cfg.tracking.register_models else None)
+    example = export.pack(start, target, [generator.gaits[0]]).numpy()
+    with torch.no_grad():
+        signature = mlflow.models.infer_signature(example, export(torch.as_tensor(example)).numpy())
+    with tempfile.TemporaryDirectory() as tmp, mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
+        # Only what load_generator reads: the run document and each network's final state dict.
+        weights = Path(tmp) / "generator"
+        weights.mkdir()
+        shutil.copyfile(generator_dir / "generator.json", weights / "generator.json")
+        for net in ("pae", "cmoe", "sampler", "phase_predictor"):
+            (weights / net).mkdir()
+            shutil.copyfile(generator_dir / net / "model.pt", weights / net / "model.pt")
+        mlflow.pyfunc.log_model(
+            name="generator", python_model=str(MODEL_CODE / "generator_model.py"),
+            artifacts={"generator": str(weights)}, model_config={"n_frames": cfg.evaluation.export_frames},
+            signature=signature, input_example=example,
+            registered_model_name=f"{cfg.tracking.experiment_prefix}-generator-{cfg.profile}"
+            if cfg.tracking.register_models else None)
 
 
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)

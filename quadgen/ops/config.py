@@ -31,6 +31,9 @@ class ServicesConfig(_Section):
 
     #: Interface both servers listen on; 127.0.0.1 keeps them private to this machine.
     host: str = "127.0.0.1"
+    #: Further ``Host`` header names the servers answer (this machine's name or address as other machines
+    #: reach it, with ``host: 0.0.0.0``); every other Host is refused, against DNS rebinding.
+    allowed_hosts: list[str] = Field(default_factory=list)
     prefect_port: int = Field(default=4200, ge=1, le=65535)
     mlflow_port: int = Field(default=5000, ge=1, le=65535)
     #: MLflow server worker processes (its default of 4 is too many on a small machine).

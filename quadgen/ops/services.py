@@ -92,17 +92,20 @@ def _services(cfg, services: ServicesConfig | None) -> ServicesConfig:
     return getattr(cfg, "services", None) or ServicesConfig()
 
 
-def allowed_hosts(host: str) -> list[str]:
-    """Host header values a server on ``host`` answers: the host, and ``localhost`` for the loopback."""
-    hosts = [host]
-    if host in ("127.0.0.1", "localhost"):
-        hosts = ["127.0.0.1", "localhost"]
-    return hosts
+def allowed_hosts(host: str, extra: Sequence[str] = ()) -> list[str]:
+    """Host header values a server on ``host`` answers: the loopback names, the host itself (on
+    ``0.0.0.0``: this machine's name) and ``extra`` (``services.allowed_hosts``)."""
+    hosts = ["127.0.0.1", "localhost"]
+    if host == "0.0.0.0":
+        hosts += [socket.gethostname(), socket.getfqdn()]
+    elif host not in hosts:
+        hosts.append(host)
+    return list(dict.fromkeys(hosts + [h for h in extra if h]))
 
 
-def own_origins(host: str, port: int) -> list[str]:
+def own_origins(host: str, port: int, extra: Sequence[str] = ()) -> list[str]:
     """The browser origins of a dashboard on ``host:port`` (the only ones allowed cross-origin reads)."""
-    return [f"http://{h}:{port}" for h in allowed_hosts(host)]
+    return [f"http://{h}:{port}" for h in allowed_hosts(host, extra)]
 
 
 def service_specs(cfg, services: ServicesConfig | None = None,
@@ -117,7 +120,7 @@ def service_specs(cfg, services: ServicesConfig | None = None,
 
     prefect_home = state / "prefect-home"
     prefect_api = f"{svc.prefect_url()}/api"
-    prefect_hosts = allowed_hosts(svc.host)
+    prefect_hosts = allowed_hosts(svc.host, svc.allowed_hosts)
     prefect = ServiceSpec(
         name="prefect",
         # Prefect's server app behind a Host header check (Prefect has no setting for it).
@@ -129,7 +132,8 @@ def service_specs(cfg, services: ServicesConfig | None = None,
             "PREFECT_API_URL": prefect_api,
             # Only the dashboard's own origin may read answers cross-origin (Prefect's default is *),
             # and state-changing requests need Prefect's CSRF token, which its UI and client fetch.
-            "PREFECT_SERVER_CORS_ALLOWED_ORIGINS": ",".join(own_origins(svc.host, svc.prefect_port)),
+            "PREFECT_SERVER_CORS_ALLOWED_ORIGINS": ",".join(own_origins(svc.host, svc.prefect_port,
+                                                                        svc.allowed_hosts)),
             "PREFECT_SERVER_CSRF_PROTECTION_ENABLED": "true",
             "PYTHONUNBUFFERED": "1",
         },
@@ -152,8 +156,9 @@ def service_specs(cfg, services: ServicesConfig | None = None,
                   "--host", svc.host, "--port", str(svc.mlflow_port),
                   "--workers", str(svc.mlflow_workers),
                   # Explicit rather than MLflow's defaults (any localhost port may make CORS requests).
-                  "--allowed-hosts", ",".join(f"{h}:{svc.mlflow_port}" for h in allowed_hosts(svc.host)),
-                  "--cors-allowed-origins", ",".join(own_origins(svc.host, svc.mlflow_port))],
+                  "--allowed-hosts", ",".join(f"{h}:{svc.mlflow_port}"
+                                              for h in allowed_hosts(svc.host, svc.allowed_hosts)),
+                  "--cors-allowed-origins", ",".join(own_origins(svc.host, svc.mlflow_port, svc.allowed_hosts))],
             # Job execution would add a job-runner process per worker; nothing here uses it.
             env=base_env | {"MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false", "PYTHONUNBUFFERED": "1"},
             url=svc.mlflow_url(),

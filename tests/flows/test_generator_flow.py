@@ -74,14 +74,14 @@ def test_mlflow_has_losses_checkpoints_and_model(generator_run):
         assert key in train.data.metrics, key
     assert {a.path for a in client.list_artifacts(train.info.run_id, "networks")} >= {
         "networks/pae", "networks/cmoe", "networks/sampler", "networks/phase_predictor"}
-    model = mlflow.pytorch.load_model(f"runs:/{train.info.run_id}/generator")
+    model = mlflow.pyfunc.load_model(f"runs:/{train.info.run_id}/generator")  # from code + state dicts
     doc = json.loads((Path(first["generator_dir"]) / "generator.json").read_text())
     packed = torch.zeros(1, 42 + len(doc["gaits"]))
     packed[0, 2] = packed[0, 23] = 0.4
     packed[0, [3, 7, 24, 28]] = 1.0
     packed[0, 21] = 0.3
     packed[0, 42] = 1.0
-    out = model(packed)
+    out = model.predict(packed.numpy())
     assert out.shape == (1, cfg.evaluation.export_frames, 21)
     assert "evaluate_generator" in runs
     assert any(k.endswith("last_l2") or "l2" in k for k in runs["evaluate_generator"].data.metrics)

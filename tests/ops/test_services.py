@@ -57,6 +57,23 @@ def test_services_config_defaults_and_errors(tmp_path):
         svc.host = "0.0.0.0"
 
 
+def test_allowed_hosts_and_origins_of_the_servers(tmp_path):
+    cfg = _cfg(tmp_path)
+    local = service_specs(cfg, ServicesConfig(prefect_port=4201, mlflow_port=5001))
+    assert [a for a in local["prefect"].argv if a.startswith("--allowed-host")] == [
+        "--allowed-host=127.0.0.1", "--allowed-host=localhost"]
+    assert local["prefect"].env["PREFECT_SERVER_CORS_ALLOWED_ORIGINS"] == "http://127.0.0.1:4201,http://localhost:4201"
+    assert local["prefect"].env["PREFECT_SERVER_CSRF_PROTECTION_ENABLED"] == "true"
+    argv = local["mlflow"].argv
+    assert argv[argv.index("--allowed-hosts") + 1] == "127.0.0.1:5001,localhost:5001"
+    assert argv[argv.index("--cors-allowed-origins") + 1] == "http://127.0.0.1:5001,http://localhost:5001"
+    # On every interface: this machine's name and the configured names are answered, nothing else.
+    shared = service_specs(cfg, ServicesConfig(host="0.0.0.0", allowed_hosts=["10.0.0.7"]))
+    hosts = [a.split("=", 1)[1] for a in shared["prefect"].argv if a.startswith("--allowed-host")]
+    assert hosts[:2] == ["127.0.0.1", "localhost"] and socket.gethostname() in hosts and hosts[-1] == "10.0.0.7"
+    assert "0.0.0.0" not in hosts and "*" not in hosts
+
+
 def test_schedule_config_validation():
     ok = ScheduleConfig.model_validate({"name": "nightly", "flow": "paper", "profile": "paper", "cron": "0 3 * * *",
                                         "overrides": ["seed=1"]})
