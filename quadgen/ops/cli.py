@@ -86,8 +86,8 @@ def _services(cfg, args: argparse.Namespace) -> int:
         print(s.format_status(statuses))
         for status in statuses:
             if status.name == "prefect":
-                print(f"\nPrefect dashboard: {status.url}\n  export PREFECT_API_URL={status.url}/api   "
-                      "# so flows and `quadgen serve` report to it")
+                print(f"\nPrefect dashboard: {status.url}   (`quadgen run` and `quadgen serve` report to it "
+                      f"while it runs; elsewhere: export PREFECT_API_URL={status.url}/api)")
             if status.name == "mlflow":
                 print(f"MLflow dashboard:  {status.url}")
         return 0
