@@ -169,12 +169,12 @@ def previous_stage_seconds(cfg: QuadgenConfig, flow: str) -> dict[str, float]:
     exp = client.get_experiment_by_name(experiment_name(cfg, flow))
     if exp is None:
         return {}
-    runs = client.search_runs([exp.experiment_id], filter_string="attributes.status = 'FINISHED'",
-                              order_by=["attributes.start_time DESC"], max_results=20)
-    for run in runs:
-        if "mlflow.parentRunId" not in run.data.tags:
-            return {k.removeprefix("seconds."): v for k, v in run.data.metrics.items() if k.startswith("seconds.")}
-    return {}
+    runs = client.search_runs([exp.experiment_id],
+                              filter_string="attributes.status = 'FINISHED' and tags.`mlflow.parentRunId` IS NULL",
+                              order_by=["attributes.start_time DESC"], max_results=1)
+    if not runs:
+        return {}
+    return {k.removeprefix("seconds."): v for k, v in runs[0].data.metrics.items() if k.startswith("seconds.")}
 
 
 @contextlib.contextmanager

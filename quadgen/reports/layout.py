@@ -132,8 +132,10 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
         higher = b.get("metric") == "style_accuracy"
         best = []
         for i, _ in enumerate(gaits):
-            vals = {m: means[m][i] for m in methods if means[m][i] is not None}
-            best.append((max if higher else min)(vals.values()) if vals else None)
+            vals = [means[m][i] for m in methods if means[m][i] is not None]
+            top = (max if higher else min)(vals) if vals else None
+            # every method ties (all 0, say): nothing to point at
+            best.append(None if top is None or all(abs(v - top) <= 1e-6 for v in vals) else top)
         for m in methods:
             n_seeds = max((c[g][m]["n_seeds"] for g in gaits), default=0)
             cells = [Cell(METHOD_LABELS[m]), Cell(_seeds_text(n_seeds))]

@@ -113,3 +113,20 @@ def test_cli_run_reports_to_the_services_dashboards(tmp_path, mocap_dir):
             assert json.loads(r.read())["experiment"]["name"] == "quadgen-data_prep-smoke"
     finally:
         services_down(cfg, svc)
+
+
+def test_flow_eta_reads_the_last_finished_parent_past_its_many_stages(tmp_path):
+    cfg = load_config("smoke", overrides=[f"paths.run_root={tmp_path}"])
+    assert tracking.previous_stage_seconds(cfg, "paper") == {}
+    with tracking.flow_run(cfg, "paper") as run:
+        for i in range(25):  # more stage runs than one search page of the newest runs
+            with tracking.stage_run(cfg, "paper", f"stage-{i}", run.info.run_id):
+                pass
+        tracking.log_metrics(run.info.run_id, {"seconds.data_prep": 3.0, "seconds.table1": 40.0, "other": 1.0})
+    try:  # a failed run afterwards is not a reference
+        with tracking.flow_run(cfg, "paper") as failed:
+            tracking.log_metrics(failed.info.run_id, {"seconds.data_prep": 99.0})
+            raise RuntimeError("boom")
+    except RuntimeError:
+        pass
+    assert tracking.previous_stage_seconds(cfg, "paper") == {"data_prep": 3.0, "table1": 40.0}

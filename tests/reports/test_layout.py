@@ -61,6 +61,10 @@ def test_table1_is_methods_by_gaits_in_two_blocks_with_seeds_windows_and_links(t
     windows = grid.rows[-1]
     assert windows[0].text == "test windows 10/20/40"
     assert [c.text for c in windows[2:6]] == [f"{11 - i}/{10 - i}/{8 - i}" for i in range(4)]
+    # where every method ties, nothing is bold
+    tied = build_table1({m: [[dict(r, l2_pos_last=0.0) for r in _rows(0.1, 0)]] for m in ("lerp", "rsmt", "ours")})
+    tied_rows = table1_grids(tied)[0].rows
+    assert not any(c.bold for r in tied_rows[:3] for c in r)
     plaus = table1_grids(t, UI)[1]
     assert list(plaus.sections.values()) == ["foot skating, m/s"]
 
