@@ -226,8 +226,7 @@ def amp_grid(rows: Sequence[Mapping[str, Any]], evaluations: Sequence[Mapping[st
                 cells.append(_runs_cell([rid for _, rid in found], ui_url, [f"s{s}" for s, _ in found]))
                 out.append(tuple(cells))
     notes = ("Mean ± std over seeds (std when more than one seed); bold: the best arm of the gait, simulator and "
-             "metric (survival, push survival and footfall similarity: higher is better; the others lower). "
-             "Every metric of every arm: amp_comparison.csv.",)
+             "metric (survival, push survival and footfall similarity: higher is better; the others lower).",)
     return GridTable(name="amp_layout", columns=("arm", "simulator", "seeds", *[h for _, h in metrics], "MLflow runs"),
                      rows=tuple(out), csv="amp_comparison", sections=sections, notes=notes)
 
