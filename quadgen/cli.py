@@ -261,7 +261,10 @@ def _run_flow(args: argparse.Namespace) -> int:
         print(Path(result["report"]["markdown"]).read_text())
     result.pop("evaluation_rows", None)
     print(json.dumps(result, indent=2, default=str))
-    _print_links(cfg, result, prefect_api)
+    try:
+        _print_links(cfg, result, prefect_api)
+    except Exception as exc:  # the flow succeeded; a link that cannot be looked up must not fail it
+        print(f"quadgen: note: no dashboard links ({type(exc).__name__}: {exc})", file=sys.stderr)
     return 0
 
 
