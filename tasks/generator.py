@@ -3,7 +3,8 @@
 Training is cached on (dataset content hash, generator config, code) and
 resumable: it works in ``<key>.partial/`` so a killed run continues from its
 checkpoints. Its MLflow run receives per-step losses as they happen, the
-checkpoints, and the final models (``mlflow.pytorch`` with a signature); a
+checkpoints, and the final models (an MLflow model from code with the state
+dicts as artifacts, and a signature: no pickle); a
 cached rerun points at that run instead of logging the models again.
 """
 
@@ -14,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import mlflow
+import torch
 from prefect import task
 
 from quadgen.config import QuadgenConfig, build_component, generator_config
@@ -21,6 +23,8 @@ from tasks import stage, training, tracking
 
 #: Entry modules of the generator stage: the training, and the export logged with it.
 GENERATOR_CODE = ("quadgen.training.generator", "quadgen.generate", "quadgen.models.export")
+#: The MLflow models-from-code files (loading them runs their code; nothing is unpickled).
+MODEL_CODE = Path(__file__).resolve().parent / "mlflow_code"
 
 
 def generator_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
@@ -41,7 +45,11 @@ def train_generator_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_
 
 
 def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, dataset) -> None:
-    """Checkpoints as artifacts; the whole generator as an ``mlflow.pytorch`` model with a signature."""
+    """Checkpoints as artifacts; the whole generator as an MLflow model with a signature, logged as code
+    plus state dicts (``mlflow_code/generator_model.py``), so loading it unpickles nothing."""
+    import shutil
+    import tempfile
+
     from quadgen.generate import clip_state, load_generator
     from quadgen.models.export import InbetweenExport
 
@@ -55,11 +63,23 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
     clip = dataset.segments[0].clip
     start = clip_state(clip, 0).unsqueeze(0).float()
     target = clip_state(clip, min(cfg.evaluation.export_frames, clip.num_frames - 1)).unsqueeze(0).float()
-    example = export.pack(start, target, [generator.gaits[0]])
-    with mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
-        mlflow.pytorch.log_model(export, name="generator", input_example=example.numpy(), serialization_format="pickle",
-                                 registered_model_name=f"{cfg.tracking.experiment_prefix}-generator-{cfg.profile}"
-                                 if cfg.tracking.register_models else None)
+    example = export.pack(start, target, [generator.gaits[0]]).numpy()
+    with torch.no_grad():
+        signature = mlflow.models.infer_signature(example, export(torch.as_tensor(example)).numpy())
+    with tempfile.TemporaryDirectory() as tmp, mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):
+        # Only what load_generator reads: the run document and each network's final state dict.
+        weights = Path(tmp) / "generator"
+        weights.mkdir()
+        shutil.copyfile(generator_dir / "generator.json", weights / "generator.json")
+        for net in ("pae", "cmoe", "sampler", "phase_predictor"):
+            (weights / net).mkdir()
+            shutil.copyfile(generator_dir / net / "model.pt", weights / net / "model.pt")
+        mlflow.pyfunc.log_model(
+            name="generator", python_model=str(MODEL_CODE / "generator_model.py"),
+            artifacts={"generator": str(weights)}, model_config={"n_frames": cfg.evaluation.export_frames},
+            signature=signature, input_example=example,
+            registered_model_name=f"{cfg.tracking.experiment_prefix}-generator-{cfg.profile}"
+            if cfg.tracking.register_models else None)
 
 
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
@@ -82,11 +102,16 @@ def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir:
     return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
 
 
+#: Table I's method name of each evaluation stage (the baselines' stages are ``evaluate_<method>``).
+METHOD_OF_STAGE = {"evaluate_generator": "ours", "evaluate_rsmt": "rsmt"}
+
+
 def log_evaluation(cfg: QuadgenConfig, flow: str, stage_name: str, parent_run_id: str, rows: list[dict[str, Any]],
                    bcfg: Any, model_dir: str, csv_path: Path, md_path: Path,
                    extra_params: dict[str, str] | None = None) -> str:
-    """One MLflow run per evaluation: metrics ``<gait>.len<L>.<metric>``, the table, the files."""
-    with tracking.stage_run(cfg, flow, stage_name, parent_run_id) as run_id:
+    """One MLflow run per evaluation: metrics ``eval/<gait>.len<L>.<metric>``, the table, the files."""
+    method = METHOD_OF_STAGE.get(stage_name, stage_name.removeprefix("evaluate_"))
+    with tracking.stage_run(cfg, flow, stage_name, parent_run_id, tags={"method": method}) as run_id:
         tracking.log_params({"model.dir": model_dir, "benchmark": json.dumps(bcfg.__dict__, default=str),
                              **(extra_params or {})}, run_id)
         tracking.log_metrics(run_id, evaluation_metrics(rows))
@@ -101,5 +126,5 @@ def evaluation_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
     for r in rows:
         for k, v in r.items():
             if isinstance(v, float) and k not in ("length", "context_frames") and v == v:  # NaN: no test window
-                out[f"{r['gait']}.len{r['length']}.{k}"] = v
+                out[f"eval/{r['gait']}.len{r['length']}.{k}"] = v
     return out
