@@ -64,7 +64,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import torch
 from torch import Tensor, nn
@@ -74,27 +74,26 @@ from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
 from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
 from quadgen.training import losses as L
-from quadgen.training.generator import (
-    CMoELoss,
-    SamplerLoss,
-    _cmoe_extra,
-    _compute_phases,
-    _config_from_dict,
-    _Context,
-    _data_licences,
-    _deep_merge,
-    _jsonable,
-    _network_entries,
-    _prefixed,
-    _sampler_extra,
-    _seeded,
-    _train_cmoe,
-    _train_pae,
-    _train_sampler,
+from quadgen.training.generator import CMoELoss, SamplerLoss, generator_profile
+from quadgen.training.pipeline import (
+    MetricsFn,
+    TrainingContext,
+    cmoe_spec_extra,
+    compute_phases_cached,
+    config_from_dict,
+    data_licences,
     effective_transition_range,
-    generator_profile,
+    jsonable,
+    network_entries,
+    prefixed_metrics,
     read_model_doc,
+    sampler_spec_extra,
+    seeded,
+    train_cmoe_network,
+    train_pae_network,
+    train_sampler_network,
 )
+from quadgen.utils.mapping import deep_merge
 from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed
 from quadgen.training.trainer import TrainerConfig
 from quadgen.utils.io import atomic_write_json
@@ -116,8 +115,6 @@ DEFAULT_CMOE_WEIGHTS = {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
 #: lst_rot 0.5, phase / A / F 0.5, foot velocity 0.01).
 DEFAULT_SAMPLER_WEIGHTS = {"pos": 1.0, "rot": 1.0, "last_frame_pos": 1.0, "last_frame_rot": 0.5,
                            "phase": 0.5, "amplitude": 0.5, "frequency": 0.5, "foot": 0.01}
-
-MetricsFn = Callable[[int, dict[str, float]], None]
 
 
 # ============================================================================ config
@@ -181,13 +178,13 @@ class RSMTConfig:
                 for n in NETWORKS}
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "RSMTConfig":
         sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "pae_train": TrainerConfig,
                "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig, "sequences": SequenceConfig}
-        return _config_from_dict(cls, d, sub)
+        return config_from_dict(cls, d, sub)
 
 
 def rsmt_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None = None,
@@ -224,7 +221,7 @@ def rsmt_profile(name: str, seed: int = 0, overrides: Mapping[str, Any] | None =
         progress=g.progress,
     )
     if overrides:
-        cfg = RSMTConfig.from_dict(_deep_merge(cfg.to_dict(), overrides))
+        cfg = RSMTConfig.from_dict(deep_merge(cfg.to_dict(), overrides))
     return cfg
 
 
@@ -296,7 +293,7 @@ class RSMTCMoELoss(CMoELoss):
 
     def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         s, v, p = batch["s"], batch["v"], batch["p"]
-        with _seeded(int(batch["seed"]), self.device):
+        with seeded(int(batch["seed"]), self.device):
             pred, mu, logvar = self.rollout(s, v, p)
         gt = s[:, 1:]
         links, feet = st.state_positions(torch.cat([s[:, :1], pred], dim=1), self.kin)
@@ -330,7 +327,7 @@ class RSMTSamplerLoss(SamplerLoss):
         C, n = self.context, int(batch["transition"])
         s = batch["s"]
         gt = s[:, C:C + n]
-        with _seeded(int(batch["seed"]), self.device):
+        with seeded(int(batch["seed"]), self.device):
             roll = self.sampler.rollout(self.cmoe, s[:, :C], batch["p"][:, :C], s[:, C + n - 1], n, style=None)
         pred = roll.states
         links, feet = st.state_positions(torch.cat([s[:, C - 1:C], pred], dim=1), self.kin)
@@ -351,8 +348,8 @@ class RSMTSamplerLoss(SamplerLoss):
 
 
 # ============================================================================ training
-def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> _Context:
-    return _Context(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
+def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> TrainingContext:
+    return TrainingContext(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
 
 
 def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
@@ -360,11 +357,11 @@ def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Me
     """Train RSMT's PAE on keypoint-velocity windows of the train split -> ``out_dir/pae/model.pt``."""
     ctx = _context(dataset, cfg, out_dir, frames)
 
-    def pae_input(ctx: _Context) -> tuple[SimpleNamespace, Tensor]:
+    def pae_input(ctx: TrainingContext) -> tuple[SimpleNamespace, Tensor]:
         kv = frames_keypoint_velocity(ctx.frames, ctx.kin)
         return _velocity_source(ctx.frames, kv), kv
 
-    return _train_pae(ctx, {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names)}, pae_input,
+    return train_pae_network(ctx, {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names)}, pae_input,
                       on_metrics)
 
 
@@ -376,10 +373,10 @@ def compute_rsmt_phases(dataset, cfg: RSMTConfig, out_dir: str | Path, frames: S
     the PAE's and the data set's hashes.
     """
     ctx = _context(dataset, cfg, out_dir, frames)
-    return _compute_phases(ctx, {"pae_input": PAE_INPUT, "method": "rsmt"}, _attach_rsmt_phases)
+    return compute_phases_cached(ctx, {"pae_input": PAE_INPUT, "method": "rsmt"}, _attach_rsmt_phases)
 
 
-def _attach_rsmt_phases(f: SegmentFrames, pae: nn.Module, ctx: _Context) -> None:
+def _attach_rsmt_phases(f: SegmentFrames, pae: nn.Module, ctx: TrainingContext) -> None:
     """Set the phases of ``f`` from the PAE manifold of its keypoint velocities, segment by segment."""
     kv = frames_keypoint_velocity(f, ctx.kin)
     phase, amp, freq = [], [], []
@@ -397,13 +394,13 @@ def train_rsmt_cmoe(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: M
     """Train the manifold CVAE (our CMoE class) with RSMT's loss -> ``out_dir/cmoe/model.pt``."""
     ctx = _context(dataset, cfg, out_dir, frames)
 
-    def loss_factory(model: CMoEDecoder, ctx: _Context) -> RSMTCMoELoss:
+    def loss_factory(model: CMoEDecoder, ctx: TrainingContext) -> RSMTCMoELoss:
         c = ctx.cfg
         return RSMTCMoELoss(model, ctx.kin, c.cmoe_loss_weights, c.foot_height_threshold, ctx.foot_radius, ctx.dt,
                             ctx.device)
 
-    extra = {"method": "rsmt", **_cmoe_extra(ctx.cfg), "reduction": "elementwise_mean"}
-    return _train_cmoe(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases)
+    extra = {"method": "rsmt", **cmoe_spec_extra(ctx.cfg), "reduction": "elementwise_mean"}
+    return train_cmoe_network(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases)
 
 
 def _position_scale(c: RSMTConfig, kinematics) -> float:
@@ -417,14 +414,14 @@ def train_rsmt_sampler(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics
     c = ctx.cfg
     scale = _position_scale(c, ctx.kin)
 
-    def loss_factory(model: InBetweenSampler, cmoe: nn.Module, ctx: _Context) -> RSMTSamplerLoss:
+    def loss_factory(model: InBetweenSampler, cmoe: nn.Module, ctx: TrainingContext) -> RSMTSamplerLoss:
         c = ctx.cfg
         return RSMTSamplerLoss(model, cmoe, ctx.kin, c.sampler_loss_weights, c.foot_height_threshold, ctx.foot_radius,
                                ctx.dt, c.sequences.context_frames, ctx.device, scale)
 
-    extra = {"method": "rsmt", **_sampler_extra(c), "position_scale": scale, "distance": "l1",
+    extra = {"method": "rsmt", **sampler_spec_extra(c), "position_scale": scale, "distance": "l1",
              "reduction": "elementwise_mean"}
-    return _train_sampler(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases,
+    return train_sampler_network(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases,
                           check_model=_check_no_style)
 
 
@@ -447,15 +444,15 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
     c = cfg.for_robot(dataset.robot).resolved(dataset.fps, dataset.gaits)
     frames = SegmentFrames(dataset, "train", c.sequences.include_synthetic)
     paths = {
-        "pae": train_rsmt_pae(dataset, cfg, out_dir, _prefixed(on_metrics, "pae"), frames=frames),
+        "pae": train_rsmt_pae(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "pae"), frames=frames),
     }
     compute_rsmt_phases(dataset, cfg, out_dir, frames=frames)
-    paths["cmoe"] = train_rsmt_cmoe(dataset, cfg, out_dir, _prefixed(on_metrics, "cmoe"), frames=frames)
-    paths["sampler"] = train_rsmt_sampler(dataset, cfg, out_dir, _prefixed(on_metrics, "sampler"), frames=frames)
-    networks = _network_entries(paths, out_dir)
+    paths["cmoe"] = train_rsmt_cmoe(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "cmoe"), frames=frames)
+    paths["sampler"] = train_rsmt_sampler(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "sampler"), frames=frames)
+    networks = network_entries(paths, out_dir)
     kin = get_kinematics(dataset.robot)
     lo, hi = effective_transition_range(frames, c.sequences)
-    licences = _data_licences(dataset)
+    licences = data_licences(dataset)
     doc = {
         "format": RSMT_FORMAT,
         "version": RSMT_VERSION,

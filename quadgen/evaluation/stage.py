@@ -33,10 +33,10 @@ def evaluation_env(cfg: QuadgenConfig, trained_env):
     import dataclasses
     import json
 
-    from quadgen.config import _deep_merge
+    from quadgen.utils.mapping import deep_merge
     from quadgen.sim.config import EnvConfig
 
-    values = _deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env)
+    values = deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env)
     return build_component(EnvConfig, values, "policy_eval.env")
 
 
