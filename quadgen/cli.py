@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from quadgen.errors import QuadgenError
+from quadgen.errors import QuadgenError, report_user_errors
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
 IMPLEMENTED_FLOWS = FLOWS
@@ -137,16 +137,7 @@ def _raise_on_sigterm() -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _raise_on_sigterm()
-    from quadgen.errors import user_error_types
-
-    try:
-        return _dispatch(args)
-    except user_error_types() as exc:
-        print(f"quadgen: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("quadgen: interrupted", file=sys.stderr)
-        return 130
+    return report_user_errors(lambda: _dispatch(args))
 
 
 def _dispatch(args: argparse.Namespace) -> int:

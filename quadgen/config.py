@@ -19,12 +19,14 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from quadgen.errors import QuadgenError
+from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS  # noqa: F401 (ARMS_FROM_GENERATED: re-exported)
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PROFILES = ("smoke", "cpu", "paper")
-GAITS = ("gallop", "tripod", "trotting", "pacing")
 
 
-class ConfigError(ValueError):
+class ConfigError(QuadgenError, ValueError):
     """A configuration problem; the message names the file and the key."""
 
 
@@ -85,10 +87,6 @@ class EvaluationConfig(Section):
 
 from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig  # noqa: E402
 
-#: The data arms of the AMP experiment, in table order.
-ARMS = ("mocap", "generated", "timescaled", "lerp")
-#: Arms whose added clips come from the generator's in-between clips.
-ARMS_FROM_GENERATED = ("generated", "lerp")
 Arm = Literal["mocap", "generated", "timescaled", "lerp"]
 
 

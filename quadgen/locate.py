@@ -9,7 +9,7 @@ from quadgen.errors import QuadgenError
 
 
 class NotFound(QuadgenError):
-    pass
+    """What the user named (a path, ``latest``, a run id) leads to no finished output."""
 
 
 def completed_outputs(cfg: QuadgenConfig, stage: str, marker: str) -> list[Path]:
@@ -28,14 +28,13 @@ def resolve_output(cfg: QuadgenConfig, what: str, stage: str, marker: str) -> Pa
     path = Path(what)
     if path.exists():
         return path.parent if path.is_file() else path
-    from tasks import tracking  # an MLflow run id
-
+    # an MLflow run id (MLflow is imported only here: resolving a path or 'latest' needs none)
     import mlflow
     from mlflow.tracking import MlflowClient
 
-    tracking.configure(cfg)
+    cfg.run_root().mkdir(parents=True, exist_ok=True)  # the store of a fresh run root (as tasks.tracking.configure)
     try:
-        run = MlflowClient().get_run(what)
+        run = MlflowClient(tracking_uri=cfg.tracking_uri()).get_run(what)
     except mlflow.exceptions.MlflowException:
         raise NotFound(f"'{what}' is neither a path, 'latest', nor an MLflow run id in {cfg.tracking_uri()}") from None
     out = run.data.params.get("output_dir")

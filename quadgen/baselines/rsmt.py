@@ -71,6 +71,7 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
+from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
 from quadgen.training import losses as L
@@ -494,7 +495,7 @@ class RSMTModel:
     path: Path | None = None
     info: dict[str, Any] = field(default_factory=dict)
     device: torch.device = field(default_factory=lambda: torch.device("cpu"))
-    #: use :class:`quadgen.generate.FusedRollout` (same maths, faster); False: ``Sampler.rollout``.
+    #: use :class:`quadgen.models.fused_rollout.FusedRollout` (same maths, faster); False: ``Sampler.rollout``.
     fast: bool = True
 
     def __post_init__(self) -> None:
@@ -567,8 +568,6 @@ class RSMTModel:
     def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int) -> Tensor:
         if self.fast:
             if self._fused is None:
-                from quadgen.generate import FusedRollout
-
                 self._fused = FusedRollout(self.sampler, self.cmoe)
             return self._fused(ctx, ctx_phase, target, n, None)
         return self.sampler.rollout(self.cmoe, ctx, ctx_phase, target, n, style=None).states

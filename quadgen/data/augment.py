@@ -41,8 +41,8 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.utils import rotations as rot
+from quadgen.vocabulary import FOOT_NAMES
 
-FOOT_NAMES = ("FR", "FL", "RR", "RL")
 
 
 @dataclass(frozen=True)

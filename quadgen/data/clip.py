@@ -25,13 +25,14 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from quadgen.errors import QuadgenError
 from quadgen.utils import rotations as rot
 
 NUM_JOINTS = 12
 NUM_FEET = 4
 
 
-class ClipError(ValueError):
+class ClipError(QuadgenError, ValueError):
     """A clip's content is invalid. The message names the clip's source and the problem."""
 
 

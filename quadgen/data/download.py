@@ -18,12 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from quadgen.errors import QuadgenError
 from quadgen.utils.io import atomic_path
 
 SOURCES_FILE = Path(__file__).with_name("sources.json")
 
 
-class DownloadError(RuntimeError):
+class DownloadError(QuadgenError, RuntimeError):
     pass
 
 

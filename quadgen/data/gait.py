@@ -85,13 +85,14 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import torch
 from torch import Tensor
 
+from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
+
 if TYPE_CHECKING:  # pragma: no cover
     from quadgen.data.clip import MotionClip
 
-FOOT_NAMES = ("FR", "FL", "RR", "RL")
-LABELS = ("stand", "tripod", "trot", "pace", "walk", "gallop", "unknown")
-DATASET_GAITS = ("gallop", "tripod", "trotting", "pacing")
-GAIT_MAP = {"gallop": "gallop", "tripod": "tripod", "trot": "trotting", "pace": "pacing"}
+LABELS = GAIT_LABELS
+DATASET_GAITS = GAITS
+GAIT_MAP = STYLE_OF_LABEL
 
 FR, FL, RR, RL = range(4)
 _DIAGONAL = ((FR, RL), (FL, RR))

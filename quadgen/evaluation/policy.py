@@ -32,9 +32,9 @@ from torch import Tensor
 from quadgen.evaluation.rollout import Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands
 from quadgen.metrics.locomotion import GaitPattern, LocomotionMetricsConfig, locomotion_metrics
+from quadgen.vocabulary import SIMULATORS
 
 Policy = Callable[[Tensor], Tensor]
-SIMULATORS = ("mujoco", "pybullet")
 
 
 @contextlib.contextmanager

@@ -214,7 +214,8 @@ class InBetweenSampler(nn.Module):
             idx = torch.where(drop, torch.full_like(idx, self.num_styles), idx)
         return idx
 
-    def _style_features(self, style_idx: Tensor | None, like: Tensor) -> Tensor:
+    def style_features(self, style_idx: Tensor | None, like: Tensor) -> Tensor:
+        """Style embedding (B, E) of style indices (B,), or an empty (B, 0) without style input."""
         if style_idx is None:
             return like.new_zeros(like.shape[0], 0)
         return self.style_embedding(style_idx).to(like.dtype)
@@ -224,8 +225,10 @@ class InBetweenSampler(nn.Module):
         h = torch.zeros(batch, self.cfg.lstm_hidden, device=device, dtype=dtype)
         return h, h.clone()
 
-    def _core(self, s_t: Tensor, phase_t: Tensor, s_target: Tensor, tta: Tensor,
+    def step_core(self, s_t: Tensor, phase_t: Tensor, s_target: Tensor, tta: Tensor,
               hidden: tuple[Tensor, Tensor], style_feat: Tensor):
+        """One LSTM step: ``((phase, amplitude, frequency, latent, normalised velocity), hidden)`` from
+        the frame ``s_t``, its phase, the target and the time to arrival (the loop of :meth:`rollout`)."""
         cfg = self.cfg
         rel_t = st.relative_state(s_t, s_t)
         rel_T = st.relative_state(s_target, s_t)
@@ -259,7 +262,7 @@ class InBetweenSampler(nn.Module):
 
     def step(self, cmoe, s_t: Tensor, phase_t: Tensor, s_target: Tensor, tta: Tensor,
              hidden: tuple[Tensor, Tensor], style_feat: Tensor) -> tuple[SamplerStep, tuple[Tensor, Tensor]]:
-        (ph, amp, freq, z, v_n), hidden = self._core(s_t, phase_t, s_target, tta, hidden, style_feat)
+        (ph, amp, freq, z, v_n), hidden = self.step_core(s_t, phase_t, s_target, tta, hidden, style_feat)
         phase_next = self.advance_phase(phase_t, ph, amp, freq)
         v = self.velocity_norm.denormalize(v_n)
         s_next = cmoe.decode(s_t, v, phase_next, z)
@@ -283,11 +286,11 @@ class InBetweenSampler(nn.Module):
             s_start, phase_start = s_start.unsqueeze(1), phase_start.unsqueeze(1)
         B, C = s_start.shape[:2]
         device, dtype = s_start.device, s_start.dtype
-        style_feat = self._style_features(self.style_index(style, B, device), s_start)
+        style_feat = self.style_features(self.style_index(style, B, device), s_start)
         hidden = self.init_hidden(B, device, dtype)
         for k in range(C - 1):
             tta = torch.full((B,), float(n_frames + C - 1 - k), device=device, dtype=dtype)
-            _, hidden = self._core(s_start[:, k], phase_start[:, k], s_target, tta, hidden, style_feat)
+            _, hidden = self.step_core(s_start[:, k], phase_start[:, k], s_target, tta, hidden, style_feat)
         s, p = s_start[:, -1], phase_start[:, -1]
         steps: list[SamplerStep] = []
         for k in range(n_frames):

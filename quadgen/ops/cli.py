@@ -14,7 +14,8 @@ import json
 import sys
 from typing import Callable
 
-from quadgen.errors import QuadgenError
+from quadgen.config import load_config
+from quadgen.errors import QuadgenError, report_user_errors
 
 class OpsUsageError(QuadgenError):
     """An operations command line that cannot work as given."""
@@ -135,11 +136,13 @@ def _compare(cfg, args: argparse.Namespace) -> int:
 
 # -------------------------------------------------------------- standalone
 def main(argv: list[str] | None = None) -> int:
-    """``python -m quadgen.ops.cli``: the same commands as ``quadgen services|serve|compare``
-    (the ``quadgen`` command line registers them; errors and exit codes are its own)."""
-    from quadgen.cli import main as quadgen_main
-
-    return quadgen_main(argv)
+    """``python -m quadgen.ops.cli``: the same commands as ``quadgen services|serve|compare``, with the
+    same messages and exit codes (:func:`quadgen.errors.report_user_errors`)."""
+    parser = argparse.ArgumentParser(prog="quadgen", description="quadgen operations: servers, schedules, comparisons")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return report_user_errors(
+        lambda: args.ops_handler(load_config(args.profile, overrides=list(args.overrides), path=args.config), args))
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from quadgen.evaluation.rollout import Rollout
-from quadgen.robots.spec import LEG_NAMES, PART_NAMES
+from quadgen.vocabulary import LEG_NAMES, PART_NAMES
 from quadgen.utils.io import atomic_path
 
 __all__ = [

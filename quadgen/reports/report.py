@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from quadgen.utils.io import atomic_dir
+from quadgen.vocabulary import CONTROL_ARMS
 
 __all__ = [
     "ReportFigure",
@@ -53,7 +54,6 @@ __all__ = [
 
 AMP_REQUIRED = ("gait", "simulator", "metric", "mocap", "generated")
 #: Optional control arms of the AMP comparison (quadgen.data.controls), shown when a row has them.
-CONTROL_ARMS = ("timescaled", "lerp")
 #: (substring of a metric name, higher is better), first match wins; unknown metrics are not judged
 METRIC_DIRECTIONS: tuple[tuple[str, bool], ...] = (
     ("survival", True), ("alive", True), ("similarity", True), ("reward", True), ("success", True),

@@ -35,13 +35,12 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-TABLE_GAITS = ("gallop", "tripod", "trotting", "pacing")
+from quadgen.vocabulary import GAITS, METHOD_REGISTRY, REQUIRED_METHODS, TABLE_METHODS
+
+TABLE_GAITS = GAITS
 #: every method a table may hold, in row order: the trivial baselines first (quadgen.baselines.interpolation)
-METHODS = ("hold", "lerp", "rsmt", "ours")
-#: the methods Table I cannot do without
-REQUIRED_METHODS = ("rsmt", "ours")
-METHOD_LABELS = {"hold": "hold last frame", "lerp": "linear interpolation", "rsmt": "RSMT", "ours": "ours",
-                 "ground_truth": "ground truth"}
+METHODS = TABLE_METHODS
+METHOD_LABELS = {name: method.label for name, method in METHOD_REGISTRY.items()}
 #: (key, label, metric column of evaluate_inbetween): Table I's two blocks
 BLOCKS = (("last_frame", "last frame", "l2_pos_last"), ("whole_clip", "whole clip", "l2_pos_mean"))
 #: what the paper claims beyond L2 (physically plausible, of the asked style), same layout

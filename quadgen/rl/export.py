@@ -22,6 +22,7 @@ import torch
 from torch import Tensor, nn
 
 from quadgen.sim.observations import NUM_ACTIONS, POLICY_OBS_DIM
+from quadgen.errors import QuadgenError
 from quadgen.utils.io import atomic_path, atomic_write_bytes
 
 EXPORT_FORMAT = "quadgen.amp_policy"
@@ -29,7 +30,7 @@ _META_FILE = "quadgen_policy.json"
 ONNX_OPSET = 18
 
 
-class ExportError(RuntimeError):
+class ExportError(QuadgenError, RuntimeError):
     """An exported policy is invalid or disagrees with the torch actor."""
 
 

@@ -31,6 +31,7 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
+from quadgen.errors import QuadgenError
 from quadgen.sim.observations import AMP_OBS_DIM, clip_amp_observation
 from quadgen.sim.state import ReferenceState
 from quadgen.utils import rotations as rot
@@ -40,7 +41,7 @@ from quadgen.utils import rotations as rot
 _ON_FRAME_TOLERANCE = 1e-6
 
 
-class MotionLibraryError(ValueError):
+class MotionLibraryError(QuadgenError, ValueError):
     """Bad clips or weights for a motion library; the message names the clip."""
 
 

@@ -7,16 +7,16 @@ not imported here, so that importing quadgen does not load PyBullet.
 """
 
 from quadgen.robots.ik import solve_leg_ik
-from quadgen.robots.kinematics import FKResult, RobotKinematics, get_kinematics
+from quadgen.robots.kinematics import FKResult, RobotKinematics
 from quadgen.robots.spec import (
     DEFAULT_ROBOT,
-    LEG_NAMES,
-    PART_NAMES,
     ROBOT_NAMES,
     RobotSpec,
+    get_kinematics,
     get_robot,
 )
 from quadgen.robots.urdf import UrdfJoint, UrdfLink, UrdfModel, parse_urdf
+from quadgen.vocabulary import LEG_NAMES, PART_NAMES
 
 __all__ = [
     "DEFAULT_ROBOT",

@@ -57,7 +57,8 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from quadgen.robots.kinematics import RobotKinematics, get_kinematics
+from quadgen.robots.kinematics import RobotKinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.robots.spec import RobotSpec, get_robot
 
 _TWO_PI = 2.0 * math.pi

@@ -28,14 +28,13 @@ Frames:
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple, Sequence
 
 import torch
 from torch import Tensor
 
 from quadgen.utils import rotations as rot
-from quadgen.robots.urdf import UrdfModel
+from quadgen.robots.urdf import UrdfModel, parse_urdf
 
 _IDENTITY = (1.0, 0.0, 0.0, 0.0)
 
@@ -240,21 +239,5 @@ class RobotKinematics:
 
     @classmethod
     def from_spec(cls, spec) -> "RobotKinematics":
-        from quadgen.robots.urdf import parse_urdf
-
+        """The kinematics of a :class:`~quadgen.robots.spec.RobotSpec` (its URDF, joints, feet, base rotation)."""
         return cls(parse_urdf(spec.urdf_path), spec.joint_names, spec.foot_links, spec.urdf_base_rotation)
-
-
-@functools.lru_cache(maxsize=None)
-def _cached_kinematics(key: str) -> RobotKinematics:
-    from quadgen.robots.spec import get_robot
-
-    return RobotKinematics.from_spec(get_robot(key))
-
-
-def get_kinematics(name: str = "aliengo") -> RobotKinematics:
-    """Cached :class:`RobotKinematics` of a robot known to :func:`get_robot`
-    (same object on every call; ValueError for unknown names)."""
-    from quadgen.robots.spec import canonical_name
-
-    return _cached_kinematics(canonical_name(name))

@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 import torch
 
-from quadgen.robots.kinematics import get_kinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.robots.spec import ROBOT_NAMES, get_robot
 
 ROOT_JOINT = "root"

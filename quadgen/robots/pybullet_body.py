@@ -28,7 +28,7 @@ import numpy as np
 import pybullet as pb
 import torch
 
-from quadgen.robots.kinematics import get_kinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.robots.spec import get_robot
 
 

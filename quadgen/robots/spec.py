@@ -57,11 +57,11 @@ import pybullet_data
 import torch
 from torch import Tensor
 
+from quadgen.robots.kinematics import RobotKinematics
 from quadgen.robots.urdf import UrdfModel, parse_urdf
 from quadgen.utils import rotations as rot
+from quadgen.vocabulary import LEG_NAMES
 
-LEG_NAMES: tuple[str, ...] = ("FR", "FL", "RR", "RL")
-PART_NAMES: tuple[str, ...] = ("hip", "thigh", "calf")
 ROBOT_NAMES: tuple[str, ...] = ("aliengo", "a1", "laikago")
 DEFAULT_ROBOT = "aliengo"
 
@@ -131,8 +131,6 @@ def _finish(
     kd: float,
     base_rotation: Tensor,
 ) -> RobotSpec:
-    from quadgen.robots.kinematics import RobotKinematics  # FK needs no spec
-
     if urdf.root != trunk:
         raise ValueError(f"{urdf.path}: root link is {urdf.root!r}, expected {trunk!r}")
     t = lambda v: torch.tensor(v, dtype=torch.float64)  # noqa: E731
@@ -265,3 +263,14 @@ def get_robot(name: str = DEFAULT_ROBOT) -> RobotSpec:
 
     Cached: every call for one robot returns the same object."""
     return _cached_robot(canonical_name(name))
+
+
+@functools.lru_cache(maxsize=None)
+def _cached_kinematics(key: str) -> RobotKinematics:
+    return RobotKinematics.from_spec(get_robot(key))
+
+
+def get_kinematics(name: str = "aliengo") -> RobotKinematics:
+    """Cached :class:`~quadgen.robots.kinematics.RobotKinematics` of a robot known to :func:`get_robot`
+    (same object on every call; ValueError for unknown names)."""
+    return _cached_kinematics(canonical_name(name))

@@ -9,7 +9,7 @@ from quadgen.sim.state import ReferenceState, RobotState
 
 __all__ = [
     "CommandConfig", "EnvConfig", "InitConfig", "RandomizationConfig", "RewardConfig", "TerminationConfig",
-    "ReferenceState", "RobotState", "LocomotionEnv", "MujocoBackend",
+    "ReferenceState", "RobotState", "LocomotionEnv", "MujocoBackend",  # noqa: F822 (module __getattr__ below)
 ]
 
 

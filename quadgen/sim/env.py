@@ -34,7 +34,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 from torch import Tensor
 
-from quadgen.robots.kinematics import get_kinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.robots.spec import get_robot
 from quadgen.sim.backend import ReferenceSampler, SimBackend
 from quadgen.sim.commands import VelocityCommand

@@ -55,7 +55,8 @@ import torch
 from torch import Tensor
 
 from quadgen.robots.pybullet_body import PybulletRobot, load_robot
-from quadgen.robots.spec import PART_NAMES, get_robot
+from quadgen.robots.spec import get_robot
+from quadgen.vocabulary import PART_NAMES
 from quadgen.sim.backend import BODY_PARTS
 from quadgen.sim.state import ReferenceState, RobotState
 from quadgen.utils import rotations as rot

@@ -203,7 +203,7 @@ def test_reset_places_the_state_and_returned_states_are_snapshots():
 
     assert abs(float(cpu["base_pos_w"][1, 2]) - get_robot("aliengo").ground_standing_height) < 1e-6
     # toe positions are those of the state (FK), not of a substep earlier
-    from quadgen.robots.kinematics import get_kinematics
+    from quadgen.robots.spec import get_kinematics
 
     fk = get_kinematics("aliengo").forward(state.base_pos_w.cpu().double(), state.base_quat_w.cpu().double(),
                                            state.joint_pos.cpu().double()).foot_pos

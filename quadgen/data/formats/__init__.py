@@ -28,19 +28,44 @@ with the file name and says what is wrong, and where (field, frame, column).
 
 from __future__ import annotations
 
-import json
-import math
 import os
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-import torch
-from torch import Tensor
-
-from quadgen.data.clip import ClipError, MotionClip
+from quadgen.data.clip import MotionClip
+from quadgen.data.formats.amp_json import (
+    AMP_NUM_COLUMNS,
+    amp_clip_from_table,
+    amp_frames,
+    compare_amp_derived,
+    read_amp_json,
+    write_amp_json,
+)
+from quadgen.data.formats.binary import read_binary, write_binary
+from quadgen.data.formats.common import (
+    BINARY_SUFFIX,
+    COLUMN_COUNTS,
+    FORMATS,
+    QUAT_NORM_TOLERANCE,
+    SOURCES,
+    MotionFormatError,
+    SourceInfo,
+    apply_limit_check,
+    build_clip,
+    clip_name_of,
+    iter_motion_files,
+    licence_of,
+    load_motion_json,
+    normalise_quaternions,
+    resolve_robot,
+    source_info,
+    source_of,
+    to_jsonable,
+)
+from quadgen.data.formats.motion_imitation import (
+    MI_NUM_COLUMNS,
+    mi_clip_from_table,
+    read_motion_imitation,
+)
 
 __all__ = [
     "MotionFormatError",
@@ -59,369 +84,18 @@ __all__ = [
     "read_binary",
     "write_binary",
     "BINARY_SUFFIX",
+    "COLUMN_COUNTS",
+    "QUAT_NORM_TOLERANCE",
+    "apply_limit_check",
+    "build_clip",
+    "clip_name_of",
+    "licence_of",
+    "normalise_quaternions",
+    "resolve_robot",
+    "source_info",
+    "source_of",
+    "to_jsonable",
 ]
-
-FORMATS = ("amp_json", "motion_imitation", "binary")
-
-# Quaternions in the JSON files are rounded to 5 decimals, which alone moves
-# the norm by up to ~1e-5; 1e-2 accepts any honest rounding and still catches
-# a wrong column, a missing component or a hand-edited value.
-QUAT_NORM_TOLERANCE = 1e-2
-
-
-class MotionFormatError(ValueError):
-    """A motion file cannot be read. The message names the file and the problem."""
-
-    def __init__(self, path: str | os.PathLike[str] | None, problem: str) -> None:
-        self.path = None if path is None else str(path)
-        self.problem = problem
-        super().__init__(f"{self.path}: {problem}" if self.path else problem)
-
-
-# --------------------------------------------------------------- provenance
-@dataclass(frozen=True)
-class SourceInfo:
-    folder: str
-    robot: str
-    licence: str
-    description: str
-
-
-SOURCES: dict[str, SourceInfo] = {
-    info.folder: info
-    for info in (
-        SourceInfo(
-            folder="amp_a1",
-            robot="a1",
-            licence=(
-                "Motion: AI4Animation dog motion capture (Zhang et al. 2018), CC BY-NC 4.0 "
-                "(attribution, non-commercial use only); retargeted to the Unitree A1 and "
-                "shipped by AMP_for_hardware (Escontrela et al. 2022), code BSD-3-Clause"
-            ),
-            description="AMP_for_hardware A1 clips retargeted from the AI4Animation dog mocap",
-        ),
-        SourceInfo(
-            folder="arclab_aliengo",
-            robot="aliengo",
-            licence=(
-                "Motion: extracted from monocular video by HKU ArcLab, arclab-hku/Imitation_from_video "
-                "(GPLv2 repository, academic use only); the licence file shipped beside the data is "
-                "the BSD-3-Clause text of legged_gym (ETH Zurich, NVIDIA) that the code derives from"
-            ),
-            description="AlienGo clips from arclab-hku/Imitation_from_video",
-        ),
-        SourceInfo(
-            folder="motion_imitation_laikago",
-            robot="laikago",
-            licence=(
-                "google-research/motion_imitation (Peng et al. 2020), Apache-2.0; its dog_* clips are "
-                "retargeted AI4Animation dog motion capture, CC BY-NC 4.0 (attribution, non-commercial "
-                "use only)"
-            ),
-            description="Laikago reference motions of google-research/motion_imitation",
-        ),
-    )
-}
-
-
-def _known_folder_index(path: Path) -> int | None:
-    """Index in ``path.parts`` of the last part that names a known source folder."""
-    parts = path.parts
-    for i in range(len(parts) - 2, -1, -1):
-        if parts[i] in SOURCES:
-            return i
-    return None
-
-
-def source_info(path: str | os.PathLike[str]) -> SourceInfo | None:
-    """The :class:`SourceInfo` of the source folder ``path`` lies in, if any."""
-    p = Path(path)
-    i = _known_folder_index(p)
-    return None if i is None else SOURCES[p.parts[i]]
-
-
-def source_of(path: str | os.PathLike[str]) -> str:
-    """``path`` relative to the data directory, e.g. ``'amp_a1/trot0.txt'``.
-
-    The data directory is recognised by its source folders, or as
-    ``$QUADGEN_DATA_DIR``; otherwise the path is returned as given, which is
-    the most honest record of where the frames came from.
-    """
-    p = Path(path)
-    i = _known_folder_index(p)
-    if i is not None:
-        return "/".join(p.parts[i:])
-    env = os.environ.get("QUADGEN_DATA_DIR")
-    if env:
-        try:
-            return Path(os.path.abspath(p)).relative_to(os.path.abspath(env)).as_posix()
-        except ValueError:
-            pass
-    return str(path)
-
-
-def clip_name_of(path: str | os.PathLike[str]) -> str:
-    """File name without its format suffixes (``trot0.txt`` -> ``trot0``)."""
-    name = Path(path).name
-    for suffix in (".qclip.npz", ".npz", ".json", ".txt"):
-        if name.endswith(suffix) and len(name) > len(suffix):
-            return name[: -len(suffix)]
-    return Path(name).stem or name
-
-
-def resolve_robot(path: str | os.PathLike[str], robot: str | None, stored: str | None = None) -> str:
-    """Pick the robot: the argument, else what the file stores, else its folder.
-
-    Fails with a clear message when none of them tells, and (once
-    :mod:`quadgen.robots` is importable) when the name is not a known robot.
-    """
-    chosen = robot or stored
-    if not chosen:
-        info = source_info(path)
-        if info is not None:
-            chosen = info.robot
-    if not chosen:
-        known = ", ".join(f"{k}/ -> '{v.robot}'" for k, v in SOURCES.items())
-        raise MotionFormatError(
-            path,
-            f"cannot tell which robot this motion is for: pass robot=... (the file is not in a "
-            f"known source folder: {known})",
-        )
-    try:
-        from quadgen.robots import get_robot
-    except ImportError:  # robots package not built yet: accept the name as given
-        return chosen
-    try:
-        get_robot(chosen)
-    except (KeyError, ValueError) as exc:
-        raise MotionFormatError(path, f"unknown robot {chosen!r}: {exc}") from exc
-    return chosen
-
-
-def licence_of(path: str | os.PathLike[str]) -> str:
-    info = source_info(path)
-    return info.licence if info is not None else "unknown (file is not from a known source folder)"
-
-
-def iter_motion_files(data_dir: str | os.PathLike[str], folders: Sequence[str] | None = None) -> Iterator[Path]:
-    """The motion files of the robot source folders under ``data_dir``, sorted.
-
-    Licence files and anything that is not a ``.txt``/``.json``/``.qclip.npz``
-    are skipped, so callers can read every yielded path with :func:`read_clip`.
-    """
-    root = Path(data_dir)
-    for folder in folders or tuple(SOURCES):
-        d = root / folder
-        if not d.is_dir():
-            continue
-        for p in sorted(d.iterdir()):
-            if not p.is_file() or p.name.upper().startswith("LICENSE") or p.name.upper().startswith("LICENCE"):
-                continue
-            if p.name.endswith((".txt", ".json", BINARY_SUFFIX)):
-                yield p
-
-
-# ---------------------------------------------------------- JSON container
-def load_motion_json(
-    path: str | os.PathLike[str],
-    expected_columns: int | Sequence[int] | None = None,
-    column_names: Sequence[str] | None = None,
-) -> tuple[dict[str, Any], np.ndarray]:
-    """Parse and validate the shared JSON container; return (header, frames (T, C) float64).
-
-    ``header`` is every top-level key except ``Frames``. Checks, each failing
-    with a :class:`MotionFormatError` that says where: empty file, truncated
-    or malformed JSON (line and column), missing or invalid ``Frames`` and
-    ``FrameDuration``, ragged rows and wrong column counts (which frame, how
-    many values), values that are not numbers, NaN/inf (which frame and column).
-    """
-    p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise MotionFormatError(p, "file does not exist") from None
-    except IsADirectoryError:
-        raise MotionFormatError(p, "is a directory, not a motion file") from None
-    if not raw.strip():
-        raise MotionFormatError(p, "file is empty")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise MotionFormatError(p, f"not UTF-8 text (byte {exc.start}); is it a binary file?") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MotionFormatError(
-            p, f"truncated or malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
-        ) from None
-    except RecursionError:
-        raise MotionFormatError(p, "malformed JSON: nested too deeply") from None
-    if not isinstance(doc, dict):
-        raise MotionFormatError(
-            p, f"top level is a JSON {type(doc).__name__}, expected an object with 'FrameDuration' and 'Frames'"
-        )
-    if "Frames" not in doc:
-        raise MotionFormatError(p, "field 'Frames' is missing")
-    if "FrameDuration" not in doc:
-        raise MotionFormatError(p, "field 'FrameDuration' is missing")
-    fd = doc["FrameDuration"]
-    if isinstance(fd, bool) or not isinstance(fd, (int, float)) or not math.isfinite(fd) or fd <= 0:
-        raise MotionFormatError(p, f"field 'FrameDuration' must be a positive number of seconds, got {fd!r}")
-    frames = doc["Frames"]
-    if not isinstance(frames, list):
-        raise MotionFormatError(p, f"field 'Frames' is a JSON {type(frames).__name__}, expected a list of frames")
-    if len(frames) == 0:
-        raise MotionFormatError(p, "field 'Frames' is empty (no frames)")
-    array = _frames_to_array(p, frames, expected_columns, column_names)
-    header = {k: v for k, v in doc.items() if k != "Frames"}
-    return header, array
-
-
-# What each known column count means, for messages about wrong counts.
-COLUMN_COUNTS = {61: "AMP JSON", 19: "motion_imitation JSON"}
-
-
-def _expected_text(expected: Sequence[int]) -> str:
-    return " or ".join(f"{e} ({COLUMN_COUNTS[e]})" if e in COLUMN_COUNTS else str(e) for e in expected)
-
-
-def _frames_to_array(
-    path: Path,
-    frames: list,
-    expected_columns: int | Sequence[int] | None,
-    column_names: Sequence[str] | None,
-) -> np.ndarray:
-    expected = (expected_columns,) if isinstance(expected_columns, int) else tuple(expected_columns or ())
-    # One object array, built in C: its shape tells rectangular from ragged
-    # and its elements let us check types without converting twice.
-    obj = np.empty(len(frames), dtype=object)
-    obj[:] = frames
-    not_list = np.frompyfunc(lambda r: type(r) is not list, 1, 1)(obj).astype(bool)
-    if not_list.any():
-        i = int(not_list.argmax())
-        raise MotionFormatError(path, f"frame {i} is a {type(frames[i]).__name__}, expected a list of numbers")
-    lengths = np.frompyfunc(len, 1, 1)(obj).astype(np.int64)
-    reference = expected[0] if len(expected) == 1 else int(lengths[0])
-    if len(expected) > 1 and reference not in expected:
-        raise MotionFormatError(
-            path, f"unknown motion format: frame 0 has {reference} values, expected {_expected_text(expected)}"
-        )
-    wrong = lengths != reference
-    if wrong.any():
-        i = int(wrong.argmax())
-        if (lengths == lengths[0]).all():
-            raise MotionFormatError(
-                path, f"every frame has {int(lengths[0])} values, expected {_expected_text(expected)}"
-            )
-        raise MotionFormatError(
-            path,
-            f"frame {i} has {int(lengths[i])} values, expected {reference} (ragged rows: frame 0 has "
-            f"{int(lengths[0])}; {int(wrong.sum())} frames differ)",
-        )
-    table = np.array(frames, dtype=object)
-    if table.shape != (len(frames), reference):
-        # Rows of equal-length sub-lists make numpy add a dimension: a frame
-        # value is a list, not a number.
-        nested = np.frompyfunc(lambda row: any(type(v) is list for v in row), 1, 1)(obj).astype(bool)
-        frame = int(nested.argmax())
-        col = next(j for j, v in enumerate(frames[frame]) if type(v) is list)
-        raise MotionFormatError(
-            path, f"frame {frame}, column {_column(col, column_names)} is a list, expected a number"
-        )
-    is_number = np.frompyfunc(lambda v: type(v) is float or type(v) is int, 1, 1)(table).astype(bool)
-    if not is_number.all():
-        frame, col = (int(i) for i in np.argwhere(~is_number)[0])
-        value = table[frame, col]
-        shown = "null" if value is None else repr(value)
-        raise MotionFormatError(
-            path,
-            f"frame {frame}, column {_column(col, column_names)} is {shown} ({type(value).__name__}), expected a number",
-        )
-    try:
-        array = table.astype(np.float64)
-    except OverflowError:
-        raise MotionFormatError(path, "a value is too large for a float64") from None
-    bad = ~np.isfinite(array)
-    if bad.any():
-        frame, col = (int(i) for i in np.argwhere(bad)[0])
-        raise MotionFormatError(
-            path,
-            f"frame {frame}, column {_column(col, column_names)} is {array[frame, col]} (non-finite value; "
-            f"{int(bad.sum())} in all)",
-        )
-    return array
-
-
-def _column(col: int, names: Sequence[str] | None) -> str:
-    if names is not None and col < len(names):
-        return f"{col} ({names[col]})"
-    return str(col)
-
-
-def normalise_quaternions(path: str | os.PathLike[str], q: Tensor, tolerance: float = QUAT_NORM_TOLERANCE) -> Tensor:
-    """Check that every quaternion is unit to ``tolerance``, then normalise all of them."""
-    norm = q.norm(dim=-1)
-    err = (norm - 1.0).abs()
-    bad = err > tolerance
-    if bad.any():
-        frame = int(bad.to(torch.int8).argmax())
-        raise MotionFormatError(
-            path,
-            f"frame {frame}: root quaternion has norm {float(norm[frame]):.5f}, not 1 (tolerance "
-            f"{tolerance:g}; {int(bad.sum())} frames in all)",
-        )
-    return q / norm.unsqueeze(-1)
-
-
-# ----------------------------------------------------------- clip assembly
-def to_jsonable(obj: Any) -> Any:
-    """Meta dicts may hold tuples, tensors, arrays, paths: turn them into JSON."""
-    if isinstance(obj, dict):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, Tensor):
-        return obj.detach().cpu().tolist()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return str(obj)
-    if obj is None or isinstance(obj, (bool, int, float, str)):
-        return obj
-    return repr(obj)
-
-
-def build_clip(path: str | os.PathLike[str], **fields: Any) -> MotionClip:
-    """Construct a MotionClip, turning its validation errors into file errors."""
-    try:
-        return MotionClip(**fields)
-    except ClipError as exc:
-        raise MotionFormatError(path, str(exc)) from exc
-
-
-def apply_limit_check(path: str | os.PathLike[str], clip: MotionClip, tolerance: float) -> None:
-    """Raise a MotionFormatError when a joint angle leaves the robot's limits.
-
-    Off by default in the readers: retargeted real files do leave the URDF
-    limits slightly (IK without limits, 5-decimal rounding), and a reader
-    that rejected them would reject the data the project exists for.
-    Stages that feed a simulator ask for it.
-    """
-    try:
-        from quadgen.robots import get_robot
-    except ImportError as exc:
-        raise MotionFormatError(path, f"check_limits=True needs quadgen.robots ({exc})") from exc
-    spec = get_robot(clip.robot)
-    lower = torch.as_tensor(spec.lower, dtype=torch.float64)
-    upper = torch.as_tensor(spec.upper, dtype=torch.float64)
-    try:
-        clip.check_joint_limits(lower, upper, tolerance=tolerance)
-    except ClipError as exc:
-        raise MotionFormatError(path, f"joint limits of robot '{clip.robot}': {exc}") from exc
 
 
 # ---------------------------------------------------------------- dispatch
@@ -481,22 +155,3 @@ def read_clip(
     if frames.shape[1] == AMP_NUM_COLUMNS:
         return amp_clip_from_table(p, header, frames, robot, **kwargs)
     return mi_clip_from_table(p, header, frames, robot, **kwargs)
-
-
-# The format modules import the shared helpers above from this package, so
-# they are imported last (a partially initialised package already holds
-# everything they need).
-from quadgen.data.formats.amp_json import (  # noqa: E402
-    AMP_NUM_COLUMNS,
-    amp_clip_from_table,
-    amp_frames,
-    compare_amp_derived,
-    read_amp_json,
-    write_amp_json,
-)
-from quadgen.data.formats.binary import BINARY_SUFFIX, read_binary, write_binary  # noqa: E402
-from quadgen.data.formats.motion_imitation import (  # noqa: E402
-    MI_NUM_COLUMNS,
-    mi_clip_from_table,
-    read_motion_imitation,
-)

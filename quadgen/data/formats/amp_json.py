@@ -42,7 +42,7 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import NUM_FEET, MotionClip
-from quadgen.data.formats import (
+from quadgen.data.formats.common import (
     MotionFormatError,
     apply_limit_check,
     build_clip,

@@ -22,7 +22,8 @@ import numpy as np
 import torch
 
 from quadgen.data.clip import MotionClip
-from quadgen.data.formats import (
+from quadgen.data.formats.common import (
+    BINARY_SUFFIX,
     MotionFormatError,
     apply_limit_check,
     build_clip,
@@ -33,7 +34,6 @@ from quadgen.utils.io import atomic_path
 
 __all__ = ["BINARY_SUFFIX", "BINARY_FORMAT", "BINARY_VERSION", "write_binary", "read_binary"]
 
-BINARY_SUFFIX = ".qclip.npz"
 BINARY_FORMAT = "quadgen.qclip"
 BINARY_VERSION = 1
 _ARRAYS = {"root_pos": np.float64, "root_quat": np.float64, "joint_pos": np.float64, "synthetic": np.bool_}

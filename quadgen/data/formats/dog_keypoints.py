@@ -36,7 +36,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from quadgen.data.formats import MotionFormatError  # the shared error type of quadgen's readers
+from quadgen.data.formats.common import (
+    MotionFormatError,  # the shared error type of quadgen's readers
+)
 
 __all__ = [
     "KeypointTake",

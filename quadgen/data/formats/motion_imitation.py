@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
-from quadgen.data.formats import (
+from quadgen.data.formats.common import (
     apply_limit_check,
     build_clip,
     clip_name_of,
