@@ -22,7 +22,6 @@ import argparse
 import os
 import time
 
-import mujoco
 import mujoco.batch
 import numpy as np
 import torch

@@ -365,7 +365,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from quadgen.data.pipeline import load_dataset
     from quadgen.generate import load_generator
     from quadgen.locate import resolve_output
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, markdown_table, write_tables
+    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
     from quadgen.config import build_component
 
     cfg = _load(args)

@@ -41,6 +41,7 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.utils import rotations as rot
+from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES
 
 
@@ -68,13 +69,11 @@ class TripodAugmentConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "TripodAugmentConfig":
-        from quadgen.data.gait import _from_dict
-
         d = dict(d or {})
         for key in ("source_labels", "shift_fallbacks"):
             if key in d:
                 d[key] = tuple(d[key])
-        return _from_dict(cls, d, "augment")
+        return dataclass_from_mapping(cls, d, "augment")
 
 
 def blend_weights(num_frames: int, blend_frames: int, blend_out: bool = True) -> Tensor:

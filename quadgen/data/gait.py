@@ -79,12 +79,13 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import torch
 from torch import Tensor
 
+from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -190,15 +191,6 @@ def source_group(clip_or_source: "MotionClip | str") -> str:
     return parts[-2] if src.startswith("/") else parts[0]
 
 
-def _from_dict(cls, d: dict[str, Any] | None, section: str):
-    d = dict(d or {})
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise ValueError(f"{section}: unknown key(s) {unknown}; known keys: {sorted(known)}")
-    return cls(**d)
-
-
 def contact_config_for(robot: str, source: str | None = None) -> ContactConfig:
     if source and source in SOURCE_CONTACT:
         return SOURCE_CONTACT[source]
@@ -235,8 +227,8 @@ class GaitConfig:
         d = dict(d or {})
         contact = d.pop("contact", None)
         if isinstance(contact, dict):
-            contact = _from_dict(ContactConfig, contact, "gait.contact")
-        return _from_dict(cls, {**d, "contact": contact}, "gait")
+            contact = dataclass_from_mapping(ContactConfig, contact, "gait.contact")
+        return dataclass_from_mapping(cls, {**d, "contact": contact}, "gait")
 
 
 class WindowLabel(NamedTuple):

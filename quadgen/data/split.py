@@ -39,6 +39,8 @@ from typing import Any
 
 import torch
 
+from quadgen.utils.mapping import dataclass_from_mapping
+
 TRAIN, TEST = "train", "test"
 SPLITS = (TRAIN, TEST)
 
@@ -64,9 +66,7 @@ class SplitConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "SplitConfig":
-        from quadgen.data.gait import _from_dict
-
-        return _from_dict(cls, d, "split")
+        return dataclass_from_mapping(cls, d, "split")
 
 
 @dataclass(frozen=True)

@@ -150,7 +150,6 @@ def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Long rows (gait, simulator, metric, one value per arm, stds) of the arm comparison, averaged
     over seeds. ``mocap`` and ``generated`` are always columns; the controls (``timescaled``,
     ``lerp``) when some result has them."""
-    import math
     import statistics
 
     from quadgen.config import ARMS

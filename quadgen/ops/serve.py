@@ -140,7 +140,7 @@ def serve_deployments(
     ``once``: one poll of the server, run what is due, wait for it, return.
     Returns the deployment names served.
     """
-    from quadgen.ops.services import _healthy
+    from quadgen.ops.services import is_healthy
 
     schedules = list(schedules if schedules is not None else getattr(cfg, "schedules", []))
     if limit is not None and limit < 1:
@@ -149,7 +149,7 @@ def serve_deployments(
     if not deployments:
         raise ServeError("no enabled schedules to serve: add entries under 'schedules:' in the profile")
     api = prefect_api_url(cfg, services)
-    if not _healthy(f"{api}/health"):
+    if not is_healthy(f"{api}/health"):
         raise ServeError(f"no Prefect server answers at {api}; start one with `quadgen services up` "
                          "or point PREFECT_API_URL at yours")
 

@@ -220,7 +220,7 @@ def _port_in_use(host: str, port: int) -> bool:
         return False
 
 
-def _healthy(url: str, timeout: float = 2.0) -> bool:
+def is_healthy(url: str, timeout: float = 2.0) -> bool:
     try:
         with urllib.request.urlopen(url, timeout=timeout) as response:
             return response.status == 200
@@ -240,7 +240,7 @@ def _log_tail(path: Path, lines: int = 15) -> str:
 def _status_of(spec: ServiceSpec, state: Path) -> ServiceStatus:
     log = state / f"{spec.name}.log"
     if spec.external:
-        ok = _healthy(spec.health_url)
+        ok = is_healthy(spec.health_url)
         return ServiceStatus(spec.name, "external" if ok else "unreachable", spec.url,
                              detail="tracking URI is a server; not started here")
     record = _read_record(state / f"{spec.name}.json")
@@ -253,10 +253,10 @@ def _status_of(spec: ServiceSpec, state: Path) -> ServiceStatus:
     if record.get("url") != spec.url:
         # Started from another config (ports changed since): still ours, shown where it really is.
         spec_url = record.get("url", spec.url)
-        return ServiceStatus(spec.name, "running" if _healthy(record.get("health_url", "")) else "starting",
+        return ServiceStatus(spec.name, "running" if is_healthy(record.get("health_url", "")) else "starting",
                              spec_url, pid=record["pid"], log=str(log),
                              detail=f"started with another config; configured URL is {spec.url}")
-    state_name = "running" if _healthy(spec.health_url) else "starting"
+    state_name = "running" if is_healthy(spec.health_url) else "starting"
     return ServiceStatus(spec.name, state_name, spec.url, pid=record["pid"], log=str(log))
 
 
@@ -352,7 +352,7 @@ def _wait_healthy(spec: ServiceSpec, record: dict[str, Any], state: Path, timeou
     log_path = state / f"{spec.name}.log"
     deadline = time.time() + timeout_s
     while time.time() < deadline:
-        if _healthy(spec.health_url, timeout=min(2.0, timeout_s)):
+        if is_healthy(spec.health_url, timeout=min(2.0, timeout_s)):
             return time.time() - record["started_at"]
         if not _alive(record["pid"]):
             (state / f"{spec.name}.json").unlink(missing_ok=True)

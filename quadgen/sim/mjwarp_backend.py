@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import mujoco
 import mujoco_warp as mjw
-import numpy as np
 import torch
 import warp as wp
 from torch import Tensor

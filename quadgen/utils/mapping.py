@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -12,3 +13,14 @@ def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, An
     for key, value in over.items():
         out[key] = deep_merge(out[key], value) if isinstance(value, Mapping) and isinstance(out.get(key), dict) else value
     return out
+
+
+def dataclass_from_mapping(cls, values: Mapping[str, Any] | None, section: str):
+    """``cls(**values)`` for a config dataclass; a key that is not a field raises ``ValueError`` naming
+    ``section`` and the known keys (``None`` means every default)."""
+    d = dict(values or {})
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(f"{section}: unknown key(s) {unknown}; known keys: {sorted(known)}")
+    return cls(**d)

@@ -1,14 +1,12 @@
 """Table I from fresh runs: ours and RSMT trained, evaluated, compared; numbers match MLflow."""
 
 import csv
-import json
 from pathlib import Path
 
 import mlflow
 import pytest
 from mlflow.tracking import MlflowClient
 
-from quadgen.config import load_config
 
 pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
 

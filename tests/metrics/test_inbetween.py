@@ -98,7 +98,6 @@ def test_link_distances_count_every_link():
 
 
 def _dataset():
-    spec = get_robot(ROBOT)
     segs = []
     for i, (gait, split, T, speed) in enumerate([("trotting", "test", 40, 0.5), ("pacing", "test", 18, 0.3),
                                                   ("gallop", "train", 40, 2.0)]):

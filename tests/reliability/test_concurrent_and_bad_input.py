@@ -4,7 +4,6 @@ import os
 import sqlite3
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from mlflow.tracking import MlflowClient
@@ -68,7 +67,6 @@ def test_bad_config_fails_before_any_work(tmp_path):
 
 
 def test_corrupt_checkpoint_is_named_with_the_way_out(tmp_path, mocap_dir):
-    import torch
 
     from quadgen.data.formats import read_clip
     from quadgen.rl.config import rl_train_config

@@ -102,7 +102,7 @@ def inputs(tmp_path):
 def test_report_contains_every_table_value_and_figure(inputs, tmp_path):
     out = tmp_path / "report"
     res = R.build_report(inputs, out)
-    md, page = res.markdown.read_text(), res.html.read_text()
+    md, _page = res.markdown.read_text(), res.html.read_text()
     assert set(res.tables) == {"table1", "amp_comparison", "manifest", "provenance"}
     for name, rows in res.tables.items():
         assert rows, name

@@ -47,6 +47,6 @@ def test_sim_state_at_a_clip_frame_has_the_clips_amp_observation(mocap_dir, engi
     expected = clip_amp_observation(clip)[frames]
     torch.testing.assert_close(lib.amp_obs_at(ids, times), expected, rtol=1e-6, atol=1e-6)
     for part, sl in AMP_SLICES.items():
-        torch.testing.assert_close(sim[:, sl], expected[:, sl], rtol=1e-5, atol=1e-5, msg=lambda m: f"{part}: {m}")
+        torch.testing.assert_close(sim[:, sl], expected[:, sl], rtol=1e-5, atol=1e-5, msg=lambda m, part=part: f"{part}: {m}")
     # the frames differ from one another, so a constant (e.g. a default pose) could not pass
     assert float((expected[0] - expected[-1]).abs().max()) > 0.05

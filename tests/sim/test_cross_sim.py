@@ -41,7 +41,6 @@ only at the stiff gains.
 import math
 
 import mujoco
-import numpy as np
 import pytest
 import torch
 
