@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from quadgen.errors import QuadgenError, report_user_errors
+from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
 IMPLEMENTED_FLOWS = FLOWS
@@ -67,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
     gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
     gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
-    gen.add_argument("--style", default=None, help="gallop | tripod | trotting | pacing (default: unspecified)")
+    gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
     gen.add_argument("--frames", type=int, default=40)
     gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
     gen.add_argument("--seed", type=int, default=0)
@@ -103,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("which", nargs="?", default="latest",
                     help="policy dir, its policy.json or exported policy.pt/.onnx, an MLflow run id, or 'latest' "
                          "(the newest policy of every gait, arm and seed)")
-    ep.add_argument("--sim", choices=("mujoco", "pybullet", "both"), default="both")
+    ep.add_argument("--sim", choices=(*SIMULATORS, "both"), default="both")
     ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
     ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
     ep.add_argument("--command", dest="fixed_command", default=None, metavar="VX,VY,YAW",
@@ -375,7 +376,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     rows = evaluate_inbetween(load_generator(gdir).as_model(), load_dataset(ddir), bcfg)
     out = Path(args.out) if args.out else gdir / "evaluation"
     out.mkdir(parents=True, exist_ok=True)
-    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
+    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name=OURS)
     print(md_path.read_text())
     print(f"wrote {csv_path} and {md_path}")
     return 0
@@ -405,7 +406,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
             which = which.parent.parent  # an exported policy file: its policy directory holds the env config
         policy_dirs = [resolve_output(cfg, str(which), "amp", POLICY_DOC)]
     dataset = load_dataset(resolve_output(cfg, args.dataset, "dataset", "manifest.json"))
-    sims = ("mujoco", "pybullet") if args.sim == "both" else (args.sim,)
+    sims = SIMULATORS if args.sim == "both" else (args.sim,)
     command = None
     if args.fixed_command:
         try:

@@ -14,11 +14,13 @@ from typing import Any
 from prefect import task
 
 from quadgen.config import QuadgenConfig, build_component
+from quadgen.vocabulary import METHOD_REGISTRY, UNTRAINED_METHODS
 from tasks import stage
 from tasks.generator import log_evaluation
 
-#: method -> (callable name in quadgen.baselines.interpolation, or None for the ground truth)
-BASELINES = {"lerp": "linear_interpolation", "hold": "hold_last_frame", "ground_truth": None}
+#: method -> (callable name in quadgen.baselines.interpolation, or None for the ground truth): every
+#: method of the registry that needs no training, in its order
+BASELINES = {name: METHOD_REGISTRY[name].interpolation for name in UNTRAINED_METHODS}
 
 
 @task(name="evaluate_baselines", retries=1, retry_condition_fn=stage.retry_transient)
