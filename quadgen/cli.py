@@ -3,16 +3,29 @@
 Every flow is ``quadgen run <flow> --profile P``; the data commands are under
 ``quadgen data``. Errors in user input (config, data files) print one clear
 message and exit with status 2; nothing half-written is left behind.
+
+Each command imports the flows and the torch-backed library it runs inside
+its handler: the orchestration stack (Prefect, MLflow, torch) takes seconds
+to import, which ``quadgen --help`` and ``quadgen config show`` never need.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
+import yaml
+
+from quadgen.config import build_component, component_configs, load_config
 from quadgen.errors import QuadgenError, report_user_errors
+from quadgen.locate import completed_outputs, resolve_output
+from quadgen.ops.cli import register as register_ops
+from quadgen.utils.interrupt import request_stop
 from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
@@ -31,8 +44,6 @@ def _add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke")
 
 
 def _load(args: argparse.Namespace, extra: list[str] | None = None):
-    from quadgen.config import load_config
-
     return load_config(args.profile, overrides=list(args.overrides) + (extra or []), path=args.config)
 
 
@@ -113,8 +124,6 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--episodes", type=int, default=None, help="robots with --command (default: the sweep's)")
     _add_config_args(ep)
 
-    from quadgen.ops.cli import register as register_ops
-
     register_ops(sub, _add_config_args)
     return parser
 
@@ -122,12 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _raise_on_sigterm() -> None:
     """SIGTERM ends the process through the normal exception path, so open MLflow
     runs end FAILED and partial outputs stay resumable instead of dying mid-write."""
-    import signal
-    import threading
-
     def handler(signum, frame):
-        from quadgen.utils.interrupt import request_stop
-
         request_stop(f"signal {signum}")  # worker threads stop at their next step
         raise SystemExit(128 + signum)
 
@@ -262,9 +266,6 @@ def _data(args: argparse.Namespace) -> int:
 
 
 def _config(args: argparse.Namespace) -> int:
-    import yaml
-
-    from quadgen.config import component_configs, build_component
     from tasks.generator import generator_config
 
     cfg = _load(args)
@@ -281,8 +282,6 @@ def _config(args: argparse.Namespace) -> int:
 
 
 def _plain(obj):
-    import dataclasses
-
     if dataclasses.is_dataclass(obj):
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):
@@ -313,7 +312,6 @@ def _clip_frame(cfg, text: str):
 
 def _generate(args: argparse.Namespace) -> int:
     from quadgen import generate as gen
-    from quadgen.locate import resolve_output
 
     cfg = _load(args)
     gdir = resolve_output(cfg, args.generator, "generator", "generator.json")
@@ -365,9 +363,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         return _evaluate_policy(args)
     from quadgen.data.pipeline import load_dataset
     from quadgen.generate import load_generator
-    from quadgen.locate import resolve_output
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-    from quadgen.config import build_component
 
     cfg = _load(args)
     gdir = resolve_output(cfg, args.which, "generator", "generator.json")
@@ -385,7 +381,6 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _evaluate_policy(args: argparse.Namespace) -> int:
     from quadgen.data.pipeline import load_dataset
     from quadgen.evaluation.stage import evaluate_trained_policy
-    from quadgen.locate import completed_outputs, resolve_output
     from quadgen.rl.policy_stage import POLICY_DOC, read_policy_doc
 
     cfg = _load(args)

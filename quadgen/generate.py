@@ -19,6 +19,7 @@ state exactly as given, then the generated frames. Every frame is marked
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 from dataclasses import dataclass, field
@@ -29,10 +30,15 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
+from quadgen.data.formats import to_jsonable, write_amp_json
 from quadgen.models import state as st
 from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.sampler import target_correction
+from quadgen.robots import get_robot
+from quadgen.training.generator import GENERATOR_FORMAT, read_model_doc
 from quadgen.training.sequences import predictor_features
+from quadgen.utils import rotations as rot
+from quadgen.utils.io import atomic_dir, atomic_write_json
 
 log = logging.getLogger(__name__)
 
@@ -207,8 +213,6 @@ class Generator:
 # ============================================================================ loading
 def load_generator(path_or_dir: str | Path, device: str | torch.device = "cpu") -> Generator:
     """Load the four networks listed in ``generator.json`` (a directory holding it, or the file itself)."""
-    from quadgen.training.generator import GENERATOR_FORMAT, read_model_doc
-
     doc, root, nets = read_model_doc(path_or_dir, "generator.json", GENERATOR_FORMAT,
                                      ("pae", "cmoe", "sampler", "phase_predictor"),
                                      "quadgen.training.generator.train_generator")
@@ -315,8 +319,6 @@ def inbetween(start, target, style, n_frames: int, generator: Generator | str | 
     ``clamp_joint_limits=True`` clamps them and says so there
     (``clamped: true``, counts are those before clamping).
     """
-    from quadgen.robots import get_robot
-
     gen = generator if isinstance(generator, Generator) else load_generator(generator)
     s0, prov_s, pairs = _parse(start, "start")
     tgt, prov_t, _ = _parse(target, "target")
@@ -425,8 +427,6 @@ def gait_velocity_ranges(dataset, splits: Sequence[str] = ("train",), quantiles=
 
 def _heading_frame(xy: Tensor, yaw: Tensor, like: Tensor) -> Tensor:
     """States (B, 21) of a level body at (x, y, 0) with heading ``yaw`` (for :func:`state.from_relative`)."""
-    from quadgen.utils import rotations as rot
-
     q = rot.yaw_quaternion(yaw.to(like.dtype))
     pos = torch.cat([xy.to(like.dtype), torch.zeros_like(xy[:, :1]).to(like.dtype)], dim=-1)
     return st.pack_state(pos, q, like[:, st.JOINTS])
@@ -478,9 +478,6 @@ def generate_dataset(generator: Generator | str | Path, dataset, per_gait: int, 
     ``out_dir/manifest.json``, all at once (the directory is replaced
     atomically). Returns the manifest path.
     """
-    from quadgen.data.formats import to_jsonable, write_amp_json
-    from quadgen.utils.io import atomic_dir, atomic_write_json
-
     gen = generator if isinstance(generator, Generator) else load_generator(generator)
     if dataset.robot != gen.robot:
         raise ValueError(f"dataset is for robot {dataset.robot!r}, generator for {gen.robot!r}")
@@ -559,8 +556,6 @@ def generate_dataset(generator: Generator | str | Path, dataset, per_gait: int, 
 
 
 def _file_sha(path: Path) -> str | None:
-    import hashlib
-
     try:
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except FileNotFoundError:

@@ -74,6 +74,7 @@ from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
 from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
+from quadgen.robots import get_kinematics
 from quadgen.training import losses as L
 from quadgen.training.generator import CMoELoss, SamplerLoss, generator_profile
 from quadgen.training.pipeline import (
@@ -94,10 +95,10 @@ from quadgen.training.pipeline import (
     train_pae_network,
     train_sampler_network,
 )
-from quadgen.utils.mapping import deep_merge
 from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed
 from quadgen.training.trainer import TrainerConfig
 from quadgen.utils.io import atomic_write_json
+from quadgen.utils.mapping import deep_merge
 
 log = logging.getLogger(__name__)
 
@@ -158,8 +159,6 @@ class RSMTConfig:
 
     def for_robot(self, robot: str) -> "RSMTConfig":
         """A copy with ``pae.input_channels`` = 3 x number of URDF links of ``robot``."""
-        from quadgen.robots import get_kinematics
-
         c = copy.deepcopy(self)
         channels = 3 * get_kinematics(robot).num_links
         if c.pae.input_channels not in (0, channels):
@@ -438,8 +437,6 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
     by the network (``"cmoe/pos"``, ``"sampler/loss"``, ...). Resumable:
     finished networks are skipped, an interrupted one continues from ``last.pt``.
     """
-    from quadgen.robots import get_kinematics
-
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     c = cfg.for_robot(dataset.robot).resolved(dataset.fps, dataset.gaits)
@@ -499,8 +496,6 @@ class RSMTModel:
     fast: bool = True
 
     def __post_init__(self) -> None:
-        from quadgen.robots import get_kinematics
-
         for m in self.modules():
             m.eval()
             m.requires_grad_(False)

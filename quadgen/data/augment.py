@@ -40,10 +40,11 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
+from quadgen.robots import get_robot
+from quadgen.robots.ik import solve_leg_ik
 from quadgen.utils import rotations as rot
 from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES
-
 
 
 @dataclass(frozen=True)
@@ -94,9 +95,6 @@ def blend_weights(num_frames: int, blend_frames: int, blend_out: bool = True) ->
 
 def augment_tripod(clip: MotionClip, cfg: TripodAugmentConfig | None = None) -> tuple[MotionClip, dict[str, Any]]:
     """A synthetic tripod version of ``clip``; returns (clip, report). See the module docstring."""
-    from quadgen.robots import get_robot
-    from quadgen.robots.ik import solve_leg_ik
-
     cfg = cfg or TripodAugmentConfig()
     if cfg.lifted_foot not in FOOT_NAMES:
         raise ValueError(f"lifted_foot must be one of {FOOT_NAMES}, got {cfg.lifted_foot!r}")

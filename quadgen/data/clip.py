@@ -26,6 +26,7 @@ import torch
 from torch import Tensor
 
 from quadgen.errors import QuadgenError
+from quadgen.robots import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 NUM_JOINTS = 12
@@ -167,8 +168,6 @@ class MotionClip:
 
     @cached_property
     def _kinematics(self):
-        from quadgen.robots import get_kinematics
-
         return get_kinematics(self.robot)
 
     @cached_property
@@ -189,8 +188,6 @@ class MotionClip:
     @cached_property
     def foot_height(self) -> Tensor:
         """(T, 4) height of the toe sphere's lowest point above the ground plane z=0."""
-        from quadgen.robots import get_robot
-
         return self.foot_pos_world[..., 2] - get_robot(self.robot).foot_radius
 
     def foot_contact(self, height_threshold: float = 0.03, speed_threshold: float = 0.6) -> Tensor:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,7 @@ from torch import Tensor
 
 from quadgen.data.augment import TripodAugmentConfig, augment_tripod
 from quadgen.data.clip import ClipError, MotionClip
+from quadgen.data.formats import BINARY_SUFFIX, read_binary, to_jsonable, write_binary
 from quadgen.data.gait import (
     DATASET_GAITS,
     FOOT_NAMES,
@@ -50,8 +51,11 @@ from quadgen.data.gait import (
     segments_from_labels,
     source_group,
 )
+from quadgen.data.mirror import mirror_clip
+from quadgen.data.resample import resample
 from quadgen.data.split import SPLITS, TEST, TRAIN, LabelledRange, SplitConfig, plan_split
 from quadgen.utils import rotations as rot
+from quadgen.utils.io import atomic_dir, atomic_path, atomic_write_json, read_json_document
 
 DATASET_FORMAT = "quadgen.gait_dataset"
 DATASET_VERSION = 1
@@ -155,8 +159,6 @@ class Segment:
 # ----------------------------------------------------------------- builder
 def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> "GaitDataset":
     """Label, segment, split and (optionally) augment ``clips`` into a :class:`GaitDataset`."""
-    from quadgen.data.resample import resample
-
     cfg = cfg or DatasetConfig()
     unknown = [g for g in cfg.gaits if g not in DATASET_GAITS]
     if unknown:
@@ -234,8 +236,6 @@ def lifted_front_foot(clip: MotionClip, cfg: DatasetConfig) -> str:
 
 def _mirror_tripod(clip: MotionClip, labels: list[str], cfg: DatasetConfig) -> MotionClip | None:
     """The clip's left-right mirror when it is a real tripod lifting the other front foot, else None."""
-    from quadgen.data.mirror import mirror_clip
-
     want = cfg.tripod_lifted_foot
     if want is None or "tripod" not in cfg.gaits or dominant_label(labels) != "tripod":
         return None
@@ -251,8 +251,6 @@ def _mirror_tripod(clip: MotionClip, labels: list[str], cfg: DatasetConfig) -> M
 
 def _augment_part(sub: MotionClip, p, cfg: DatasetConfig, min_frames: int, log: dict[str, Any]) -> list[Segment]:
     """Synthetic tripod from one split part; tries ``shift_fallbacks`` when the IK residual is too big."""
-    from dataclasses import replace
-
     aug = rep = None
     tried = []
     for frac in (cfg.augment.shift_fraction, *cfg.augment.shift_fallbacks):
@@ -438,7 +436,6 @@ class GaitDataset:
             entry["speed"] = _speed_stats([s.clip for s in self.segments_for(g)])
             entry["speed_real"] = _speed_stats([s.clip for s in self.segments_for(g)], real_only=True)
             gaits[g] = entry
-        from quadgen.data.formats import to_jsonable
 
         return to_jsonable({
             "format": DATASET_FORMAT,
@@ -459,16 +456,11 @@ class GaitDataset:
 
     def write_manifest(self, path: str | Path) -> Path:
         """Write :meth:`manifest` as JSON, atomically."""
-        from quadgen.utils.io import atomic_write_json
-
         return atomic_write_json(path, self.manifest())
 
     # --------------------------------------------------------- save/load
     def save(self, path: str | Path) -> Path:
         """Write the dataset folder atomically: segments/*.qclip.npz, index.json, manifest.json."""
-        from quadgen.data.formats import BINARY_SUFFIX, to_jsonable, write_binary
-        from quadgen.utils.io import atomic_dir, atomic_write_json
-
         final = Path(path)
         manifest = self.manifest()
         entries = []
@@ -498,9 +490,6 @@ class GaitDataset:
 
     @classmethod
     def load(cls, path: str | Path) -> "GaitDataset":
-        from quadgen.data.formats import read_binary
-        from quadgen.utils.io import read_json_document
-
         root = Path(path)
         index_path = root / "index.json"
         index = read_json_document(index_path, DATASET_FORMAT, DATASET_VERSION, missing_hint="no dataset index here")
@@ -568,8 +557,6 @@ def plot_gait_diagram(clip: MotionClip, contacts: Tensor, path: str | Path, titl
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-
-    from quadgen.utils.io import atomic_path
 
     contacts = torch.as_tensor(contacts, dtype=torch.bool)
     if contacts.dim() != 2 or contacts.shape[1] != 4:

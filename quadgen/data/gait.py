@@ -80,16 +80,16 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
 
+from quadgen.data.clip import MotionClip
+from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.ik import solve_leg_ik
 from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
-
-if TYPE_CHECKING:  # pragma: no cover
-    from quadgen.data.clip import MotionClip
 
 LABELS = GAIT_LABELS
 DATASET_GAITS = GAITS
@@ -569,10 +569,6 @@ def ideal_clip(
     ``lift_height`` up under its shoulder. Joint angles come from the leg IK.
     Used by tests and examples; the frames are not marked synthetic.
     """
-    from quadgen.data.clip import MotionClip
-    from quadgen.robots import get_kinematics, get_robot
-    from quadgen.robots.ik import solve_leg_ik
-
     spec = get_robot(robot)
     kin = get_kinematics(robot)
     offsets, duty = IDEAL_PATTERNS[gait]

@@ -25,7 +25,7 @@ from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset, build_dataset
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
 from quadgen.data.formats.dog_keypoints import iter_dog_takes, read_dog_keypoints
-from quadgen.data.gait import GaitConfig, clip_contacts, label_frames
+from quadgen.data.gait import GaitConfig, clip_contacts, clip_gait, dataset_gait, label_frames
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
 from quadgen.data.split import SplitConfig
 from quadgen.utils.io import atomic_write_json, atomic_write_text
@@ -273,8 +273,6 @@ def _csv(rows: list[dict[str, Any]]) -> str:
 # ------------------------------------------------------------------ inspect
 def inspect_file(path: Path, robot: str | None = None) -> dict[str, Any]:
     """Summary and gait label of one clip file (any readable format)."""
-    from quadgen.data.gait import clip_gait, dataset_gait
-
     clip = read_clip(path, robot=robot)
     info = clip.summary()
     label = clip_gait(clip)

@@ -97,6 +97,7 @@ from quadgen.data.formats.dog_keypoints import (
     iter_dog_takes,
     read_dog_keypoints,
 )
+from quadgen.robots import get_kinematics, get_robot, solve_leg_ik
 from quadgen.utils import rotations as rot
 
 __all__ = [
@@ -216,8 +217,6 @@ class RetargetConfig:
 
 # --------------------------------------------------------------- robot data
 def _robot_api():
-    from quadgen.robots import get_kinematics, get_robot, solve_leg_ik
-
     return get_robot, get_kinematics, solve_leg_ik
 
 

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from quadgen.evaluation.policy import FALL_PARTS, Policy, evaluation_env_config, make_backend, rollout_policy
-from quadgen.evaluation.rollout import Rollout
+from quadgen.evaluation.rollout import ARRAY_FIELDS, Rollout
 from quadgen.metrics.locomotion import (
     GaitPattern,
     LocomotionMetricsConfig,
@@ -39,6 +39,7 @@ from quadgen.metrics.locomotion import (
     per_command_tracking,
     push_recovery,
 )
+from quadgen.sim.env import LocomotionEnv
 
 
 @dataclass
@@ -91,16 +92,12 @@ def push_schedule(cfg: ClaimsConfig, dt: float) -> list[int]:
 
 
 def _subset(rollout: Rollout, episodes: np.ndarray) -> Rollout:
-    from quadgen.evaluation.rollout import ARRAY_FIELDS
-
     arrays = {k: getattr(rollout, k)[:, episodes] for k in ARRAY_FIELDS if k != "time"}
     return Rollout(time=rollout.time, meta=dict(rollout.meta), **arrays)
 
 
 def _run(policy, sim, env_cfg, commands: torch.Tensor, seconds: float, seed: int, meta: dict,
          on_reset=None, pushes=None) -> Rollout:
-    from quadgen.sim.env import LocomotionEnv
-
     ecfg = evaluation_env_config(env_cfg, commands.shape[0], seconds, FALL_PARTS)
     env = LocomotionEnv(ecfg, backend=make_backend(sim, ecfg), seed=seed)
     try:

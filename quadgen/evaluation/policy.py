@@ -29,9 +29,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from quadgen.evaluation.rollout import Rollout
+from quadgen.evaluation.rollout import ARRAY_FIELDS, Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands
 from quadgen.metrics.locomotion import GaitPattern, LocomotionMetricsConfig, locomotion_metrics
+from quadgen.sim.env import LocomotionEnv
 from quadgen.vocabulary import SIMULATORS
 
 Policy = Callable[[Tensor], Tensor]
@@ -145,7 +146,6 @@ def concat_rollouts(parts: list[Rollout]) -> Rollout:
     """Rollouts of the same length side by side (episodes concatenated)."""
     if len(parts) == 1:
         return parts[0]
-    from quadgen.evaluation.rollout import ARRAY_FIELDS
 
     arrays = {k: np.concatenate([getattr(p, k) for p in parts], axis=1) for k in ARRAY_FIELDS if k != "time"}
     return Rollout(time=parts[0].time, meta=dict(parts[0].meta), **arrays)
@@ -161,8 +161,6 @@ def evaluate_policy(policy: Policy, gait: str, sim: Literal["mujoco", "pybullet"
     :func:`quadgen.metrics.locomotion.locomotion_metrics` (plus
     ``num_episodes``, ``num_commands``) and the whole :class:`Rollout`.
     """
-    from quadgen.sim.env import LocomotionEnv
-
     if sim not in SIMULATORS:
         raise ValueError(f"evaluate_policy: unknown simulator {sim!r}; choose from {SIMULATORS}")
     ranges = command_ranges or CommandRanges.from_command_config(env_cfg.commands)

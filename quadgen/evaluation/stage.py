@@ -9,33 +9,38 @@ trained on; the gait-fidelity reference is the footfall pattern of the gait's
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
+import statistics
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from quadgen.config import QuadgenConfig, build_component
+from quadgen.evaluation.claims import ClaimsConfig
+from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
+from quadgen.evaluation.sweep import CommandRanges, SweepConfig
+from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics, reference_gait_pattern
+from quadgen.rl.policy_stage import load_trained_policy
+from quadgen.sim.config import EnvConfig
+from quadgen.sim.env import LocomotionEnv
 from quadgen.utils.io import atomic_write_json
+from quadgen.utils.mapping import deep_merge
+from quadgen.vocabulary import ARMS
 
 
 def sweep_config(cfg: QuadgenConfig):
-    from quadgen.evaluation.sweep import SweepConfig
-
     return build_component(SweepConfig, cfg.policy_eval.sweep, "policy_eval.sweep")
 
 
 def claims_config(cfg: QuadgenConfig):
-    from quadgen.evaluation.claims import ClaimsConfig
-
     return build_component(ClaimsConfig, cfg.policy_eval.claims, "policy_eval.claims")
 
 
 def evaluation_env(cfg: QuadgenConfig, trained_env):
     """The policy's training environment with the ``policy_eval.env`` overrides applied."""
-    import dataclasses
-    import json
-
-    from quadgen.utils.mapping import deep_merge
-    from quadgen.sim.config import EnvConfig
-
     values = deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env)
     return build_component(EnvConfig, values, "policy_eval.env")
 
@@ -45,11 +50,6 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
                             episodes: int | None = None, policy_file: str | Path | None = None) -> dict[str, Any]:
     """The sweep of ``policy_eval.sweep``; or, with ``fixed_command`` (vx, vy, yaw rate), ``episodes``
     robots (default the sweep's episodes per command) holding that command for ``seconds``."""
-    from quadgen.evaluation.policy import evaluate_policy
-    from quadgen.evaluation.sweep import CommandRanges
-    from quadgen.metrics.locomotion import reference_gait_pattern
-    from quadgen.rl.policy_stage import load_trained_policy
-
     policy, doc, trained_env = load_trained_policy(policy_dir, policy_file)
     env_cfg = evaluation_env(cfg, trained_env)
     ranges = CommandRanges(**{k: tuple(v) for k, v in doc["command_ranges"].items()})
@@ -77,7 +77,6 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
                          "policy_dir": str(policy_dir)})
     out = Path(out_dir)
     rollout.save(out / "rollout.npz")
-    import math
 
     # JSON has no NaN: a metric without data (no settled step, a foot that never lands) is null
     metrics = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
@@ -97,12 +96,6 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
 
 
 def _fixed_command_run(policy, gait, sim, env_cfg, sweep, command, n, reference):
-    import torch
-
-    from quadgen.evaluation.policy import evaluation_env_config, make_backend, rollout_policy
-    from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics
-    from quadgen.sim.env import LocomotionEnv
-
     ecfg = evaluation_env_config(env_cfg, n, sweep.seconds)
     env = LocomotionEnv(ecfg, backend=make_backend(sim, ecfg), seed=sweep.seed)
     try:
@@ -119,8 +112,6 @@ def _fixed_command_run(policy, gait, sim, env_cfg, sweep, command, n, reference)
 
 
 def _finite(x) -> float | None:
-    import math
-
     return float(x) if math.isfinite(float(x)) else None
 
 
@@ -150,10 +141,6 @@ def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Long rows (gait, simulator, metric, one value per arm, stds) of the arm comparison, averaged
     over seeds. ``mocap`` and ``generated`` are always columns; the controls (``timescaled``,
     ``lerp``) when some result has them."""
-    import statistics
-
-    from quadgen.config import ARMS
-
     present = {r["arm"] for r in results}
     arms = [a for a in ARMS if a in ("mocap", "generated") or a in present]
 

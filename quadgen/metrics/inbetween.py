@@ -62,7 +62,11 @@ from typing import Any, Callable, Sequence
 import torch
 from torch import Tensor
 
+from quadgen.data.clip import MotionClip
+from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames, source_group
 from quadgen.models import state as st
+from quadgen.robots import get_kinematics, get_robot
+from quadgen.utils.io import atomic_write_text
 
 Model = Callable[[Tensor, Tensor, int, str], Tensor]
 
@@ -108,8 +112,6 @@ def split_windows(dataset, gait: str, length: int, split: str = "test", stride: 
     ``with_sources=True`` also returns each window's source group (the data
     folder it came from, which sets how contacts are read off it).
     """
-    from quadgen.data.gait import source_group
-
     out, sources = [], []
     for seg in dataset.segments_for(gait, split):
         c = seg.clip
@@ -197,9 +199,6 @@ def style_hits(context: Tensor, pred: Tensor, gait: str, robot: str, fps: float,
     source group of each test window, so every method's frames are read with
     the contact rule of the data they are compared with.
     """
-    from quadgen.data.clip import MotionClip
-    from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames
-
     gcfg = GaitConfig()
     C = context.shape[1]
     seqs = torch.cat([context, pred], 1).to(torch.float64)
@@ -229,8 +228,6 @@ def per_sequence_metrics(pred: Tensor, gt: Tensor, context: Tensor, robot: str, 
     numerator / denominator pairs (``_foot_sum`` / ``_foot_n``, ...). Style
     is labelled only when ``gait`` is given.
     """
-    from quadgen.robots import get_kinematics, get_robot
-
     if pred.shape != gt.shape:
         raise ValueError(f"pred {tuple(pred.shape)} and gt {tuple(gt.shape)} differ")
     spec, kin = get_robot(robot), get_kinematics(robot)
@@ -393,8 +390,6 @@ def table_one(rows: list[dict[str, Any]], model_name: str = "ours") -> str:
 def write_tables(rows: list[dict[str, Any]], out_dir: str | Path, name: str = "inbetween",
                  model_name: str = "ours") -> tuple[Path, Path]:
     """Write ``<name>.csv`` and ``<name>.md`` atomically; returns both paths."""
-    from quadgen.utils.io import atomic_write_text
-
     if not rows:
         raise ValueError("write_tables: no rows")
     out_dir = Path(out_dir)

@@ -40,11 +40,11 @@ from typing import TYPE_CHECKING, Iterable, Sequence
 import numpy as np
 import torch
 
+from quadgen.data.clip import MotionClip
 from quadgen.data.gait import FOOT_NAMES, clip_contacts, smooth_contacts
 from quadgen.robots.spec import RobotSpec, get_robot
 
 if TYPE_CHECKING:  # pragma: no cover
-    from quadgen.data.clip import MotionClip
     from quadgen.evaluation.rollout import Rollout
 
 #: Leg pairs whose phase lag is reported: (name, ((a, b), (c, d))), lag = mean circular distance.
@@ -376,8 +376,6 @@ def reference_gait_pattern(clips: Iterable["MotionClip"] | "MotionClip", smooth_
     are the circular mean over clips weighted by frame count, the period the
     weighted mean.
     """
-    from quadgen.data.clip import MotionClip
-
     clips = [clips] if isinstance(clips, MotionClip) else list(clips)
     if not clips:
         raise ValueError("reference_gait_pattern: no clips given")

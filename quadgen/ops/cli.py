@@ -5,6 +5,9 @@
 loaded config. Errors in user input raise :class:`quadgen.errors.QuadgenError`
 subclasses, which the CLI prints as one line with exit status 2.
 ``python -m quadgen.ops.cli ...`` runs the same commands on their own.
+
+Each handler imports its service module (Prefect, MLflow, pandas) when it
+runs, so the ``quadgen`` parser that registers these commands stays cheap.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from typing import Callable
 
 from quadgen.config import load_config
 from quadgen.errors import QuadgenError, report_user_errors
+from quadgen.utils.io import atomic_write_text
 
 class OpsUsageError(QuadgenError):
     """An operations command line that cannot work as given."""
@@ -127,8 +131,6 @@ def _compare(cfg, args: argparse.Namespace) -> int:
                       metrics=args.metrics or None, prefix=cfg.tracking.experiment_prefix)
     print(format_comparison(df))
     if args.csv:
-        from quadgen.utils.io import atomic_write_text
-
         atomic_write_text(args.csv, df.to_csv())
         print(f"wrote {args.csv}")
     return 0

@@ -20,8 +20,10 @@ from typing import Any, Callable, Sequence
 
 from prefect import flow
 
+from quadgen.config import load_config
 from quadgen.errors import QuadgenError
 from quadgen.ops.config import FLOW_NAMES, ScheduleConfig, ServicesConfig
+from quadgen.ops.services import is_healthy
 
 #: Wrapper flow name; deployments are ``<WRAPPER_FLOW>/<schedule name>``.
 WRAPPER_FLOW = "quadgen-scheduled"
@@ -74,8 +76,6 @@ def flow_by_name(name: str) -> Callable[..., Any]:
 @flow(name=WRAPPER_FLOW, log_prints=True)
 def scheduled_run(flow: str, profile: str = "smoke", overrides: list[str] | None = None) -> dict[str, Any]:
     """Load ``profile`` with ``overrides`` and run the registered flow ``flow`` on it."""
-    from quadgen.config import load_config
-
     cfg = load_config(profile, overrides=list(overrides or []))
     result = flow_by_name(flow)(cfg)
     print(f"scheduled {flow} ({profile}) finished")
@@ -140,8 +140,6 @@ def serve_deployments(
     ``once``: one poll of the server, run what is due, wait for it, return.
     Returns the deployment names served.
     """
-    from quadgen.ops.services import is_healthy
-
     schedules = list(schedules if schedules is not None else getattr(cfg, "schedules", []))
     if limit is not None and limit < 1:
         raise ServeError(f"limit {limit}: must be at least 1")

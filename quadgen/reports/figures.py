@@ -26,8 +26,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from quadgen.evaluation.rollout import Rollout
-from quadgen.vocabulary import LEG_NAMES, PART_NAMES
+from quadgen.robots import get_robot
 from quadgen.utils.io import atomic_path
+from quadgen.vocabulary import LEG_NAMES, PART_NAMES
 
 __all__ = [
     "REFERENCE_COLOR",
@@ -268,7 +269,6 @@ def _torque_limits(rollout: Rollout, idx: list[int], torque_limit: Any, robot: s
     name = robot or rollout.meta.get("robot")
     if not name:
         raise ValueError("plot_joint_traces: the rollout's meta has no 'robot'; pass robot= or torque_limit=")
-    from quadgen.robots import get_robot
 
     return np.asarray(get_robot(name).torque_limit, dtype=float)[idx]
 

@@ -31,7 +31,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+import torch
 
+from quadgen.robots import get_kinematics
 from quadgen.utils.io import atomic_path
 
 __all__ = [
@@ -253,10 +255,6 @@ def figure_stick_filmstrip(root_pos: np.ndarray, root_quat: np.ndarray, joint_po
                            labels: Sequence[str], title: str | None = None, half_width: float = 0.5):
     """A row of 3D stick figures of P poses from the torch FK: links joined parent to child, feet as dots,
     a ground grid, each panel centred on its pose's root (side view)."""
-    import torch
-
-    from quadgen.robots import get_kinematics
-
     fk = get_kinematics(robot)
     out = fk.forward(torch.as_tensor(root_pos), torch.as_tensor(root_quat), torch.as_tensor(joint_pos))
     links, feet = out.link_pos.numpy(), out.foot_pos.numpy()

@@ -23,7 +23,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from quadgen.data.formats import read_clip
 from quadgen.evaluation.rollout import Rollout
+from quadgen.reports import figures as fig
 from quadgen.reports.report import ReportFigure, ReportInputs
 
 PREFERRED_ARM = "generated"
@@ -43,7 +45,6 @@ def fastest_episode(rollout: Rollout) -> int:
 def make_figures(results: Sequence[dict[str, Any]], out_dir: str | Path, generated_dir: str | None = None,
                  policy_dirs: dict[str, str] | None = None, filmstrip_gaits: Sequence[str] = ("trotting",),
                  filmstrip_method: str = "auto", robot: str = "aliengo", log=print) -> list[ReportFigure]:
-    from quadgen.reports import figures as fig
     from quadgen.reports.filmstrip import filmstrip_from_clip, filmstrip_from_rollout
 
     out = Path(out_dir)
@@ -116,7 +117,6 @@ def _history_table(history: dict[str, list[list[float]]]) -> dict[str, list[floa
 def _first_generated_clip(generated_dir: str | None, gait: str, robot: str):
     if not generated_dir:
         return None
-    from quadgen.data.formats import read_clip
 
     files = sorted((Path(generated_dir) / gait).glob("*.json"))
     return read_clip(files[0], robot=robot) if files else None

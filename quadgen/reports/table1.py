@@ -35,6 +35,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from quadgen.utils.io import atomic_write_text
 from quadgen.vocabulary import GAITS, METHOD_REGISTRY, REQUIRED_METHODS, TABLE_METHODS
 
 TABLE_GAITS = GAITS
@@ -457,8 +458,6 @@ def table1_tex(table: dict[str, Any]) -> str:
 
 def write_table1(table: dict[str, Any], out_dir: str | Path) -> dict[str, Path]:
     """Write ``table1.md``, ``table1.csv`` and ``table1.tex`` atomically; returns their paths by format."""
-    from quadgen.utils.io import atomic_write_text
-
     out_dir = Path(out_dir)
     return {
         "md": atomic_write_text(out_dir / "table1.md", table1_markdown(table)),

@@ -22,14 +22,26 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-
 from quadgen.config import AmpConfig, build_component
 from quadgen.data.clip import MotionClip
-from quadgen.utils.io import atomic_write_json
+from quadgen.data.controls import linear_inbetween, time_scaled_clips
+from quadgen.data.formats import read_clip
+from quadgen.generate import gait_velocity_ranges
+from quadgen.metrics.locomotion import mean_swing_time
+from quadgen.rl.config import rl_train_config
+from quadgen.rl.export import export_policy, load_policy
+from quadgen.rl.motion_library import MotionLibrary
+from quadgen.rl.runner import MemoryLogWriter, make_runner, train
+from quadgen.sim.config import EnvConfig
+from quadgen.sim.env import LocomotionEnv
+from quadgen.sim.registry import make_backend, resolve_training_backend
+from quadgen.utils.io import atomic_write_json, read_json_document
+from quadgen.vocabulary import ARMS_FROM_GENERATED
 
 POLICY_DOC = "policy.json"
 POLICY_FORMAT = "quadgen.amp_policy_run"
@@ -52,8 +64,6 @@ def policy_jobs(amp: AmpConfig) -> list[PolicyJob]:
 
 def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, float]:
     """The 10-90 % forward-speed range of the gait's training frames, widened by ``margin`` (m/s)."""
-    from quadgen.generate import gait_velocity_ranges
-
     ranges = gait_velocity_ranges(dataset, ("train",))
     if gait not in ranges:
         raise ValueError(f"dataset has no training frames of gait {gait!r}")
@@ -63,8 +73,6 @@ def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, 
 
 def gait_forward_speed_quartiles(dataset, gait: str) -> tuple[float, float]:
     """The interquartile forward-speed range of the gait's training frames: where the command curriculum starts."""
-    from quadgen.generate import gait_velocity_ranges
-
     ranges = gait_velocity_ranges(dataset, ("train",), quantiles=(0.25, 0.75))
     if gait not in ranges:
         raise ValueError(f"dataset has no training frames of gait {gait!r}")
@@ -77,10 +85,6 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
     the command curriculum's start range (the gait's interquartile speeds) and, unless
     ``amp.env.rewards.feet_air_time_target`` is given, the gait's swing time as the
     ``feet_air_time`` target. Values given in ``amp.env`` win over the gait's."""
-    import math
-
-    from quadgen.sim.config import EnvConfig
-
     values = json.loads(json.dumps(amp.env))
     values["num_envs"] = int(num_envs or amp.num_envs)
     if gait_speed_range is not None:
@@ -95,8 +99,6 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
 
 def train_config(amp: AmpConfig, seed: int, device: str | None = None):
     """PPO + AMP settings of a policy; ``device``: where the update runs (default ``amp.device``)."""
-    from quadgen.rl.config import rl_train_config
-
     values = json.loads(json.dumps(amp.algorithm))
     values.update({"max_iterations": amp.iterations, "save_interval": amp.save_interval, "seed": seed,
                    "device": amp.device if device is None else device})
@@ -105,8 +107,6 @@ def train_config(amp: AmpConfig, seed: int, device: str | None = None):
 
 def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> list[MotionClip]:
     """The generator's in-between clips of ``gait`` (AMP JSON files of ``quadgen generate dataset``)."""
-    from quadgen.data.formats import read_clip
-
     if generated_dir is None:
         return []
     folder = Path(generated_dir) / gait
@@ -117,9 +117,6 @@ def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> 
 def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float,
               amp: AmpConfig | None = None) -> list[MotionClip]:
     """The clips ``job.arm`` adds to the gait's training mocap (none for ``mocap``)."""
-    from quadgen.config import ARMS_FROM_GENERATED
-    from quadgen.data.controls import linear_inbetween, time_scaled_clips
-
     min_duration = 2 * policy_dt  # a clip must hold one (s, s') pair
     if job.arm == "mocap":
         return []
@@ -138,8 +135,6 @@ def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, po
                    amp: AmpConfig | None = None):
     """The expert data of ``job``: the gait's training mocap plus the arm's clips, those at
     ``amp.added_clip_share`` of the samples. Returns (library, number of added clips)."""
-    from quadgen.rl.motion_library import MotionLibrary
-
     extra = arm_clips(dataset, job, generated_dir, policy_dt, amp)
     return MotionLibrary.from_dataset(dataset, job.gait, "train", extra_clips=extra, policy_dt=policy_dt,
                                       device=device, extra_share=None if amp is None else amp.added_clip_share), len(extra)
@@ -147,8 +142,6 @@ def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, po
 
 def _recording_writer(inner=None):
     """A LogWriter that keeps every scalar (for the learning-curve figure) and forwards all to ``inner``."""
-    from quadgen.rl.runner import MemoryLogWriter
-
     class RecordingLogWriter(MemoryLogWriter):
         def add_scalar(self, tag, scalar_value, global_step) -> None:
             super().add_scalar(tag, scalar_value, global_step)
@@ -174,13 +167,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
                  generated_dir: str | Path | None = None, writer=None,
                  on_iteration: Callable[[int, dict[str, float]], None] | None = None) -> dict[str, Any]:
     """Train (or resume) the policy of ``job`` in ``work_dir``; returns the ``policy.json`` document."""
-    from quadgen.rl.export import export_policy
-    from quadgen.rl.runner import make_runner, train
-    from quadgen.sim.env import LocomotionEnv
-    from quadgen.sim.registry import make_backend, resolve_training_backend
-
     work = Path(work_dir)
-    from quadgen.metrics.locomotion import mean_swing_time
 
     speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
     ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
@@ -226,8 +213,6 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
 
 
 def read_policy_doc(policy_dir: str | Path) -> dict[str, Any]:
-    from quadgen.utils.io import read_json_document
-
     return read_json_document(Path(policy_dir) / POLICY_DOC, POLICY_FORMAT)
 
 
@@ -236,9 +221,6 @@ def load_trained_policy(policy_dir: str | Path, policy_file: str | Path | None =
 
     ``policy_file``: run this exported file (TorchScript ``.pt`` or ``.onnx``) instead of the directory's
     TorchScript export."""
-    from quadgen.rl.export import load_policy
-    from quadgen.sim.config import EnvConfig
-
     doc = read_policy_doc(policy_dir)
     policy = load_policy(Path(policy_file) if policy_file else Path(policy_dir) / doc["export"]["torchscript"])
     ecfg = build_component(EnvConfig, doc["env"], "env", str(Path(policy_dir) / POLICY_DOC))

@@ -38,6 +38,8 @@ from rsl_rl.utils import LogWriter
 from rsl_rl.utils.logger import Logger
 
 from quadgen.rl.config import RLTrainConfig, rsl_rl_train_cfg
+from quadgen.training.trainer import CheckpointError
+from quadgen.utils.interrupt import check
 from quadgen.utils.io import atomic_path
 
 _CHECKPOINT = re.compile(r"^model_(\d+)\.pt$")
@@ -97,7 +99,6 @@ class ProgressLogger(Logger):
         with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
             super().log(it, start_it, total_it, collect_time, learn_time, loss_dict, learning_rate, action_std,
                         rnd_weight, print_minimal, width, pad)
-        from quadgen.utils.interrupt import check
 
         check()  # a stop request ends training here; the last checkpoint stays for the resume
         self.iterations_done = it + 1
@@ -173,8 +174,6 @@ class AMPOnPolicyRunner(OnPolicyRunner):
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
              map_location: str | None = None) -> dict | None:
-        from quadgen.training.trainer import CheckpointError
-
         try:
             loaded = torch.load(path, weights_only=True, map_location=map_location or self.device)
             if not isinstance(loaded, dict) or "iter" not in loaded:

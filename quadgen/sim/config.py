@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from quadgen.sim.backend import BODY_PARTS
+
 
 def _check_range(name: str, lo_hi: tuple[float, float]) -> None:
     if len(lo_hi) != 2 or not lo_hi[0] <= lo_hi[1]:
@@ -193,8 +195,6 @@ class TerminationConfig:
     min_base_height: float = 0.15
 
     def __post_init__(self) -> None:
-        from quadgen.sim.backend import BODY_PARTS
-
         self.body_contact_parts = tuple(self.body_contact_parts)
         unknown = [p for p in self.body_contact_parts if p not in BODY_PARTS]
         if unknown:

@@ -14,9 +14,13 @@ from __future__ import annotations
 import importlib.util
 from typing import Any, Callable, Mapping
 
+import torch
+
+from quadgen.config import build_component
 from quadgen.errors import QuadgenError
 from quadgen.sim.backend import SimBackend
 from quadgen.sim.config import EnvConfig, MjwarpConfig
+from quadgen.sim.mujoco_backend import MujocoBackend
 
 GPU_EXTRA_HINT = "pip install -c constraints.txt -e '.[gpu]'"
 
@@ -26,16 +30,12 @@ class BackendUnavailable(QuadgenError):
 
 
 def _mujoco(cfg: EnvConfig, device: str, options: Mapping[str, Any]) -> SimBackend:
-    from quadgen.sim.mujoco_backend import MujocoBackend
-
     return MujocoBackend(cfg.robot, cfg.num_envs, cfg.physics_dt, cfg.num_threads,
                          randomize_per_env=cfg.randomization.enabled,
                          body_contact_parts=tuple(cfg.terminations.body_contact_parts))
 
 
 def _mjwarp(cfg: EnvConfig, device: str, options: Mapping[str, Any]) -> SimBackend:
-    from quadgen.config import build_component
-
     missing = mjwarp_missing_reason()
     if missing:
         raise BackendUnavailable(f"simulator backend mjwarp: {missing}")
@@ -116,8 +116,6 @@ def resolve_training_backend(backend: str, device: str) -> tuple[str, str, str |
 
 
 def _torch_cuda() -> bool:
-    import torch
-
     return bool(torch.cuda.is_available())
 
 

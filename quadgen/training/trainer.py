@@ -28,8 +28,10 @@ from typing import Any, Callable, Literal
 
 import torch
 from torch import nn
+from tqdm import tqdm
 
 from quadgen.errors import QuadgenError
+from quadgen.utils.interrupt import check as check_stop
 from quadgen.utils.io import atomic_path
 
 
@@ -170,10 +172,6 @@ class Trainer:
 
     # ----------------------------------------------------------------- train
     def fit(self) -> list[dict[str, float]]:
-        from tqdm import tqdm
-
-        from quadgen.utils.interrupt import check as check_stop
-
         self.resume()
         self.model.train()
         bar = tqdm(total=self.cfg.steps, initial=self.step, desc=self.name, disable=not self.progress,
