@@ -56,6 +56,7 @@ from quadgen.data.resample import resample
 from quadgen.data.split import SPLITS, TEST, TRAIN, LabelledRange, SplitConfig, plan_split
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_path, atomic_write_json, read_json_document
+from quadgen.vocabulary import STYLE_OF_LABEL
 
 DATASET_FORMAT = "quadgen.gait_dataset"
 DATASET_VERSION = 1
@@ -203,7 +204,7 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
             if (gait is not None and gait in cfg.gaits) or label in aug_labels:
                 ranges.append(LabelledRange(c.name, s, e, label))
 
-    ensure = {lab for lab in ('gallop', 'tripod', 'trot', 'pace') if dataset_gait(lab) in cfg.gaits}
+    ensure = {lab for lab in STYLE_OF_LABEL if dataset_gait(lab) in cfg.gaits}
     parts = plan_split(ranges, cfg.split, ensure_labels=ensure)
     segments: list[Segment] = []
     for p in parts:
