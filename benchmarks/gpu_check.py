@@ -329,7 +329,7 @@ def figures(out: Path, report: dict) -> list[str]:
     for r in report["stages"].get("evaluation", {}).get("runs", []):
         if r["command"][0] != EVAL_COMMANDS[0][0]:
             continue
-        from quadgen.evaluation.rollout import Rollout
+        from quadgen.metrics.rollout import Rollout
 
         rollout = Rollout.load(Path(r["dir"]) / "rollout.npz")
         name = f"{r['simulator']}_vx{r['command'][0]:.1f}".replace(".", "p")

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from quadgen.evaluation.policy import FALL_PARTS, Policy, evaluation_env_config, make_backend, rollout_policy
-from quadgen.evaluation.rollout import ARRAY_FIELDS, Rollout
+from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.metrics.locomotion import (
     GaitPattern,
     LocomotionMetricsConfig,

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from quadgen.evaluation.rollout import ARRAY_FIELDS, Rollout
+from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands
 from quadgen.metrics.locomotion import GaitPattern, LocomotionMetricsConfig, locomotion_metrics
 from quadgen.sim.env import LocomotionEnv

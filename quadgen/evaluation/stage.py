@@ -1,7 +1,7 @@
 """Evaluate one trained AMP policy in one simulator: the library function behind ``quadgen evaluate policy``.
 
 Writes ``metrics.json`` (flat metrics, the policy's gait / arm / seed, the
-simulator) and ``rollout.npz`` (:class:`~quadgen.evaluation.rollout.Rollout`)
+simulator) and ``rollout.npz`` (:class:`~quadgen.metrics.rollout.Rollout`)
 into an output directory. The commands sweep the ranges the policy was
 trained on; the gait-fidelity reference is the footfall pattern of the gait's
 *test* clips.

@@ -1,4 +1,4 @@
-"""Locomotion metrics of a recorded :class:`~quadgen.evaluation.rollout.Rollout`.
+"""Locomotion metrics of a recorded :class:`~quadgen.metrics.rollout.Rollout`.
 
 Every function takes the rollout's time-major numpy arrays ``(T, N, ...)``
 and counts *alive* steps only (a fallen episode stops counting the step it
@@ -35,17 +35,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 import torch
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.gait import FOOT_NAMES, clip_contacts, smooth_contacts
+from quadgen.metrics.rollout import Rollout
 from quadgen.robots.spec import RobotSpec, get_robot
-
-if TYPE_CHECKING:  # pragma: no cover
-    from quadgen.evaluation.rollout import Rollout
 
 #: Leg pairs whose phase lag is reported: (name, ((a, b), (c, d))), lag = mean circular distance.
 PAIRS = {
@@ -97,7 +95,7 @@ class GaitPattern:
 
 
 # ----------------------------------------------------------------- masks
-def valid_mask(rollout: "Rollout", settle_s: float = 0.0) -> np.ndarray:
+def valid_mask(rollout: Rollout, settle_s: float = 0.0) -> np.ndarray:
     """(T, N) bool: alive and at least ``settle_s`` into the episode."""
     alive = np.asarray(rollout.alive, dtype=bool)
     return alive & (np.asarray(rollout.time) >= settle_s - 1e-9)[:, None]
@@ -116,7 +114,7 @@ def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     return v + w * t + np.cross(u, t)
 
 
-def heading_frame_velocity(rollout: "Rollout") -> tuple[np.ndarray, np.ndarray]:
+def heading_frame_velocity(rollout: Rollout) -> tuple[np.ndarray, np.ndarray]:
     """(T, N, 2) base linear velocity in the heading frame (yaw-only, level) and
     (T, N) yaw rate (world z angular velocity): the quantities the command names."""
     q = np.asarray(rollout.base_quat_w, dtype=np.float64)
@@ -130,7 +128,7 @@ def heading_frame_velocity(rollout: "Rollout") -> tuple[np.ndarray, np.ndarray]:
     return np.stack([vx, vy], axis=-1), w_w[..., 2]
 
 
-def tracking_rmse(rollout: "Rollout", settle_s: float = 1.0) -> dict[str, float]:
+def tracking_rmse(rollout: Rollout, settle_s: float = 1.0) -> dict[str, float]:
     """RMSE of vx, vy (m/s, heading frame) and yaw rate (rad/s) against the command,
     pooled over the alive, settled steps of every episode (nan if there are none)."""
     mask = valid_mask(rollout, settle_s)
@@ -141,14 +139,14 @@ def tracking_rmse(rollout: "Rollout", settle_s: float = 1.0) -> dict[str, float]
             for k, e in err.items()}
 
 
-def _achieved_vx(rollout: "Rollout") -> np.ndarray:
+def _achieved_vx(rollout: Rollout) -> np.ndarray:
     """(T, N) heading-frame vx, 0 from the step an episode fell: a fallen robot does not walk at the
     commanded speed, so falls count against tracking instead of dropping out of it."""
     v_xy, _ = heading_frame_velocity(rollout)
     return np.where(np.asarray(rollout.alive, dtype=bool), v_xy[..., 0], 0.0)
 
 
-def vx_rmse_all_steps(rollout: "Rollout", settle_s: float = 1.0) -> float:
+def vx_rmse_all_steps(rollout: Rollout, settle_s: float = 1.0) -> float:
     """vx RMSE (m/s) over every settled step of every episode, fallen steps counted at vx = 0."""
     settled = np.asarray(rollout.time) >= settle_s - 1e-9
     if not settled.any():
@@ -157,7 +155,7 @@ def vx_rmse_all_steps(rollout: "Rollout", settle_s: float = 1.0) -> float:
     return float(np.sqrt(np.mean(err ** 2)))
 
 
-def per_command_tracking(rollout: "Rollout", settle_s: float = 1.0) -> list[dict[str, float]]:
+def per_command_tracking(rollout: Rollout, settle_s: float = 1.0) -> list[dict[str, float]]:
     """One row per distinct commanded vx (episodes grouped by their first command): episodes, falls,
     ``mean_vx`` (alive settled steps), ``mean_vx_all`` and ``rmse_vx`` (every settled step, fallen
     steps at vx = 0), sorted by the command."""
@@ -201,7 +199,7 @@ def tracking_slope(rows: list[dict[str, float]]) -> float:
     return float((xc * (y - y.mean())).sum() / (xc ** 2).sum())
 
 
-def tracking_summary(rollout: "Rollout", settle_s: float = 1.0) -> dict[str, float]:
+def tracking_summary(rollout: Rollout, settle_s: float = 1.0) -> dict[str, float]:
     """Flat tracking metrics of a command sweep: pooled vx RMSE with falls counted, the slope, and
     the worst per-command |mean_vx_all - command|."""
     rows = per_command_tracking(rollout, settle_s)
@@ -211,7 +209,7 @@ def tracking_summary(rollout: "Rollout", settle_s: float = 1.0) -> dict[str, flo
 
 
 # --------------------------------------------------------------- survival
-def survival(rollout: "Rollout") -> dict[str, float]:
+def survival(rollout: Rollout) -> dict[str, float]:
     """Mean survival time (s, alive steps x policy dt) and fall rate (fraction of
     episodes not alive at their last step)."""
     alive = np.asarray(rollout.alive, dtype=bool)
@@ -221,7 +219,7 @@ def survival(rollout: "Rollout") -> dict[str, float]:
     }
 
 
-def push_recovery(rollout: "Rollout", push_steps: Sequence[int], window_s: float = 2.0,
+def push_recovery(rollout: Rollout, push_steps: Sequence[int], window_s: float = 2.0,
                   tolerance: float = 0.25) -> dict[str, float]:
     """After each scheduled push (applied before step index ``push_steps[k]``): the fraction of
     (episode, push) events in which the robot survives the next ``window_s`` and gets its vx back
@@ -257,7 +255,7 @@ def smooth_rollout_contacts(contacts: np.ndarray, dt: float, smooth_s: float = 0
     return smooth_contacts(c.reshape(T, N * F), frames).reshape(T, N, F).numpy()
 
 
-def raised_foot_contact_fraction(rollout: "Rollout", reference: GaitPattern, settle_s: float = 1.0,
+def raised_foot_contact_fraction(rollout: Rollout, reference: GaitPattern, settle_s: float = 1.0,
                                  max_duty: float = 0.05, smooth_s: float = 0.05) -> float:
     """Contact fraction (alive settled steps, smoothed contacts) of the feet the reference holds up
     (duty factor < ``max_duty``: tripod's FL); nan when the reference has no raised foot."""
@@ -432,7 +430,7 @@ def mean_swing_time(clips: Iterable["MotionClip"], smooth_s: float = 0.05) -> fl
 
 
 # --------------------------------------------------------- effort, limits
-def effort(rollout: "Rollout") -> dict[str, float]:
+def effort(rollout: Rollout) -> dict[str, float]:
     """Mean |tau| over joints (N m), mean total mechanical power sum_j |tau_j qdot_j|
     (W = J/s: the energy sum |tau qdot| dt per second of walking), alive steps."""
     alive = np.asarray(rollout.alive, dtype=bool)
@@ -444,7 +442,7 @@ def effort(rollout: "Rollout") -> dict[str, float]:
     }
 
 
-def joint_limit_violation_rate(rollout: "Rollout", spec: RobotSpec, eps: float = 1e-3) -> float:
+def joint_limit_violation_rate(rollout: Rollout, spec: RobotSpec, eps: float = 1e-3) -> float:
     """Fraction of alive steps where some joint is more than ``eps`` outside the spec's limits."""
     q = np.asarray(rollout.joint_pos, dtype=np.float64)
     lo, hi = spec.lower.numpy(), spec.upper.numpy()
@@ -452,7 +450,7 @@ def joint_limit_violation_rate(rollout: "Rollout", spec: RobotSpec, eps: float =
     return _masked_mean(out.astype(np.float64), np.asarray(rollout.alive, dtype=bool))
 
 
-def torque_limit_violation_rate(rollout: "Rollout", spec: RobotSpec, eps: float = 0.05) -> float:
+def torque_limit_violation_rate(rollout: Rollout, spec: RobotSpec, eps: float = 0.05) -> float:
     """Fraction of alive steps where some |tau| >= torque limit - ``eps`` (saturated actuator)."""
     tau = np.abs(np.asarray(rollout.joint_torque, dtype=np.float64))
     sat = (tau >= spec.torque_limit.numpy() - eps).any(axis=-1)
@@ -460,7 +458,7 @@ def torque_limit_violation_rate(rollout: "Rollout", spec: RobotSpec, eps: float 
 
 
 # ------------------------------------------------------------------- all
-def locomotion_metrics(rollout: "Rollout", reference_pattern: GaitPattern | None = None,
+def locomotion_metrics(rollout: Rollout, reference_pattern: GaitPattern | None = None,
                        spec: RobotSpec | None = None,
                        cfg: LocomotionMetricsConfig | None = None) -> dict[str, float]:
     """Every metric of this module as a flat ``{name: float}`` (valid MLflow metric names).

@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from quadgen.evaluation.rollout import Rollout
+from quadgen.metrics.rollout import Rollout
 from quadgen.robots import get_robot
 from quadgen.utils.io import atomic_path
 from quadgen.vocabulary import LEG_NAMES, PART_NAMES

@@ -348,7 +348,7 @@ def filmstrip_from_clip(clip, path: str | Path, robot: str | None = None, **kwar
 
 def filmstrip_from_rollout(rollout, path: str | Path, episode: int = 0, robot: str | None = None,
                            **kwargs: Any) -> FilmstripResult:
-    """Filmstrip of one episode of a :class:`quadgen.evaluation.rollout.Rollout`, alive steps only."""
+    """Filmstrip of one episode of a :class:`quadgen.metrics.rollout.Rollout`, alive steps only."""
     robot = robot or rollout.meta.get("robot")
     if not robot:
         raise ValueError("filmstrip of a rollout: its meta has no 'robot'; pass robot=")

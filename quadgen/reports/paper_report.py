@@ -24,7 +24,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from quadgen.data.formats import read_clip
-from quadgen.evaluation.rollout import Rollout
+from quadgen.metrics.rollout import Rollout
 from quadgen.reports import figures as fig
 from quadgen.reports.report import ReportFigure, ReportInputs
 

@@ -8,7 +8,7 @@ import torch
 
 from quadgen.config import ConfigError, build_component
 from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
-from quadgen.evaluation.rollout import ARRAY_FIELDS, Rollout
+from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands, sweep_commands
 from quadgen.metrics.locomotion import pattern_from_values
 from quadgen.sim.config import EnvConfig

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from quadgen.evaluation.rollout import Rollout
+from quadgen.metrics.rollout import Rollout
 from quadgen.metrics.locomotion import (
     LocomotionMetricsConfig,
     footfall_similarity,

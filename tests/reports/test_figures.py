@@ -5,7 +5,7 @@ import pytest
 from matplotlib.collections import PolyCollection
 from matplotlib.image import imread
 
-from quadgen.evaluation.rollout import Rollout
+from quadgen.metrics.rollout import Rollout
 from quadgen.reports import figures as F
 from quadgen.reports import filmstrip as FS
 from quadgen.robots import get_kinematics, get_robot
