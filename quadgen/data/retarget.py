@@ -99,6 +99,7 @@ from quadgen.data.formats.dog_keypoints import (
 )
 from quadgen.robots import get_kinematics, get_robot, solve_leg_ik
 from quadgen.utils import rotations as rot
+from quadgen.vocabulary import LEG_NAMES, PART_NAMES
 
 __all__ = [
     "RetargetConfig",
@@ -118,8 +119,7 @@ DOG_BODY_LENGTH = 0.435  # m, median hip-centre -> shoulder-centre distance whil
 DOG_LEG_LENGTH = 0.448   # m, hind leg bone chain hip -> knee -> hock -> toe (0.160 + 0.180 + 0.108)
 DOG_HIP_HEIGHT = 0.378   # m, median height of the hip keypoints (16, 20) while walking
 
-LEG_NAMES = ("FR", "FL", "RR", "RL")
-JOINT_LABELS = tuple(f"{leg}_{part}" for leg in LEG_NAMES for part in ("hip", "thigh", "calf"))
+JOINT_LABELS = tuple(f"{leg}_{part}" for leg in LEG_NAMES for part in PART_NAMES)
 
 # Public A1 clip -> (take, start, stop) of the 60 fps take frames it was cut
 # from (stop exclusive; the clip has stop - start frames). Found by matching

@@ -28,7 +28,7 @@ from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
 from quadgen.utils.io import atomic_write_json
 from quadgen.utils.mapping import deep_merge
-from quadgen.vocabulary import ARMS
+from quadgen.vocabulary import ARMS, CONTROL_ARMS
 
 
 def sweep_config(cfg: QuadgenConfig):
@@ -142,7 +142,7 @@ def comparison_rows(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     over seeds. ``mocap`` and ``generated`` are always columns; the controls (``timescaled``,
     ``lerp``) when some result has them."""
     present = {r["arm"] for r in results}
-    arms = [a for a in ARMS if a in ("mocap", "generated") or a in present]
+    arms = [a for a in ARMS if a not in CONTROL_ARMS or a in present]
 
     groups: dict[tuple[str, str, str, str], list[float]] = {}
     for r in results:

@@ -18,8 +18,9 @@ from torch import Tensor, nn
 from quadgen.models import state as st
 from quadgen.models.cmoe import mlp
 from quadgen.models.state import StateNormalizer
+from quadgen.vocabulary import GAITS
 
-DEFAULT_STYLES = ("gallop", "tripod", "trotting", "pacing")
+DEFAULT_STYLES = GAITS
 
 
 class PLU(nn.Module):

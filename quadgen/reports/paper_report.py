@@ -27,6 +27,7 @@ from quadgen.data.formats import read_clip
 from quadgen.metrics.rollout import Rollout
 from quadgen.reports import figures as fig
 from quadgen.reports.report import ReportFigure, ReportInputs
+from quadgen.vocabulary import ARMS, GAITS
 
 PREFERRED_ARM = "generated"
 
@@ -50,7 +51,7 @@ def make_figures(results: Sequence[dict[str, Any]], out_dir: str | Path, generat
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures: list[ReportFigure] = []
-    gaits = sorted({r["gait"] for r in results}, key=lambda g: ("gallop", "tripod", "trotting", "pacing").index(g))
+    gaits = sorted({r["gait"] for r in results}, key=GAITS.index)
     sims = sorted({r["simulator"] for r in results})
     rollouts: dict[tuple[str, str], tuple[dict[str, Any], Rollout]] = {}
     for gait in gaits:
@@ -125,8 +126,8 @@ def _first_generated_clip(generated_dir: str | None, gait: str, robot: str):
 def report_inputs(profile: str, table1: dict[str, Any] | None, comparison_rows: list[dict[str, Any]],
                   figures: Sequence[ReportFigure], manifest: dict[str, Any] | None, provenance: dict[str, Any],
                   notes: Sequence[str]) -> ReportInputs:
-    rows = [{k: r[k] for k in ("gait", "simulator", "metric", "unit", "mocap", "generated", "timescaled", "lerp",
-                               "mocap_std", "generated_std", "timescaled_std", "lerp_std", "higher_is_better")
+    rows = [{k: r[k] for k in ("gait", "simulator", "metric", "unit", *ARMS, *(f"{a}_std" for a in ARMS),
+                               "higher_is_better")
              if k in r} for r in comparison_rows]
     return ReportInputs(profile=profile, table1=table1, amp_comparison=rows, figures=list(figures),
                         manifest=manifest, provenance=provenance, notes=list(notes),

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 from quadgen.utils.io import atomic_dir
-from quadgen.vocabulary import CONTROL_ARMS
+from quadgen.vocabulary import ARMS, CONTROL_ARMS
 
 __all__ = [
     "ReportFigure",
@@ -255,7 +255,7 @@ def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
                "generated_minus_mocap": diff,
                "direction": None if hib is None else ("higher is better" if hib else "lower is better"),
                "better": better})
-        arms = {a: row[a] for a in ("mocap", "generated", *CONTROL_ARMS)
+        arms = {a: row[a] for a in ARMS
                 if row.get(a) is not None and not math.isnan(row[a])}
         if hib is not None and len(arms) > 2:  # with a control, which of all the arms did best
             row["best_arm"] = (max if hib else min)(arms, key=arms.get)

@@ -32,6 +32,7 @@ from quadgen.data.formats.common import (
     source_of,
 )
 from quadgen.utils import rotations as rot
+from quadgen.vocabulary import LEG_NAMES, PART_NAMES
 
 __all__ = [
     "MI_NUM_COLUMNS",
@@ -46,7 +47,7 @@ MI_NUM_COLUMNS = 19
 MI_COLUMN_NAMES = (
     [f"root_pos_{a}" for a in "xyz"]
     + [f"root_quat_{a}" for a in "xyzw"]
-    + [f"{leg}_{part}_pos" for leg in ("FR", "FL", "RR", "RL") for part in ("hip", "thigh", "calf")]
+    + [f"{leg}_{part}_pos" for leg in LEG_NAMES for part in PART_NAMES]
 )
 # Static (extrinsic) x-y-z euler angles of the Laikago URDF base, from the
 # motion_imitation retargeting config; used only if the robot spec lacks
