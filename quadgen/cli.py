@@ -3,16 +3,30 @@
 Every flow is ``quadgen run <flow> --profile P``; the data commands are under
 ``quadgen data``. Errors in user input (config, data files) print one clear
 message and exit with status 2; nothing half-written is left behind.
+
+Each command imports the flows and the torch-backed library it runs inside
+its handler: the orchestration stack (Prefect, MLflow, torch) takes seconds
+to import, which ``quadgen --help`` and ``quadgen config show`` never need.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 
-from quadgen.errors import QuadgenError
+import yaml
+
+from quadgen.config import build_component, component_configs, load_config
+from quadgen.errors import QuadgenError, report_user_errors
+from quadgen.locate import completed_outputs, resolve_output
+from quadgen.ops.cli import register as register_ops
+from quadgen.utils.interrupt import request_stop
+from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
 IMPLEMENTED_FLOWS = FLOWS
@@ -30,8 +44,6 @@ def _add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke")
 
 
 def _load(args: argparse.Namespace, extra: list[str] | None = None):
-    from quadgen.config import load_config
-
     return load_config(args.profile, overrides=list(args.overrides) + (extra or []), path=args.config)
 
 
@@ -67,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
     gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
     gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
-    gen.add_argument("--style", default=None, help="gallop | tripod | trotting | pacing (default: unspecified)")
+    gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
     gen.add_argument("--frames", type=int, default=40)
     gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
     gen.add_argument("--seed", type=int, default=0)
@@ -103,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("which", nargs="?", default="latest",
                     help="policy dir, its policy.json or exported policy.pt/.onnx, an MLflow run id, or 'latest' "
                          "(the newest policy of every gait, arm and seed)")
-    ep.add_argument("--sim", choices=("mujoco", "pybullet", "both"), default="both")
+    ep.add_argument("--sim", choices=(*SIMULATORS, "both"), default="both")
     ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
     ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
     ep.add_argument("--command", dest="fixed_command", default=None, metavar="VX,VY,YAW",
@@ -112,8 +124,6 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--episodes", type=int, default=None, help="robots with --command (default: the sweep's)")
     _add_config_args(ep)
 
-    from quadgen.ops.cli import register as register_ops
-
     register_ops(sub, _add_config_args)
     return parser
 
@@ -121,12 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _raise_on_sigterm() -> None:
     """SIGTERM ends the process through the normal exception path, so open MLflow
     runs end FAILED and partial outputs stay resumable instead of dying mid-write."""
-    import signal
-    import threading
-
     def handler(signum, frame):
-        from quadgen.utils.interrupt import request_stop
-
         request_stop(f"signal {signum}")  # worker threads stop at their next step
         raise SystemExit(128 + signum)
 
@@ -137,16 +142,7 @@ def _raise_on_sigterm() -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     _raise_on_sigterm()
-    from quadgen.errors import user_error_types
-
-    try:
-        return _dispatch(args)
-    except user_error_types() as exc:
-        print(f"quadgen: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("quadgen: interrupted", file=sys.stderr)
-        return 130
+    return report_user_errors(lambda: _dispatch(args))
 
 
 def _dispatch(args: argparse.Namespace) -> int:
@@ -317,9 +313,8 @@ def _data(args: argparse.Namespace) -> int:
 
 
 def _config(args: argparse.Namespace) -> int:
-    import yaml
 
-    from quadgen.config import component_configs, generator_config, rsmt_config
+    from quadgen.config import generator_config, rsmt_config
     from quadgen.rl.policy_stage import env_config, train_config
 
     cfg = _load(args)
@@ -340,8 +335,6 @@ def _config(args: argparse.Namespace) -> int:
 
 
 def _plain(obj):
-    import dataclasses
-
     if dataclasses.is_dataclass(obj):
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
     if isinstance(obj, (list, tuple)):
@@ -372,7 +365,6 @@ def _clip_frame(cfg, text: str):
 
 def _generate(args: argparse.Namespace) -> int:
     from quadgen import generate as gen
-    from quadgen.locate import resolve_output
 
     cfg = _load(args)
     gdir = resolve_output(cfg, args.generator, "generator", "generator.json")
@@ -424,9 +416,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         return _evaluate_policy(args)
     from quadgen.data.pipeline import load_dataset
     from quadgen.generate import load_generator
-    from quadgen.locate import resolve_output
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, markdown_table, write_tables
-    from quadgen.config import build_component
+    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
 
     cfg = _load(args)
     gdir = resolve_output(cfg, args.which, "generator", "generator.json")
@@ -435,7 +425,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     rows = evaluate_inbetween(load_generator(gdir).as_model(foot_lock=cfg.inference.foot_lock), load_dataset(ddir), bcfg)
     out = Path(args.out) if args.out else gdir / "evaluation"
     out.mkdir(parents=True, exist_ok=True)
-    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="ours")
+    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name=OURS)
     print(md_path.read_text())
     print(f"wrote {csv_path} and {md_path}")
     return 0
@@ -444,7 +434,6 @@ def _evaluate(args: argparse.Namespace) -> int:
 def _evaluate_policy(args: argparse.Namespace) -> int:
     from quadgen.data.pipeline import load_dataset
     from quadgen.evaluation.stage import evaluate_trained_policy
-    from quadgen.locate import completed_outputs, resolve_output
     from quadgen.rl.policy_stage import POLICY_DOC, read_policy_doc
 
     cfg = _load(args)
@@ -465,7 +454,7 @@ def _evaluate_policy(args: argparse.Namespace) -> int:
             which = which.parent.parent  # an exported policy file: its policy directory holds the env config
         policy_dirs = [resolve_output(cfg, str(which), "amp", POLICY_DOC)]
     dataset = load_dataset(resolve_output(cfg, args.dataset, "dataset", "manifest.json"))
-    sims = ("mujoco", "pybullet") if args.sim == "both" else (args.sim,)
+    sims = SIMULATORS if args.sim == "both" else (args.sim,)
     command = None
     if args.fixed_command:
         try:

@@ -51,11 +51,12 @@ from quadgen.utils.schema import Device, build_component, format_errors, overlay
 
 __all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile", "load_config", "rsmt_profile"]
 
+from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS  # noqa: F401 (ARMS_FROM_GENERATED: re-exported)
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PROFILES = ("smoke", "cpu", "paper")
 #: Profiles of the generator and RSMT only (``configs/tiny.yaml``: the test suite's trainings).
 TRAINING_PROFILES = ("tiny", *PROFILES)
-GAITS = ("gallop", "tripod", "trotting", "pacing")
 
 
 class Section(BaseModel):
@@ -129,10 +130,6 @@ class InferenceConfig(Section):
     foot_lock: FootLockConfig = Field(default_factory=FootLockConfig)
 
 
-#: The data arms of the AMP experiment, in table order.
-ARMS = ("mocap", "generated", "timescaled", "lerp")
-#: Arms whose added clips come from the generator's in-between clips.
-ARMS_FROM_GENERATED = ("generated", "lerp")
 Arm = Literal["mocap", "generated", "timescaled", "lerp"]
 
 

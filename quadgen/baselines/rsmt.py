@@ -64,40 +64,41 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import torch
 from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
+from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
+from quadgen.robots import get_kinematics
 from quadgen.training import losses as L
-from quadgen.training.generator import (
-    CMoELoss,
-    SamplerLoss,
-    _cmoe_extra,
-    _compute_phases,
-    _config_from_dict,
-    _Context,
-    _data_licences,
-    _deep_merge,
-    _jsonable,
-    _network_entries,
-    _prefixed,
-    _sampler_extra,
-    _seeded,
-    _train_cmoe,
-    _train_pae,
-    _train_sampler,
+from quadgen.training.generator import CMoELoss, GeneratorConfig, SamplerLoss
+from quadgen.training.pipeline import (
+    MetricsFn,
+    TrainingContext,
+    cmoe_spec_extra,
+    compute_phases_cached,
+    config_from_dict,
+    data_licences,
     effective_transition_range,
-    GeneratorConfig,
+    jsonable,
+    network_entries,
+    prefixed_metrics,
     read_model_doc,
+    sampler_spec_extra,
+    seeded,
+    train_cmoe_network,
+    train_pae_network,
+    train_sampler_network,
 )
 from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed
 from quadgen.training.trainer import TrainerConfig
 from quadgen.utils.io import atomic_write_json
+from quadgen.utils.mapping import deep_merge
 
 log = logging.getLogger(__name__)
 
@@ -115,8 +116,6 @@ DEFAULT_CMOE_WEIGHTS = {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
 #: lst_rot 0.5, phase / A / F 0.5, foot velocity 0.01).
 DEFAULT_SAMPLER_WEIGHTS = {"pos": 1.0, "rot": 1.0, "last_frame_pos": 1.0, "last_frame_rot": 0.5,
                            "phase": 0.5, "amplitude": 0.5, "frequency": 0.5, "foot": 0.01}
-
-MetricsFn = Callable[[int, dict[str, float]], None]
 
 
 # ============================================================================ config
@@ -159,8 +158,6 @@ class RSMTConfig:
 
     def for_robot(self, robot: str) -> "RSMTConfig":
         """A copy with ``pae.input_channels`` = 3 x number of URDF links of ``robot``."""
-        from quadgen.robots import get_kinematics
-
         c = copy.deepcopy(self)
         channels = 3 * get_kinematics(robot).num_links
         if c.pae.input_channels not in (0, channels):
@@ -180,13 +177,13 @@ class RSMTConfig:
                 for n in NETWORKS}
 
     def to_dict(self) -> dict[str, Any]:
-        return _jsonable(asdict(self))
+        return jsonable(asdict(self))
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "RSMTConfig":
         sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "pae_train": TrainerConfig,
                "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig, "sequences": SequenceConfig}
-        return _config_from_dict(cls, d, sub)
+        return config_from_dict(cls, d, sub)
 
 
 def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = None) -> RSMTConfig:
@@ -217,7 +214,7 @@ def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = N
         progress=g.progress,
     )
     if recipe:
-        cfg = RSMTConfig.from_dict(_deep_merge(cfg.to_dict(), recipe))
+        cfg = RSMTConfig.from_dict(deep_merge(cfg.to_dict(), recipe))
     return cfg
 
 
@@ -289,7 +286,7 @@ class RSMTCMoELoss(CMoELoss):
 
     def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         s, v, p = batch["s"], batch["v"], batch["p"]
-        with _seeded(int(batch["seed"]), self.device):
+        with seeded(int(batch["seed"]), self.device):
             pred, mu, logvar = self.rollout(s, v, p)
         gt = s[:, 1:]
         links, feet = st.state_positions(torch.cat([s[:, :1], pred], dim=1), self.kin)
@@ -323,7 +320,7 @@ class RSMTSamplerLoss(SamplerLoss):
         C, n = self.context, int(batch["transition"])
         s = batch["s"]
         gt = s[:, C:C + n]
-        with _seeded(int(batch["seed"]), self.device):
+        with seeded(int(batch["seed"]), self.device):
             roll = self.sampler.rollout(self.cmoe, s[:, :C], batch["p"][:, :C], s[:, C + n - 1], n, style=None)
         pred = roll.states
         links, feet = st.state_positions(torch.cat([s[:, C - 1:C], pred], dim=1), self.kin)
@@ -344,8 +341,8 @@ class RSMTSamplerLoss(SamplerLoss):
 
 
 # ============================================================================ training
-def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> _Context:
-    return _Context(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
+def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> TrainingContext:
+    return TrainingContext(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
 
 
 def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
@@ -353,11 +350,11 @@ def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Me
     """Train RSMT's PAE on keypoint-velocity windows of the train split -> ``out_dir/pae/model.pt``."""
     ctx = _context(dataset, cfg, out_dir, frames)
 
-    def pae_input(ctx: _Context) -> tuple[SimpleNamespace, Tensor]:
+    def pae_input(ctx: TrainingContext) -> tuple[SimpleNamespace, Tensor]:
         kv = frames_keypoint_velocity(ctx.frames, ctx.kin)
         return _velocity_source(ctx.frames, kv), kv
 
-    return _train_pae(ctx, {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names)}, pae_input,
+    return train_pae_network(ctx, {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names)}, pae_input,
                       on_metrics)
 
 
@@ -369,10 +366,10 @@ def compute_rsmt_phases(dataset, cfg: RSMTConfig, out_dir: str | Path, frames: S
     the PAE's and the data set's hashes.
     """
     ctx = _context(dataset, cfg, out_dir, frames)
-    return _compute_phases(ctx, {"pae_input": PAE_INPUT, "method": "rsmt"}, _attach_rsmt_phases)
+    return compute_phases_cached(ctx, {"pae_input": PAE_INPUT, "method": "rsmt"}, _attach_rsmt_phases)
 
 
-def _attach_rsmt_phases(f: SegmentFrames, pae: nn.Module, ctx: _Context) -> None:
+def _attach_rsmt_phases(f: SegmentFrames, pae: nn.Module, ctx: TrainingContext) -> None:
     """Set the phases of ``f`` from the PAE manifold of its keypoint velocities, segment by segment."""
     kv = frames_keypoint_velocity(f, ctx.kin)
     phase, amp, freq = [], [], []
@@ -390,13 +387,13 @@ def train_rsmt_cmoe(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: M
     """Train the manifold CVAE (our CMoE class) with RSMT's loss -> ``out_dir/cmoe/model.pt``."""
     ctx = _context(dataset, cfg, out_dir, frames)
 
-    def loss_factory(model: CMoEDecoder, ctx: _Context) -> RSMTCMoELoss:
+    def loss_factory(model: CMoEDecoder, ctx: TrainingContext) -> RSMTCMoELoss:
         c = ctx.cfg
         return RSMTCMoELoss(model, ctx.kin, c.cmoe_loss_weights, c.foot_height_threshold, ctx.foot_radius, ctx.dt,
                             ctx.device)
 
-    extra = {"method": "rsmt", **_cmoe_extra(ctx.cfg), "reduction": "elementwise_mean"}
-    return _train_cmoe(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases)
+    extra = {"method": "rsmt", **cmoe_spec_extra(ctx.cfg), "reduction": "elementwise_mean"}
+    return train_cmoe_network(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases)
 
 
 def _position_scale(c: RSMTConfig, kinematics) -> float:
@@ -410,14 +407,14 @@ def train_rsmt_sampler(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics
     c = ctx.cfg
     scale = _position_scale(c, ctx.kin)
 
-    def loss_factory(model: InBetweenSampler, cmoe: nn.Module, ctx: _Context) -> RSMTSamplerLoss:
+    def loss_factory(model: InBetweenSampler, cmoe: nn.Module, ctx: TrainingContext) -> RSMTSamplerLoss:
         c = ctx.cfg
         return RSMTSamplerLoss(model, cmoe, ctx.kin, c.sampler_loss_weights, c.foot_height_threshold, ctx.foot_radius,
                                ctx.dt, c.sequences.context_frames, ctx.device, scale)
 
-    extra = {"method": "rsmt", **_sampler_extra(c), "position_scale": scale, "distance": "l1",
+    extra = {"method": "rsmt", **sampler_spec_extra(c), "position_scale": scale, "distance": "l1",
              "reduction": "elementwise_mean"}
-    return _train_sampler(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases,
+    return train_sampler_network(ctx, extra, loss_factory, on_metrics, phases_fn=compute_rsmt_phases,
                           check_model=_check_no_style)
 
 
@@ -433,22 +430,20 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
     by the network (``"cmoe/pos"``, ``"sampler/loss"``, ...). Resumable:
     finished networks are skipped, an interrupted one continues from ``last.pt``.
     """
-    from quadgen.robots import get_kinematics
-
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
     c = cfg.for_robot(dataset.robot).resolved(dataset.fps, dataset.gaits)
     frames = SegmentFrames(dataset, "train", c.sequences.include_synthetic)
     paths = {
-        "pae": train_rsmt_pae(dataset, cfg, out_dir, _prefixed(on_metrics, "pae"), frames=frames),
+        "pae": train_rsmt_pae(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "pae"), frames=frames),
     }
     compute_rsmt_phases(dataset, cfg, out_dir, frames=frames)
-    paths["cmoe"] = train_rsmt_cmoe(dataset, cfg, out_dir, _prefixed(on_metrics, "cmoe"), frames=frames)
-    paths["sampler"] = train_rsmt_sampler(dataset, cfg, out_dir, _prefixed(on_metrics, "sampler"), frames=frames)
-    networks = _network_entries(paths, out_dir)
+    paths["cmoe"] = train_rsmt_cmoe(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "cmoe"), frames=frames)
+    paths["sampler"] = train_rsmt_sampler(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "sampler"), frames=frames)
+    networks = network_entries(paths, out_dir)
     kin = get_kinematics(dataset.robot)
     lo, hi = effective_transition_range(frames, c.sequences)
-    licences = _data_licences(dataset)
+    licences = data_licences(dataset)
     doc = {
         "format": RSMT_FORMAT,
         "version": RSMT_VERSION,
@@ -490,12 +485,10 @@ class RSMTModel:
     path: Path | None = None
     info: dict[str, Any] = field(default_factory=dict)
     device: torch.device = field(default_factory=lambda: torch.device("cpu"))
-    #: use :class:`quadgen.generate.FusedRollout` (same maths, faster); False: ``Sampler.rollout``.
+    #: use :class:`quadgen.models.fused_rollout.FusedRollout` (same maths, faster); False: ``Sampler.rollout``.
     fast: bool = True
 
     def __post_init__(self) -> None:
-        from quadgen.robots import get_kinematics
-
         for m in self.modules():
             m.eval()
             m.requires_grad_(False)
@@ -563,8 +556,6 @@ class RSMTModel:
     def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int) -> Tensor:
         if self.fast:
             if self._fused is None:
-                from quadgen.generate import FusedRollout
-
                 self._fused = FusedRollout(self.sampler, self.cmoe)
             return self._fused(ctx, ctx_phase, target, n, None)
         return self.sampler.rollout(self.cmoe, ctx, ctx_phase, target, n, style=None).states

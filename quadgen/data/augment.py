@@ -40,9 +40,11 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
+from quadgen.robots import get_robot
+from quadgen.robots.ik import solve_leg_ik
 from quadgen.utils import rotations as rot
-
-FOOT_NAMES = ("FR", "FL", "RR", "RL")
+from quadgen.utils.mapping import dataclass_from_mapping
+from quadgen.vocabulary import FOOT_NAMES
 
 
 @dataclass(frozen=True)
@@ -68,13 +70,11 @@ class TripodAugmentConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "TripodAugmentConfig":
-        from quadgen.data.gait import _from_dict
-
         d = dict(d or {})
         for key in ("source_labels", "shift_fallbacks"):
             if key in d:
                 d[key] = tuple(d[key])
-        return _from_dict(cls, d, "augment")
+        return dataclass_from_mapping(cls, d, "augment")
 
 
 def blend_weights(num_frames: int, blend_frames: int, blend_out: bool = True) -> Tensor:
@@ -95,9 +95,6 @@ def blend_weights(num_frames: int, blend_frames: int, blend_out: bool = True) ->
 
 def augment_tripod(clip: MotionClip, cfg: TripodAugmentConfig | None = None) -> tuple[MotionClip, dict[str, Any]]:
     """A synthetic tripod version of ``clip``; returns (clip, report). See the module docstring."""
-    from quadgen.robots import get_robot
-    from quadgen.robots.ik import solve_leg_ik
-
     cfg = cfg or TripodAugmentConfig()
     if cfg.lifted_foot not in FOOT_NAMES:
         raise ValueError(f"lifted_foot must be one of {FOOT_NAMES}, got {cfg.lifted_foot!r}")

@@ -25,13 +25,15 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from quadgen.errors import QuadgenError
+from quadgen.robots import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 NUM_JOINTS = 12
 NUM_FEET = 4
 
 
-class ClipError(ValueError):
+class ClipError(QuadgenError, ValueError):
     """A clip's content is invalid. The message names the clip's source and the problem."""
 
 
@@ -166,8 +168,6 @@ class MotionClip:
 
     @cached_property
     def _kinematics(self):
-        from quadgen.robots import get_kinematics
-
         return get_kinematics(self.robot)
 
     @cached_property
@@ -188,8 +188,6 @@ class MotionClip:
     @cached_property
     def foot_height(self) -> Tensor:
         """(T, 4) height of the toe sphere's lowest point above the ground plane z=0."""
-        from quadgen.robots import get_robot
-
         return self.foot_pos_world[..., 2] - get_robot(self.robot).foot_radius
 
     def foot_contact(self, height_threshold: float = 0.03, speed_threshold: float = 0.6) -> Tensor:

@@ -79,19 +79,21 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import asdict, dataclass, fields
-from typing import TYPE_CHECKING, Any, NamedTuple
+from dataclasses import asdict, dataclass
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor
 
-if TYPE_CHECKING:  # pragma: no cover
-    from quadgen.data.clip import MotionClip
+from quadgen.data.clip import MotionClip
+from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.ik import solve_leg_ik
+from quadgen.utils.mapping import dataclass_from_mapping
+from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
 
-FOOT_NAMES = ("FR", "FL", "RR", "RL")
-LABELS = ("stand", "tripod", "trot", "pace", "walk", "gallop", "unknown")
-DATASET_GAITS = ("gallop", "tripod", "trotting", "pacing")
-GAIT_MAP = {"gallop": "gallop", "tripod": "tripod", "trot": "trotting", "pace": "pacing"}
+LABELS = GAIT_LABELS
+DATASET_GAITS = GAITS
+GAIT_MAP = STYLE_OF_LABEL
 
 FR, FL, RR, RL = range(4)
 _DIAGONAL = ((FR, RL), (FL, RR))
@@ -189,15 +191,6 @@ def source_group(clip_or_source: "MotionClip | str") -> str:
     return parts[-2] if src.startswith("/") else parts[0]
 
 
-def _from_dict(cls, d: dict[str, Any] | None, section: str):
-    d = dict(d or {})
-    known = {f.name for f in fields(cls)}
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise ValueError(f"{section}: unknown key(s) {unknown}; known keys: {sorted(known)}")
-    return cls(**d)
-
-
 def contact_config_for(robot: str, source: str | None = None) -> ContactConfig:
     if source and source in SOURCE_CONTACT:
         return SOURCE_CONTACT[source]
@@ -234,8 +227,8 @@ class GaitConfig:
         d = dict(d or {})
         contact = d.pop("contact", None)
         if isinstance(contact, dict):
-            contact = _from_dict(ContactConfig, contact, "gait.contact")
-        return _from_dict(cls, {**d, "contact": contact}, "gait")
+            contact = dataclass_from_mapping(ContactConfig, contact, "gait.contact")
+        return dataclass_from_mapping(cls, {**d, "contact": contact}, "gait")
 
 
 class WindowLabel(NamedTuple):
@@ -576,10 +569,6 @@ def ideal_clip(
     ``lift_height`` up under its shoulder. Joint angles come from the leg IK.
     Used by tests and examples; the frames are not marked synthetic.
     """
-    from quadgen.data.clip import MotionClip
-    from quadgen.robots import get_kinematics, get_robot
-    from quadgen.robots.ik import solve_leg_ik
-
     spec = get_robot(robot)
     kin = get_kinematics(robot)
     offsets, duty = IDEAL_PATTERNS[gait]

@@ -43,6 +43,7 @@ from typing import Any
 
 import torch
 
+from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.utils.schema import OpenFraction, PositiveInt
 
 TRAIN, VAL, TEST = "train", "val", "test"
@@ -87,9 +88,7 @@ class SplitConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "SplitConfig":
-        from quadgen.data.gait import _from_dict
-
-        return _from_dict(cls, d, "split")
+        return dataclass_from_mapping(cls, d, "split")
 
 
 @dataclass(frozen=True)

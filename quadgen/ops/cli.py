@@ -5,6 +5,9 @@
 loaded config. Errors in user input raise :class:`quadgen.errors.QuadgenError`
 subclasses, which the CLI prints as one line with exit status 2.
 ``python -m quadgen.ops.cli ...`` runs the same commands on their own.
+
+Each handler imports its service module (Prefect, MLflow, pandas) when it
+runs, so the ``quadgen`` parser that registers these commands stays cheap.
 """
 
 from __future__ import annotations
@@ -14,7 +17,9 @@ import json
 import sys
 from typing import Callable
 
-from quadgen.errors import QuadgenError
+from quadgen.config import load_config
+from quadgen.errors import QuadgenError, report_user_errors
+from quadgen.utils.io import atomic_write_text
 
 class OpsUsageError(QuadgenError):
     """An operations command line that cannot work as given."""
@@ -126,8 +131,6 @@ def _compare(cfg, args: argparse.Namespace) -> int:
                       metrics=args.metrics or None, prefix=cfg.tracking.experiment_prefix)
     print(format_comparison(df))
     if args.csv:
-        from quadgen.utils.io import atomic_write_text
-
         atomic_write_text(args.csv, df.to_csv())
         print(f"wrote {args.csv}")
     return 0
@@ -135,11 +138,13 @@ def _compare(cfg, args: argparse.Namespace) -> int:
 
 # -------------------------------------------------------------- standalone
 def main(argv: list[str] | None = None) -> int:
-    """``python -m quadgen.ops.cli``: the same commands as ``quadgen services|serve|compare``
-    (the ``quadgen`` command line registers them; errors and exit codes are its own)."""
-    from quadgen.cli import main as quadgen_main
-
-    return quadgen_main(argv)
+    """``python -m quadgen.ops.cli``: the same commands as ``quadgen services|serve|compare``, with the
+    same messages and exit codes (:func:`quadgen.errors.report_user_errors`)."""
+    parser = argparse.ArgumentParser(prog="quadgen", description="quadgen operations: servers, schedules, comparisons")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return report_user_errors(
+        lambda: args.ops_handler(load_config(args.profile, overrides=list(args.overrides), path=args.config), args))
 
 
 if __name__ == "__main__":

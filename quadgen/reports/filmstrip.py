@@ -31,7 +31,9 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
+import torch
 
+from quadgen.robots import get_kinematics
 from quadgen.utils.io import atomic_path
 
 __all__ = [
@@ -253,10 +255,6 @@ def figure_stick_filmstrip(root_pos: np.ndarray, root_quat: np.ndarray, joint_po
                            labels: Sequence[str], title: str | None = None, half_width: float = 0.5):
     """A row of 3D stick figures of P poses from the torch FK: links joined parent to child, feet as dots,
     a ground grid, each panel centred on its pose's root (side view)."""
-    import torch
-
-    from quadgen.robots import get_kinematics
-
     fk = get_kinematics(robot)
     out = fk.forward(torch.as_tensor(root_pos), torch.as_tensor(root_quat), torch.as_tensor(joint_pos))
     links, feet = out.link_pos.numpy(), out.foot_pos.numpy()
@@ -350,7 +348,7 @@ def filmstrip_from_clip(clip, path: str | Path, robot: str | None = None, **kwar
 
 def filmstrip_from_rollout(rollout, path: str | Path, episode: int = 0, robot: str | None = None,
                            **kwargs: Any) -> FilmstripResult:
-    """Filmstrip of one episode of a :class:`quadgen.evaluation.rollout.Rollout`, alive steps only."""
+    """Filmstrip of one episode of a :class:`quadgen.metrics.rollout.Rollout`, alive steps only."""
     robot = robot or rollout.meta.get("robot")
     if not robot:
         raise ValueError("filmstrip of a rollout: its meta has no 'robot'; pass robot=")

@@ -23,8 +23,11 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from quadgen.evaluation.rollout import Rollout
+from quadgen.data.formats import read_clip
+from quadgen.metrics.rollout import Rollout
+from quadgen.reports import figures as fig
 from quadgen.reports.report import ReportFigure, ReportInputs
+from quadgen.vocabulary import ARMS, GAITS
 
 PREFERRED_ARM = "generated"
 
@@ -43,13 +46,12 @@ def fastest_episode(rollout: Rollout) -> int:
 def make_figures(results: Sequence[dict[str, Any]], out_dir: str | Path, generated_dir: str | None = None,
                  policy_dirs: dict[str, str] | None = None, filmstrip_gaits: Sequence[str] = ("trotting",),
                  filmstrip_method: str = "auto", robot: str = "aliengo", log=print) -> list[ReportFigure]:
-    from quadgen.reports import figures as fig
     from quadgen.reports.filmstrip import filmstrip_from_clip, filmstrip_from_rollout
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures: list[ReportFigure] = []
-    gaits = sorted({r["gait"] for r in results}, key=lambda g: ("gallop", "tripod", "trotting", "pacing").index(g))
+    gaits = sorted({r["gait"] for r in results}, key=GAITS.index)
     sims = sorted({r["simulator"] for r in results})
     rollouts: dict[tuple[str, str], tuple[dict[str, Any], Rollout]] = {}
     for gait in gaits:
@@ -116,7 +118,6 @@ def _history_table(history: dict[str, list[list[float]]]) -> dict[str, list[floa
 def _first_generated_clip(generated_dir: str | None, gait: str, robot: str):
     if not generated_dir:
         return None
-    from quadgen.data.formats import read_clip
 
     files = sorted((Path(generated_dir) / gait).glob("*.json"))
     return read_clip(files[0], robot=robot) if files else None
@@ -127,8 +128,7 @@ def report_inputs(profile: str, table1: dict[str, Any] | None, comparison_rows: 
                   notes: Sequence[str], mlflow_ui_url: str | None = None,
                   evaluations: Sequence[dict[str, Any]] = ()) -> ReportInputs:
     """``evaluations``: the evaluation results (gait, arm, seed, simulator, mlflow_run_id) the AMP table links."""
-    arms = ("mocap", "generated", "timescaled", "lerp")
-    keys = ("gait", "simulator", "metric", "unit", *arms, *(f"{a}_std" for a in arms), *(f"{a}_seeds" for a in arms),
+    keys = ("gait", "simulator", "metric", "unit", *ARMS, *(f"{a}_std" for a in ARMS), *(f"{a}_seeds" for a in ARMS),
             "higher_is_better")
     rows = [{k: r[k] for k in keys if k in r} for r in comparison_rows]
     runs = [{k: e.get(k) for k in ("gait", "arm", "seed", "simulator", "mlflow_run_id")} for e in evaluations]

@@ -36,6 +36,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 from quadgen.reports.layout import Cell, GridTable, amp_grid, run_url, table1_grids
 from quadgen.utils.io import atomic_dir
+from quadgen.vocabulary import ARMS, CONTROL_ARMS
 
 __all__ = [
     "ReportFigure",
@@ -54,7 +55,6 @@ __all__ = [
 
 AMP_REQUIRED = ("gait", "simulator", "metric", "mocap", "generated")
 #: Optional control arms of the AMP comparison (quadgen.data.controls), shown when a row has them.
-CONTROL_ARMS = ("timescaled", "lerp")
 #: (substring of a metric name, higher is better), first match wins; unknown metrics are not judged
 METRIC_DIRECTIONS: tuple[tuple[str, bool], ...] = (
     ("survival", True), ("alive", True), ("similarity", True), ("reward", True), ("success", True),
@@ -265,7 +265,7 @@ def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
                "generated_minus_mocap": diff,
                "direction": None if hib is None else ("higher is better" if hib else "lower is better"),
                "better": better})
-        arms = {a: row[a] for a in ("mocap", "generated", *CONTROL_ARMS)
+        arms = {a: row[a] for a in ARMS
                 if row.get(a) is not None and not math.isnan(row[a])}
         if hib is not None and len(arms) > 2:  # with a control, which of all the arms did best
             row["best_arm"] = (max if hib else min)(arms, key=arms.get)

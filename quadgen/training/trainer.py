@@ -30,7 +30,9 @@ import torch
 from torch import nn
 
 from quadgen.errors import QuadgenError
+from quadgen.utils.interrupt import check as check_stop
 from quadgen.utils.io import atomic_path
+from quadgen.utils.progress import Progress
 from quadgen.utils.schema import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt
 
 
@@ -171,9 +173,6 @@ class Trainer:
 
     # ----------------------------------------------------------------- train
     def fit(self) -> list[dict[str, float]]:
-        from quadgen.utils.interrupt import check as check_stop
-        from quadgen.utils.progress import Progress
-
         self.resume()
         self.model.train()
         # A bar on a terminal; plain rate / ETA lines in a log file.

@@ -1,11 +1,9 @@
 """Foot locking pins planted toes by leg IK and leaves everything else alone."""
 
-import math
 
 import pytest
 import torch
 
-from quadgen.baselines.interpolation import linear_interpolation
 from quadgen.metrics.inbetween import penetration_depth, per_sequence_metrics, split_windows
 from quadgen.models import state as st
 from quadgen.models.foot_lock import FootLockConfig, lock_feet
