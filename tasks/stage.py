@@ -9,21 +9,38 @@ changed config, input or code gives a new key and recomputes only that stage.
 Prefect's task cache is keyed on the same string, plus a marker that the
 directory still exists, so deleting an output directory forces a recompute
 instead of returning a path to nothing.
+
+Concurrency: every build of ``<key>`` holds an exclusive ``flock`` on
+``<key>.lock`` beside it. A second process (or task) building the same key
+waits, saying which PID holds the lock, and then finds the finished output and
+reuses it; two writers can never share one ``<key>.partial/``. The lock also
+tells a dead build from a running one without trusting PIDs: work directories
+(``.partial`` or an atomic write's ``.tmp-``) whose lock nobody holds belong to
+no live process, so a new build cleans them (or, for its own key, resumes them).
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
+import os
 import shutil
+import socket
+import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from quadgen.config import QuadgenConfig
-from quadgen.utils.io import atomic_dir
+from quadgen.utils.io import TEMP_PREFIX, atomic_dir, atomic_write_json
 
 SUCCESS = "_SUCCESS"
+PARTIAL = ".partial"
+LOCK = ".lock"
+#: written into a ``.partial`` directory by the process working in it (host, pid, start time)
+OWNER = "_OWNER.json"
 REPO_PACKAGES = Path(__file__).resolve().parents[1] / "quadgen"
 
 
@@ -52,6 +69,63 @@ def is_complete(path: Path) -> bool:
     return (path / SUCCESS).exists()
 
 
+def lock_path(out: Path) -> Path:
+    return out.with_name(out.name + LOCK)
+
+
+def _holder(lock: Path) -> str:
+    try:
+        return lock.read_text().strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
+@contextlib.contextmanager
+def stage_lock(out: Path, say: Callable[[str], None] | None = None) -> Iterator[None]:
+    """Hold the exclusive lock of stage output ``out`` (blocking; the wait is announced once).
+
+    The lock file is never deleted: removing it while another process waits on
+    it would let a third one lock a fresh file and run beside the first.
+    """
+    say = say or _say
+    lock = lock_path(out)
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            started = time.time()
+            say(f"[stage] {out.parent.name}/{out.name} is being built by process {_holder(lock)}; "
+                f"waiting for it to finish (lock {lock})")
+            fcntl.flock(fd, fcntl.LOCK_EX)
+            say(f"[stage] {out.parent.name}/{out.name}: lock released after {time.time() - started:.1f} s")
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode())
+        yield
+    finally:
+        os.close(fd)  # releases the flock
+
+
+def _is_locked(out: Path) -> bool:
+    """Whether a live process holds the lock of ``out`` right now (never waits)."""
+    lock = lock_path(out)
+    if not lock.exists():
+        return False
+    fd = os.open(lock, os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def _say(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
 def run_stage(
     cfg: QuadgenConfig,
     stage: str,
@@ -62,17 +136,22 @@ def run_stage(
     """Run ``build(tmp_dir)`` unless the output exists; returns (dir, summary, cached).
 
     ``keep``: how many outputs of the stage to keep (older keys are dropped); None keeps
-    all, for stages with many outputs side by side (one per policy)."""
+    all, for stages with many outputs side by side (one per policy). A concurrent build
+    of the same key is waited for and its output reused."""
     out = stage_dir(cfg, stage, key)
     if is_complete(out):
         return out, json.loads((out / SUCCESS).read_text()), True
-    started = time.time()
-    with atomic_dir(out) as tmp:
-        summary = build(Path(tmp)) or {}
-        summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
-        (Path(tmp) / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
-    if keep is not None:
-        _prune_siblings(out, keep=keep)
+    with stage_lock(out):
+        if is_complete(out):  # built by the process we waited for
+            return out, json.loads((out / SUCCESS).read_text()), True
+        clean_stale_work(out.parent, keep=keep)
+        started = time.time()
+        with atomic_dir(out) as tmp:
+            summary = build(Path(tmp)) or {}
+            summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
+            (Path(tmp) / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
+        if keep is not None:
+            _prune_siblings(out, keep=keep)
     return out, summary, False
 
 
@@ -87,23 +166,85 @@ def run_resumable_stage(
 
     The work happens in ``<key>.partial/``, which survives a kill so that a
     rerun resumes from its checkpoints; only a finished build is renamed to
-    ``<key>/``. ``build`` must itself be resumable (skip what is done).
+    ``<key>/``. ``build`` must itself be resumable (skip what is done). The
+    partial directory names its owner in ``_OWNER.json``; a rerun says whose
+    work it resumes.
     """
     out = stage_dir(cfg, stage, key)
     if is_complete(out):
         return out, json.loads((out / SUCCESS).read_text()), True
-    work = out.with_name(out.name + ".partial")
-    work.mkdir(parents=True, exist_ok=True)
-    started = time.time()
-    summary = build(work) or {}
-    summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
-    (work / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
-    if out.exists():
-        shutil.rmtree(out)
-    work.rename(out)
-    if keep is not None:
-        _prune_siblings(out, keep=keep)
+    with stage_lock(out):
+        if is_complete(out):  # built by the process we waited for
+            return out, json.loads((out / SUCCESS).read_text()), True
+        clean_stale_work(out.parent, keep=keep)
+        work = out.with_name(out.name + PARTIAL)
+        if (work / OWNER).exists():
+            _say(f"[stage] {stage}/{key}: resuming the work of {_owner_text(work)} in {work}")
+        work.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(work / OWNER, {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()})
+        started = time.time()
+        summary = build(work) or {}
+        summary = {"stage": stage, "key": key, "seconds": round(time.time() - started, 3)} | summary
+        (work / SUCCESS).write_text(json.dumps(summary, indent=1, default=str))
+        (work / OWNER).unlink(missing_ok=True)
+        if out.exists():
+            shutil.rmtree(out)
+        work.rename(out)
+        if keep is not None:
+            _prune_siblings(out, keep=keep)
     return out, summary, False
+
+
+def _owner_text(work: Path) -> str:
+    try:
+        doc = json.loads((work / OWNER).read_text())
+        return f"process {doc['pid']} on {doc['host']} (started {time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(doc['started']))})"
+    except (OSError, ValueError, KeyError, TypeError):
+        return "an earlier process"
+
+
+def _work_key(path: Path) -> str | None:
+    """The stage key a work directory belongs to: ``<key>.partial`` or ``.tmp-<hex>-<key>``."""
+    name = path.name
+    if name.endswith(PARTIAL):
+        return name[: -len(PARTIAL)]
+    if name.startswith(TEMP_PREFIX):
+        return name[len(TEMP_PREFIX):].partition("-")[2] or None
+    if name.startswith(".old-"):
+        return name[len(".old-"):].partition("-")[2] or None
+    return None
+
+
+def clean_stale_work(stage_root: Path, keep: int | None) -> list[Path]:
+    """Remove work directories of a stage that no live process owns, and that no rerun can use.
+
+    A directory is owned while its key's lock is held (see :func:`stage_lock`).
+    Unowned, it is removed when it is an atomic write's temporary (a killed
+    short stage: nothing to resume), when its key is already complete, or when
+    the stage keeps only ``keep`` outputs and the partial is older than the
+    oldest kept one (it would have been pruned had it finished). Other unowned
+    ``.partial`` directories are kept: a rerun of their key resumes them.
+    """
+    if not stage_root.is_dir():
+        return []
+    complete = sorted((p for p in stage_root.iterdir() if p.is_dir() and is_complete(p)),
+                      key=lambda p: (p / SUCCESS).stat().st_mtime, reverse=True)
+    oldest_kept = (complete[keep - 1] / SUCCESS).stat().st_mtime if keep and len(complete) >= keep else None
+    removed = []
+    for path in stage_root.iterdir():
+        key = _work_key(path)
+        if key is None or not path.is_dir() or _is_locked(stage_root / key):
+            continue
+        temporary = not path.name.endswith(PARTIAL)
+        superseded = is_complete(stage_root / key)
+        too_old = oldest_kept is not None and path.stat().st_mtime < oldest_kept
+        if temporary or superseded or too_old:
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+    if removed:
+        _say(f"[stage] removed {len(removed)} work director{'y' if len(removed) == 1 else 'ies'} of dead processes "
+             f"under {stage_root}: {', '.join(p.name for p in removed)}")
+    return removed
 
 
 def _prune_siblings(out: Path, keep: int) -> None:
