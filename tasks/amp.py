@@ -19,7 +19,7 @@ from prefect import task
 
 from quadgen.config import ARMS_FROM_GENERATED, QuadgenConfig
 from quadgen.rl.policy_stage import PolicyJob
-from tasks import stage, tracking
+from tasks import stage, tracking, training
 
 AMP_CODE = ("rl", "sim", "robots", "data", "utils")
 
@@ -48,11 +48,13 @@ def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir:
 
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
-        with tracking.stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id) as run_id:
-            tracking.log_params({"gait": job.gait, "arm": job.arm, "seed": job.seed, "dataset_dir": dataset_dir,
-                                 "generated_dir": generated_dir or "",
-                                 "output_dir": str(stage.stage_dir(cfg, "amp", key))}
-                                | tracking.flatten({"amp": cfg.amp.model_dump(mode="json")}), run_id)
+        with training.resumable_stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id,
+                                          work) as (run_id, resumed):
+            if not resumed:
+                tracking.log_params({"gait": job.gait, "arm": job.arm, "seed": job.seed, "dataset_dir": dataset_dir,
+                                     "generated_dir": generated_dir or "",
+                                     "output_dir": str(stage.stage_dir(cfg, "amp", key))}
+                                    | tracking.flatten({"amp": cfg.amp.model_dump(mode="json")}), run_id)
             writer = MlflowLogWriter(run_id=run_id, tracking_uri=cfg.tracking_uri(), prefix="rl")
             doc = train_policy(job, dataset, cfg.amp, work, generated_dir=generated_dir, writer=writer)
             writer.stop()

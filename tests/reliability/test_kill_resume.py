@@ -81,14 +81,17 @@ def test_sigkill_then_rerun_resumes_from_the_checkpoint(tmp_path, mocap_dir):
 
     status = runs_by_status(root)
     assert not status.get("RUNNING"), [r.info.run_name for r in status["RUNNING"]]
-    killed = {r.info.run_name for r in status.get("KILLED", [])}
-    assert "train_policy-trotting-mocap-s0" in killed and "amp-smoke" in killed
-    finished = [r for r in status["FINISHED"] if r.info.run_name == "train_policy-trotting-mocap-s0"]
-    assert len(finished) == 1
+    assert "amp-smoke" in {r.info.run_name for r in status.get("KILLED", [])}  # the killed flow's parent run
+    trains = [r for rs in status.values() for r in rs if r.info.run_name == "train_policy-trotting-mocap-s0"]
+    assert len(trains) == 1, "the resumed training continues its MLflow run instead of starting a second"
+    (train,) = trains
+    assert train.info.status == "FINISHED" and train.data.tags["quadgen.resumes"] == "1"
+    finished_parent = [r for r in status["FINISHED"] if r.info.run_name == "amp-smoke"]
+    assert train.data.tags["mlflow.parentRunId"] == finished_parent[0].info.run_id
     client = MlflowClient(f"sqlite:///{root / 'mlflow.db'}")
-    steps = [m.step for m in client.get_metric_history(finished[0].info.run_id, "rl/Loss/surrogate")]
-    # model_<k>.pt holds iterations 0..k; the resumed run continues with k + 1, nothing is redone
-    assert min(steps) == resumed_it + 1 and max(steps) == ITERATIONS - 1
+    steps = {m.step for m in client.get_metric_history(train.info.run_id, "rl/Loss/surrogate")}
+    # one run, the whole history: iterations before the kill and after the resume
+    assert steps == set(range(ITERATIONS)), sorted(steps)
 
 
 @pytest.mark.slow
