@@ -149,7 +149,21 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def _runs_flows(args: argparse.Namespace) -> bool:
+    return args.command in ("run", "report") or (args.command == "data" and args.data_command == "prep")
+
+
 def _dispatch(args: argparse.Namespace) -> int:
+    if _runs_flows(args):
+        from quadgen.ops.prefect_server import flow_runtime
+
+        cfg = _load(args)  # a bad config is refused before any server starts
+        with flow_runtime(cfg.run_root()):
+            return _dispatch_command(args)
+    return _dispatch_command(args)
+
+
+def _dispatch_command(args: argparse.Namespace) -> int:
     if args.command == "run":
         return _run_flow(args)
     if args.command == "data":

@@ -255,15 +255,21 @@ def _prune_siblings(out: Path, keep: int) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def prefect_cache_key(stage: str) -> Callable[[Any, dict[str, Any]], str]:
-    """A Prefect ``cache_key_fn``: the stage key, invalidated when its output directory is gone."""
+def prefect_cache_key(stage: str) -> Callable[[Any, dict[str, Any]], str | None]:
+    """A Prefect ``cache_key_fn``: the stage key while its output directory exists, else no caching.
 
-    def key_fn(context: Any, parameters: dict[str, Any]) -> str:
+    No key for a missing output means Prefect neither returns a stale path nor
+    persists a result record for that run: records exist once per finished key,
+    not once per run."""
+
+    def key_fn(context: Any, parameters: dict[str, Any]) -> str | None:
         cfg: QuadgenConfig = parameters["cfg"]
         key: str = parameters["key"]
         out = stage_dir(cfg, stage, key)
+        if not is_complete(out):
+            return None
         where = hashlib.sha256(str(out).encode()).hexdigest()[:12]
-        return f"quadgen-{stage}-{key}-{where}-{'present' if is_complete(out) else time.time_ns()}"
+        return f"quadgen-{stage}-{key}-{where}-present"
 
     return key_fn
 

@@ -1,0 +1,135 @@
+"""The Prefect API a ``quadgen`` flow process talks to, and a temporary server that dies with it.
+
+Without ``PREFECT_API_URL``, Prefect starts a temporary ("ephemeral") API
+server itself: a ``uvicorn`` child process that is stopped by an ``atexit``
+hook. A process killed by SIGKILL or the out-of-memory killer runs no hook, so
+that server (about 230 MB and a port) outlived every killed flow. Here quadgen
+starts the same temporary server itself, before Prefect would, with the
+Linux parent-death signal (``prctl(PR_SET_PDEATHSIG)``): the kernel sends the
+server SIGTERM the moment the flow process dies, however it dies. Prefect then
+finds ``PREFECT_API_URL`` set and uses that server instead of starting one.
+
+Task results that Prefect persists for its cache go under the run root
+(``<run_root>/prefect-results``), beside the outputs they point at, instead of
+``~/.prefect/storage``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from quadgen.errors import QuadgenError
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+STARTUP_TIMEOUT_S = 60.0
+
+
+class PrefectServerError(QuadgenError):
+    """The temporary Prefect server did not come up."""
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """``preexec_fn`` of the server: SIGTERM when the process that started it dies."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def free_port() -> int:
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def server_command(port: int) -> list[str]:
+    """The command of Prefect's own temporary server (prefect.server.api.server.SubprocessASGIServer)."""
+    import prefect
+
+    return [sys.executable, "-m", "uvicorn", "--app-dir", str(Path(prefect.__file__).parent.parent),
+            "--factory", "prefect.server.api.server:create_app", "--host", "127.0.0.1", "--port", str(port),
+            "--log-level", "error", "--lifespan", "on"]
+
+
+def start_temporary_server(log: Path | None = None, timeout_s: float = STARTUP_TIMEOUT_S) -> tuple[subprocess.Popen, str]:
+    """Start a temporary Prefect API server bound to 127.0.0.1 that dies with this process; (process, api url)."""
+    import httpx
+
+    port = free_port()
+    env = os.environ | {"PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1",
+                        "PREFECT_SERVER_ANALYTICS_ENABLED": "false"}
+    env.pop("PREFECT_API_URL", None)
+    out = log.open("ab") if log else subprocess.DEVNULL
+    parent = os.getpid()
+    proc = subprocess.Popen(server_command(port), env=env, stdout=out, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, preexec_fn=lambda: _die_with_parent(parent))
+    if log:
+        out.close()
+    api = f"http://127.0.0.1:{port}/api"
+    deadline = time.monotonic() + timeout_s
+    with httpx.Client(timeout=2.0) as client:
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                raise PrefectServerError(f"the temporary Prefect server exited with code {proc.returncode} "
+                                         f"at startup{f' (see {log})' if log else ''}")
+            try:
+                if client.get(f"{api}/health").status_code == 200:
+                    return proc, api
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+    stop_server(proc)
+    raise PrefectServerError(f"the temporary Prefect server did not answer at {api} within {timeout_s:g} s")
+
+
+def stop_server(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@contextlib.contextmanager
+def flow_runtime(run_root: Path) -> Iterator[str]:
+    """Where this process's flows report to; yields the Prefect API URL.
+
+    ``$PREFECT_API_URL`` when set (a ``quadgen services up`` server or yours);
+    otherwise a temporary server started here, stopped on exit and killed by
+    the kernel if this process dies first. Cached task results go to
+    ``<run_root>/prefect-results`` unless ``$PREFECT_RESULTS_LOCAL_STORAGE_PATH`` says otherwise.
+    """
+    from prefect.settings import PREFECT_API_URL, PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
+
+    saved = {k: os.environ.get(k) for k in ("PREFECT_API_URL", "PREFECT_RESULTS_LOCAL_STORAGE_PATH")}
+    storage = os.environ.get("PREFECT_RESULTS_LOCAL_STORAGE_PATH") or str(Path(run_root) / "prefect-results")
+    proc = None
+    api = os.environ.get("PREFECT_API_URL", "").strip()
+    try:
+        if not api:
+            Path(run_root).mkdir(parents=True, exist_ok=True)
+            proc, api = start_temporary_server(Path(run_root) / "prefect-temporary-server.log")
+        # the environment for worker processes (process-pool task runner), the settings for this one
+        os.environ["PREFECT_API_URL"] = api
+        os.environ["PREFECT_RESULTS_LOCAL_STORAGE_PATH"] = storage
+        with temporary_settings(updates={PREFECT_API_URL: api, PREFECT_RESULTS_LOCAL_STORAGE_PATH: storage}):
+            yield api
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        if proc is not None:
+            stop_server(proc)
