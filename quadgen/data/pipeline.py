@@ -272,12 +272,45 @@ def _csv(rows: list[dict[str, Any]]) -> str:
 
 # ------------------------------------------------------------------ inspect
 def inspect_file(path: Path, robot: str | None = None) -> dict[str, Any]:
-    """Summary and gait label of one clip file (any readable format)."""
+    """Summary and gait label of one clip file (any readable format).
+
+    Robot clips (AMP JSON, motion_imitation JSON, ``.qclip.npz``) get the gait
+    label; a raw AI4Animation dog keypoint take (81 comma-separated numbers a
+    line) gets the take's summary, since its gait exists only once retargeted
+    (``quadgen data prep``)."""
     from quadgen.data.gait import clip_gait, dataset_gait
 
+    if looks_like_keypoint_take(path):
+        take = read_dog_keypoints(path)
+        pelvis = take.positions[:, 0]
+        speed = (pelvis[1:, :2] - pelvis[:-1, :2]).norm(dim=-1) * take.fps if take.num_frames > 1 else pelvis[:1, 0] * 0
+        return {"name": take.name, "format": "AI4Animation dog keypoints (raw, not retargeted)",
+                "keypoints": int(take.positions.shape[1]), "fps": take.fps, "frames": take.num_frames,
+                "seconds": round(take.duration, 4), "mean_pelvis_speed_mps": round(float(speed.mean()), 4),
+                "mean_pelvis_height_m": round(float(pelvis[:, 2].mean()), 4), "source": take.source,
+                "licence": take.licence, "gait": "(label after retargeting: quadgen data prep)"}
     clip = read_clip(path, robot=robot)
     info = clip.summary()
     label = clip_gait(clip)
     info["gait"] = label
     info["dataset_gait"] = dataset_gait(label) or "(not one of the four)"
     return info
+
+
+def looks_like_keypoint_take(path: Path) -> bool:
+    """Whether ``path`` starts like a raw dog keypoint take: a first line of 81 comma-separated numbers."""
+    from quadgen.data.formats.dog_keypoints import NUM_COLUMNS
+
+    try:
+        with open(path, "rb") as fh:
+            first = fh.readline(1 << 16)
+    except OSError:
+        return False  # read_clip names the problem
+    fields = first.split(b",")
+    if len(fields) != NUM_COLUMNS:
+        return False
+    try:
+        [float(f) for f in fields]
+    except ValueError:
+        return False
+    return True

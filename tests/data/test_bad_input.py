@@ -173,9 +173,9 @@ def test_unknown_robot_name(tmp_path: Path) -> None:
 
 def test_joint_limits_opt_in(tmp_path: Path) -> None:
     rows = [_amp_frame(i) for i in range(6)]
-    rows[4][7 + 3 + 2] = 3.0  # file leg 1 (FR) calf -> canonical joint 2, far beyond any calf limit
+    rows[4][7 + 3 + 2] = -0.5  # file leg 1 (FR) calf -> canonical joint 2, 0.42 rad beyond the A1's -0.916
     p = _write(tmp_path, rows)
-    assert read_clip(p).num_frames == 6  # the default reads
+    assert read_clip(p).num_frames == 6  # the default reads (within the plausibility margin)
     msg = _fails(p, "joint 2 at frame 4", "outside", check_limits=True)
     assert "a1" in msg
 

@@ -248,13 +248,17 @@ def test_written_amp_velocities_are_forward_differences(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------- binary
 def _synthetic_clip(T: int, robot: str = "aliengo") -> MotionClip:
+    from quadgen.robots import get_robot
+
     g = torch.Generator().manual_seed(0)
     t = torch.arange(T, dtype=torch.float64) / 50.0
     return MotionClip(
         name="synthetic", robot=robot, fps=50.0,
         root_pos=torch.stack([t, torch.sin(t), 0.35 + 0.01 * torch.cos(t)], -1),
         root_quat=rot.normalize(rot.yaw_quaternion(0.3 * t) + 0.01 * torch.randn(T, 4, generator=g, dtype=torch.float64)),
-        joint_pos=0.3 * torch.randn(T, 12, generator=g, dtype=torch.float64),
+        # around the middle of the robot's joint ranges: the readers refuse angles far outside them
+        joint_pos=(get_robot(robot).lower + get_robot(robot).upper) / 2
+        + 0.3 * torch.randn(T, 12, generator=g, dtype=torch.float64),
         source="generated/by/test", licence="CC0 test data",
         synthetic=torch.arange(T) % 7 == 0,
         meta={"gait": "trot", "frame_range": (3, 3 + T), "nested": {"a": [1, 2]}},

@@ -62,11 +62,28 @@ __all__ = [
 ]
 
 FORMATS = ("amp_json", "motion_imitation", "binary")
+READABLE_FORMATS = ("AMP JSON (61 values a frame), motion_imitation JSON (19 values a frame), quadgen's "
+                    ".qclip.npz, and (quadgen data inspect / prep) raw AI4Animation dog keypoint takes "
+                    "(81 comma-separated numbers a line)")
 
 # Quaternions in the JSON files are rounded to 5 decimals, which alone moves
 # the norm by up to ~1e-5; 1e-2 accepts any honest rounding and still catches
 # a wrong column, a missing component or a hand-edited value.
 QUAT_NORM_TOLERANCE = 1e-2
+
+# Physical plausibility bounds every reader applies (not tunables: a value
+# outside them is a broken or hostile file, never a motion). The largest
+# shipped clip file is 3.2 MB, its frame durations lie in [1/60, 1/24] s,
+# positions within 6 m of the origin, and retargeted joint angles at most
+# 0.51 rad outside the URDF limits (motion_imitation_laikago/runningman).
+#: motion files larger than this are refused before anything is read
+MAX_MOTION_FILE_BYTES = 64 * 2**20
+#: seconds a frame; 1e-4..1 s is 1..10000 fps (a 1e9 s frame would make resampling allocate terabytes)
+FRAME_DURATION_RANGE_S = (1e-4, 1.0)
+#: radians a joint angle may leave its robot's limits and still be read (the stricter check_limits is separate)
+JOINT_LIMIT_MARGIN_RAD = 1.0
+#: metres from the origin a root position may be
+MAX_ABS_POSITION_M = 1.0e4
 
 
 class MotionFormatError(ValueError):
@@ -236,26 +253,25 @@ def load_motion_json(
     many values), values that are not numbers, NaN/inf (which frame and column).
     """
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise MotionFormatError(p, "file does not exist") from None
-    except IsADirectoryError:
-        raise MotionFormatError(p, "is a directory, not a motion file") from None
+    raw = read_motion_bytes(p)
     if not raw.strip():
         raise MotionFormatError(p, "file is empty")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise MotionFormatError(p, f"not UTF-8 text (byte {exc.start}); is it a binary file?") from None
+    del raw  # the parsed document is the big one; hold no copy of the file beside it
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
+        if not text.lstrip().startswith(("{", "[")):
+            raise MotionFormatError(p, f"not a motion file quadgen reads; it takes {READABLE_FORMATS}") from None
         raise MotionFormatError(
             p, f"truncated or malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}"
         ) from None
     except RecursionError:
         raise MotionFormatError(p, "malformed JSON: nested too deeply") from None
+    del text
     if not isinstance(doc, dict):
         raise MotionFormatError(
             p, f"top level is a JSON {type(doc).__name__}, expected an object with 'FrameDuration' and 'Frames'"
@@ -267,14 +283,79 @@ def load_motion_json(
     fd = doc["FrameDuration"]
     if isinstance(fd, bool) or not isinstance(fd, (int, float)) or not math.isfinite(fd) or fd <= 0:
         raise MotionFormatError(p, f"field 'FrameDuration' must be a positive number of seconds, got {fd!r}")
-    frames = doc["Frames"]
+    check_frame_duration(p, fd)
+    frames = doc.pop("Frames")
     if not isinstance(frames, list):
         raise MotionFormatError(p, f"field 'Frames' is a JSON {type(frames).__name__}, expected a list of frames")
     if len(frames) == 0:
         raise MotionFormatError(p, "field 'Frames' is empty (no frames)")
     array = _frames_to_array(p, frames, expected_columns, column_names)
-    header = {k: v for k, v in doc.items() if k != "Frames"}
-    return header, array
+    return doc, array
+
+
+def read_motion_bytes(p: Path, max_bytes: int = MAX_MOTION_FILE_BYTES) -> bytes:
+    """The bytes of a motion file, refused with one line when missing, unreadable, a loop or too large."""
+    try:
+        size = p.stat().st_size  # follows symlinks: a loop fails here, before any read
+        if p.is_dir():
+            raise MotionFormatError(p, "is a directory, not a motion file")
+        if size > max_bytes:
+            raise MotionFormatError(p, f"file is {size / 2**20:.1f} MiB, larger than the {max_bytes / 2**20:.0f} MiB "
+                                       "a motion file may be (the largest public clip is 3.2 MB)")
+        return p.read_bytes()
+    except FileNotFoundError:
+        raise MotionFormatError(p, "file does not exist") from None
+    except OSError as exc:
+        raise MotionFormatError(p, _os_problem(exc)) from None
+
+
+def _os_problem(exc: OSError) -> str:
+    import errno
+
+    if exc.errno == errno.ELOOP:
+        return "symbolic link loop (the link points back at itself)"
+    if exc.errno == errno.EACCES:
+        return "permission denied"
+    return f"cannot be read: {exc.strerror or exc}"
+
+
+def check_frame_duration(path: str | os.PathLike[str], seconds: float) -> None:
+    lo, hi = FRAME_DURATION_RANGE_S
+    if not lo <= seconds <= hi:
+        raise MotionFormatError(path, f"field 'FrameDuration' is {seconds!r} s, outside the plausible "
+                                      f"[{lo:g}, {hi:g}] s ({1 / hi:g} to {1 / lo:g} frames a second)")
+
+
+def check_physical_range(path: str | os.PathLike[str], clip: MotionClip) -> None:
+    """Refuse a clip no robot could perform: joint angles far outside its limits, positions far away.
+
+    Joint angles may leave the robot's limits by :data:`JOINT_LIMIT_MARGIN_RAD`
+    (retargeting without limits does, slightly); root positions must lie within
+    :data:`MAX_ABS_POSITION_M` of the origin; the frame rate within
+    :data:`FRAME_DURATION_RANGE_S`."""
+    check_frame_duration(path, 1.0 / clip.fps)
+    far = clip.root_pos.abs() > MAX_ABS_POSITION_M
+    if far.any():
+        frame, axis = (int(i) for i in far.nonzero()[0])
+        raise MotionFormatError(path, f"frame {frame}: root position {'xyz'[axis]} is "
+                                      f"{float(clip.root_pos[frame, axis]):.4g} m, beyond the plausible "
+                                      f"+-{MAX_ABS_POSITION_M:g} m ({int(far.any(dim=-1).sum())} frames in all)")
+    try:
+        from quadgen.robots import get_robot
+
+        spec = get_robot(clip.robot)
+    except (ImportError, KeyError, ValueError):
+        return  # a robot quadgen has no model of: no limits to compare with
+    lower = torch.as_tensor(spec.lower, dtype=torch.float64) - JOINT_LIMIT_MARGIN_RAD
+    upper = torch.as_tensor(spec.upper, dtype=torch.float64) + JOINT_LIMIT_MARGIN_RAD
+    bad = (clip.joint_pos < lower) | (clip.joint_pos > upper)
+    if bad.any():
+        frame, joint = (int(i) for i in bad.nonzero()[0])
+        raise MotionFormatError(
+            path, f"frame {frame}: joint {joint} ({spec.joint_names[joint]}) "
+                  f"is {float(clip.joint_pos[frame, joint]):.4g} rad, outside robot '{clip.robot}''s limits "
+                  f"[{float(lower[joint]) + JOINT_LIMIT_MARGIN_RAD:.3f}, {float(upper[joint]) - JOINT_LIMIT_MARGIN_RAD:.3f}] "
+                  f"by more than {JOINT_LIMIT_MARGIN_RAD:g} rad ({int(bad.sum())} values in all)")
 
 
 # What each known column count means, for messages about wrong counts.
@@ -398,9 +479,11 @@ def to_jsonable(obj: Any) -> Any:
 def build_clip(path: str | os.PathLike[str], **fields: Any) -> MotionClip:
     """Construct a MotionClip, turning its validation errors into file errors."""
     try:
-        return MotionClip(**fields)
+        clip = MotionClip(**fields)
     except ClipError as exc:
         raise MotionFormatError(path, str(exc)) from exc
+    check_physical_range(path, clip)
+    return clip
 
 
 def apply_limit_check(path: str | os.PathLike[str], clip: MotionClip, tolerance: float) -> None:
@@ -446,6 +529,8 @@ def _is_zip(path: Path) -> bool:
         raise MotionFormatError(path, "file does not exist") from None
     except IsADirectoryError:
         raise MotionFormatError(path, "is a directory, not a motion file") from None
+    except OSError as exc:
+        raise MotionFormatError(path, _os_problem(exc)) from None
 
 
 def read_clip(

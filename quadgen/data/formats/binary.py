@@ -25,6 +25,7 @@ from quadgen.data.clip import MotionClip
 from quadgen.data.formats import (
     MotionFormatError,
     apply_limit_check,
+    MAX_MOTION_FILE_BYTES,
     build_clip,
     resolve_robot,
     to_jsonable,
@@ -105,6 +106,15 @@ def read_binary(
     one is an error (joint angles of one robot are not a motion of another).
     """
     p = Path(path)
+    try:
+        size = p.stat().st_size
+    except FileNotFoundError:
+        raise MotionFormatError(p, "file does not exist") from None
+    except OSError as exc:
+        raise MotionFormatError(p, f"cannot be read ({exc.strerror or exc})") from None
+    if size > MAX_MOTION_FILE_BYTES:
+        raise MotionFormatError(p, f"file is {size / 2**20:.1f} MiB, larger than the "
+                                   f"{MAX_MOTION_FILE_BYTES / 2**20:.0f} MiB a motion file may be")
     try:
         loaded = np.load(p, allow_pickle=False)
         if not isinstance(loaded, np.lib.npyio.NpzFile):

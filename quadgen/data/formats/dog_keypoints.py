@@ -36,7 +36,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from quadgen.data.formats import MotionFormatError  # the shared error type of quadgen's readers
+from quadgen.data.formats import MotionFormatError, read_motion_bytes  # shared by quadgen's readers
 
 __all__ = [
     "KeypointTake",
@@ -139,12 +139,7 @@ def read_dog_keypoints(path: str | os.PathLike[str], fps: float = DOG_FPS) -> Ke
     number, or a NaN/inf.
     """
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise MotionFormatError(p, "file does not exist") from None
-    except IsADirectoryError:
-        raise MotionFormatError(p, "is a directory, not a keypoint file") from None
+    data = read_motion_bytes(p)
     if not data.strip():
         raise MotionFormatError(p, "file is empty (no frames)")
     if b"\x00" in data:
