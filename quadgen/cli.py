@@ -30,9 +30,17 @@ def _add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke")
 
 
 def _load(args: argparse.Namespace, extra: list[str] | None = None):
+    import yaml
+
     from quadgen.config import load_config
 
-    return load_config(args.profile, overrides=list(args.overrides) + (extra or []), path=args.config)
+    if args.config is not None and Path(args.config).is_dir():
+        raise UsageError(f"--config {args.config}: is a directory, expected a YAML profile file")
+    try:
+        return load_config(args.profile, overrides=list(args.overrides) + (extra or []), path=args.config)
+    except yaml.YAMLError as exc:  # a --set value YAML cannot (safely) load, e.g. a !!python tag
+        problem = str(exc).splitlines()[0]
+        raise UsageError(f"--set: a value is not plain YAML ({problem})") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -333,6 +341,30 @@ def _clip_frame(cfg, text: str):
     return clip, frame % clip.num_frames
 
 
+def _check_generate_args(args: argparse.Namespace, cfg, generator) -> str | None:
+    """Refuse impossible ``generate`` arguments before any work; returns the style in the generator's spelling."""
+    import os
+
+    limit = cfg.generate.max_frames
+    if not 1 <= args.frames <= limit:
+        raise UsageError(f"--frames {args.frames}: must be in [1, {limit}] (the bound is generate.max_frames)")
+    if args.context < 0:
+        raise UsageError(f"--context {args.context}: must be >= 1 context frames, or 0 for the phase predictor")
+    style = None
+    if args.style is not None:
+        known = {g.lower(): g for g in generator.gaits}
+        style = known.get(args.style.strip().lower())
+        if style is None:
+            raise UsageError(f"--style {args.style!r}: unknown gait; this generator knows {', '.join(generator.gaits)}")
+    out = Path(args.out)
+    if out.is_dir():
+        raise UsageError(f"--out {args.out}: is a directory, expected a file name such as motion.json")
+    parent = next((p for p in [out.parent, *out.parent.parents] if p.exists()), Path("."))
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"--out {args.out}: directory {parent} is not writable")
+    return style
+
+
 def _generate(args: argparse.Namespace) -> int:
     from quadgen import generate as gen
     from quadgen.locate import resolve_output
@@ -350,6 +382,7 @@ def _generate(args: argparse.Namespace) -> int:
         return 0
     if not (args.start and args.target and args.out):
         raise UsageError("quadgen generate needs --from CLIP:FRAME, --to CLIP:FRAME and --out FILE.json")
+    style = _check_generate_args(args, cfg, generator)
     from quadgen.data.formats import write_amp_json
 
     start_clip, start_frame = _clip_frame(cfg, args.start)
@@ -373,11 +406,16 @@ def _generate(args: argparse.Namespace) -> int:
         target_clip, target_frame = resample(target_clip, generator.fps), int(round(target_frame * ratio))
     start_frame = min(start_frame, start_clip.num_frames - 1)
     target_frame = min(target_frame, target_clip.num_frames - 1)
-    clips = gen.inbetween((start_clip, start_frame), (target_clip, target_frame), args.style, args.frames,
-                          generator=generator, context=context, seed=args.seed)
-    write_amp_json(clips[0], args.out)
+    progress = gen.ProgressLine(f"generate {args.frames} frames", cfg.generate.progress_every_s,
+                                say=lambda m: print(m, file=sys.stderr, flush=True))
+    clips = gen.inbetween((start_clip, start_frame), (target_clip, target_frame), style, args.frames,
+                          generator=generator, context=context, seed=args.seed, progress=progress)
+    try:
+        write_amp_json(clips[0], args.out)
+    except OSError as exc:
+        raise UsageError(f"--out {args.out}: cannot be written ({exc.strerror or exc})") from None
     info = clips[0].meta.get("joint_limits", {})
-    print(f"wrote {args.out}: {clips[0].num_frames} frames at {clips[0].fps:g} fps, style {args.style or 'unspecified'}, "
+    print(f"wrote {args.out}: {clips[0].num_frames} frames at {clips[0].fps:g} fps, style {style or 'unspecified'}, "
           f"joint-limit violations {info.get('violations', info)}")
     return 0
 

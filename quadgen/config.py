@@ -155,6 +155,15 @@ class ReportConfig(Section):
     filmstrip_method: Literal["auto", "mujoco", "stick"] = "auto"
 
 
+class GenerateConfig(Section):
+    """``quadgen generate``: bounds and progress of one in-between motion."""
+
+    #: Upper bound of ``--frames`` (the generation is autoregressive, ~20 ms a frame on one CPU core).
+    max_frames: int = Field(default=3000, ge=1, le=1_000_000)
+    #: Seconds between progress lines (rate, ETA) of a generation that takes longer than this.
+    progress_every_s: float = Field(default=5.0, gt=0, le=3600)
+
+
 class QuadgenConfig(Section):
     profile: Literal["smoke", "cpu", "paper"] = "smoke"
     seed: int = 0
@@ -175,6 +184,7 @@ class QuadgenConfig(Section):
     schedules: Schedules = Field(default_factory=list)
     #: Where fan-out tasks run: local processes, or a Dask / Ray cluster.
     cluster: ClusterConfig = ClusterConfig()
+    generate: GenerateConfig = GenerateConfig()
 
     # ------------------------------------------------------------- derived
     def data_dir(self) -> Path:

@@ -23,7 +23,7 @@ import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import torch
 from torch import Tensor
@@ -116,7 +116,7 @@ class Generator:
     @torch.inference_mode()
     def generate(self, start: Tensor, target: Tensor, n_frames: int, style=None, *, context_phase: Tensor | None = None,
                  phase_source: str = "auto", latent_noise: float = 0.0, seed: int | None = None,
-                 batch_size: int = 4096) -> Tensor:
+                 batch_size: int = 4096, progress: Callable[[int, int], None] | None = None) -> Tensor:
         """Generated states (B, n_frames, 21) from start states (B, 21) or contexts (B, C, 21) to targets (B, 21).
 
         ``phase_source``: "predictor" (phase predictor on the start frame;
@@ -125,6 +125,7 @@ class Generator:
         "auto" (context when C > 1 else predictor). ``context_phase``
         (B, C, 2I) overrides both. ``latent_noise`` adds N(0, sigma^2) to
         the sampler's latent z at every step (variety; 0 = deterministic).
+        ``progress(frames_done, frames_total)`` is called after every frame of every batch.
         """
         if n_frames < 1:
             raise ValueError(f"n_frames must be >= 1, got {n_frames}")
@@ -154,25 +155,29 @@ class Generator:
         sampler_style = style_idx.clamp(max=len(self.gaits)) if self.sampler.num_styles else None
         outs = []
         gen = torch.Generator(device=self.device).manual_seed(int(seed)) if seed is not None else None
-        for i in range(0, B, batch_size):
+        batches = range(0, B, batch_size)
+        for j, i in enumerate(batches):
             sl = slice(i, i + batch_size)
+            step = None if progress is None else (lambda k, j=j: progress(j * n_frames + k, len(batches) * n_frames))
             outs.append(self._rollout(start[sl], context_phase[sl], target[sl], n_frames,
-                                      None if sampler_style is None else sampler_style[sl], latent_noise, gen))
+                                      None if sampler_style is None else sampler_style[sl], latent_noise, gen, step))
         return torch.cat(outs, 0)
 
     def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
-                 latent_noise: float, gen: torch.Generator | None) -> Tensor:
+                 latent_noise: float, gen: torch.Generator | None,
+                 progress: Callable[[int], None] | None = None) -> Tensor:
         if self.fast:
             if self._fused is None:
                 self._fused = FusedRollout(self.sampler, self.cmoe)
-            out = self._fused(ctx, ctx_phase, target, n, style_idx, latent_noise, gen)
+            out = self._fused(ctx, ctx_phase, target, n, style_idx, latent_noise, gen, progress)
         else:
-            out = self.reference_rollout(ctx, ctx_phase, target, n, style_idx, latent_noise, gen)
+            out = self.reference_rollout(ctx, ctx_phase, target, n, style_idx, latent_noise, gen, progress)
         # the sampler was trained through the same correction (InBetweenSampler.rollout)
         return target_correction(out, target, self.sampler.cfg.target_correction)
 
     def reference_rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
-                          latent_noise: float = 0.0, gen: torch.Generator | None = None) -> Tensor:
+                          latent_noise: float = 0.0, gen: torch.Generator | None = None,
+                          progress: Callable[[int], None] | None = None) -> Tensor:
         """The sampler's autoregressive loop through the model modules (the maths of ``Sampler.rollout``)."""
         sp, cm = self.sampler, self.cmoe
         B, C = ctx.shape[:2]
@@ -191,6 +196,8 @@ class Generator:
             p = sp.advance_phase(p, ph, amp, freq)
             s = cm.decode(s, sp.velocity_norm.denormalize(v_n), p, z)
             out[:, k] = s
+            if progress is not None:
+                progress(k + 1)
         return out
 
     def as_model(self, phase_source: str = "auto"):
@@ -339,7 +346,8 @@ class FusedRollout:
         return torch.cat([_rotate_rows(x[..., :9] - origin, c, -sn), x[..., 9:]], dim=-1)
 
     def __call__(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
-                 latent_noise: float = 0.0, gen: torch.Generator | None = None) -> Tensor:
+                 latent_noise: float = 0.0, gen: torch.Generator | None = None,
+                 progress: Callable[[int], None] | None = None) -> Tensor:
         sp = self.sampler_ref
         B, C = ctx.shape[:2]
         dt = float(self.cfg.dt)
@@ -404,7 +412,34 @@ class FusedRollout:
             b2 = a2p / a2p.norm(dim=1, keepdim=True).clamp_min(1e-8)
             s = torch.cat([_rotate_rows(torch.cat([rn[:, 0:3], b1, b2], dim=1), cs, sn) + o, rn[:, 9:]], dim=1)
             out[:, k] = s
+            if progress is not None:
+                progress(k + 1)
         return out
+
+
+class ProgressLine:
+    """A ``progress(done, total)`` callback that logs rate and ETA lines, one every ``every_s`` seconds.
+
+    One line each, never a redrawn bar, so a log file reads as well as a terminal."""
+
+    def __init__(self, what: str, every_s: float, say: Callable[[str], None] | None = None) -> None:
+        import time
+
+        self.what, self.every_s, self.say = what, every_s, say or (lambda m: log.info("%s", m))
+        self.clock = time.monotonic
+        self.started = self.last = self.clock()
+
+    def __call__(self, done: int, total: int) -> None:
+        now = self.clock()
+        if now - self.last < self.every_s and done < total:
+            return
+        if done == total and now - self.started < self.every_s:
+            return  # a short run: no line at all
+        self.last = now
+        rate = done / max(now - self.started, 1e-9)
+        eta = (total - done) / rate if rate > 0 else float("inf")
+        self.say(f"{self.what}: {done}/{total} frames ({100 * done / total:.0f} %), {rate:.1f} frames/s, "
+                 f"{'done' if done == total else f'ETA {eta:.0f} s'}")
 
 
 # ============================================================================ loading
@@ -500,7 +535,8 @@ def states_to_clip(states: Tensor, robot: str, fps: float, name: str, meta: dict
 
 def inbetween(start, target, style, n_frames: int, generator: Generator | str | Path, context=None,
               seed: int | None = None, *, clamp_joint_limits: bool = False, phase_source: str = "auto",
-              latent_noise: float = 0.0, batch_size: int = 4096, name: str = "inbetween") -> list[MotionClip]:
+              latent_noise: float = 0.0, batch_size: int = 4096, name: str = "inbetween",
+              progress: Callable[[int, int], None] | None = None) -> list[MotionClip]:
     """Generate in-between clips from start to target states, batched over all of them at once.
 
     ``start`` / ``target``: a ``(MotionClip, frame)`` pair, a state tensor
@@ -516,7 +552,8 @@ def inbetween(start, target, style, n_frames: int, generator: Generator | str | 
     Joint limits are never hidden: each clip's ``meta["joint_limits"]``
     counts the generated values outside the robot's limits;
     ``clamp_joint_limits=True`` clamps them and says so there
-    (``clamped: true``, counts are those before clamping).
+    (``clamped: true``, counts are those before clamping). ``progress(done, total)``:
+    called after every generated frame (see :class:`ProgressLine`).
     """
     from quadgen.robots import get_robot
 
@@ -572,7 +609,7 @@ def inbetween(start, target, style, n_frames: int, generator: Generator | str | 
     with torch.inference_mode():
         out = gen.generate(ctx, tgt, n_frames, styles if any(s is not None for s in styles) else None,
                            context_phase=ctx_phase, phase_source=phase_source, latent_noise=latent_noise, seed=seed,
-                           batch_size=batch_size)
+                           batch_size=batch_size, progress=progress)
     out = out.to("cpu", torch.float64)
     spec = get_robot(gen.robot)
     rep_all = joint_limit_report(out[..., st.JOINTS], spec.lower, spec.upper)
