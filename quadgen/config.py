@@ -53,6 +53,7 @@ class TrackingConfig(Section):
 class DownloadConfig(Section):
     #: Base URL of a mirror laid out like the data directory (``<base>/amp_a1/trot0.txt``).
     base_url: str = ""
+    #: Total seconds one attempt at one file may take (not per read: a trickling server is cut off too).
     timeout_s: float = Field(default=60.0, gt=0)
     retries: int = Field(default=3, ge=0)
 
