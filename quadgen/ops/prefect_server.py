@@ -30,7 +30,9 @@ from pathlib import Path
 from quadgen.errors import QuadgenError
 
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
-STARTUP_TIMEOUT_S = 60.0
+#: the least time the server gets to start (its migrations take tens of seconds on a loaded machine);
+#: Prefect's own PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS raises it
+MIN_STARTUP_TIMEOUT_S = 120.0
 
 
 class PrefectServerError(QuadgenError):
@@ -60,8 +62,35 @@ def server_command(port: int) -> list[str]:
             "--log-level", "error", "--lifespan", "on"]
 
 
-def start_temporary_server(log: Path | None = None, timeout_s: float = STARTUP_TIMEOUT_S) -> tuple[subprocess.Popen, str]:
+def start_temporary_server(log: Path | None = None, timeout_s: float | None = None) -> tuple[subprocess.Popen, str]:
     """Start a temporary Prefect API server bound to 127.0.0.1 that dies with this process; (process, api url)."""
+    if timeout_s is None:
+        from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
+
+        timeout_s = max(float(PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()), MIN_STARTUP_TIMEOUT_S)
+    with _startup_lock():
+        return _start(log, timeout_s)
+
+
+@contextlib.contextmanager
+def _startup_lock() -> Iterator[None]:
+    """One server at a time migrates the shared database of ``$PREFECT_HOME`` (two flows started at
+    once on a fresh home otherwise race in the migration and one fails)."""
+    import fcntl
+
+    from prefect.settings import PREFECT_HOME
+
+    home = Path(PREFECT_HOME.value()).expanduser()
+    home.mkdir(parents=True, exist_ok=True)
+    fd = os.open(home / ".quadgen-server-start.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _start(log: Path | None, timeout_s: float) -> tuple[subprocess.Popen, str]:
     import httpx
 
     port = free_port()
@@ -132,4 +161,24 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
             else:
                 os.environ[k] = v
         if proc is not None:
+            _drain_prefect_workers()
             stop_server(proc)
+
+
+def _drain_prefect_workers(timeout_s: float = 10.0) -> None:
+    """Send the flow's last logs and events before the server they go to stops (else Prefect prints
+    'Error logging to API' at exit)."""
+    import logging
+
+    from prefect.events.worker import EventsWorker
+    from prefect.logging.handlers import APILogHandler
+
+    for logger in [logging.getLogger(), *(logging.getLogger(n) for n in list(logging.root.manager.loggerDict))]:
+        for handler in getattr(logger, "handlers", []):
+            if isinstance(handler, APILogHandler):
+                handler.flush()
+                break
+    try:
+        EventsWorker.drain_all(timeout=timeout_s)
+    except Exception:  # noqa: BLE001 - best effort at shutdown; the flow's own result is already final
+        pass

@@ -114,3 +114,34 @@ def test_resumed_partial_names_the_dead_owner(tmp_path, capfd):
     out, summary, _ = stage.run_resumable_stage(cfg, "train", "k", lambda work: {"from": (work / "checkpoint").read_text()})
     assert summary["from"] == "5" and not (out / stage.OWNER).exists()
     assert f"resuming the work of process {os.getpid()}" in capfd.readouterr().err
+
+
+@pytest.mark.e2e
+def test_two_data_prep_flows_at_once_build_once(tmp_path, mocap_dir):
+    """Two real `quadgen run data_prep` processes on one run root: one builds each stage, the other waits and reuses."""
+    from quadgen.ops.prefect_server import start_temporary_server, stop_server
+
+    root = tmp_path / "runs"
+    server, api = start_temporary_server(tmp_path / "server.log")  # one server, so both flows start at once
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")} | {
+        "QUADGEN_DATA_DIR": str(mocap_dir), "PREFECT_API_URL": api,
+        "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    cmd = [sys.executable, "-m", "quadgen.cli", "run", "data_prep", "--profile", "smoke",
+           "--set", f"paths.run_root={root}", "--set", "data.takes=[trot, pace, run02, walk03, walk00, run04]"]
+    try:
+        procs = [subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                  text=True) for _ in range(2)]
+        outs = [p.communicate(timeout=900) for p in procs]
+    finally:
+        stop_server(server)
+    for p, (out, err) in zip(procs, outs):
+        assert p.returncode == 0, err[-3000:]
+    waits = [(p.pid, other.pid) for p, other, (_, err) in zip(procs, procs[::-1], outs)
+             if f"is being built by process pid {other.pid}" in err]
+    assert len(waits) == 1, [err[-1500:] for _, err in outs]  # one flow waited for the other, not both
+    import json as _json
+
+    results = [_json.loads(out[out.index("{"):]) for out, _ in outs]
+    assert results[0]["dataset_dir"] == results[1]["dataset_dir"]
+    assert len(list(root.glob("smoke/*/*/_SUCCESS"))) == 2  # retarget + dataset
+    assert not [p for p in root.glob("smoke/*/*") if p.name.startswith(".tmp-") or p.name.endswith(".partial")]
