@@ -6,8 +6,10 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
 from mlflow.tracking import MlflowClient
 
+pytestmark = pytest.mark.e2e  # real processes, a real SIGKILL, a real MLflow store
 REPO = Path(__file__).resolve().parents[2]
 
 STAGE = textwrap.dedent("""

@@ -117,14 +117,15 @@ def test_resumed_partial_names_the_dead_owner(tmp_path, capfd):
 
 
 @pytest.mark.e2e
-def test_two_data_prep_flows_at_once_build_once(tmp_path, mocap_dir):
+def test_two_data_prep_flows_at_once_build_once(tmp_path, mocap_dir, monkeypatch):
     """Two real `quadgen run data_prep` processes on one run root: one builds each stage, the other waits and reuses."""
     from quadgen.ops.prefect_server import start_temporary_server, stop_server
 
     root = tmp_path / "runs"
+    monkeypatch.setenv("PREFECT_HOME", str(tmp_path / "prefect-home"))  # the server's own database
     server, api = start_temporary_server(tmp_path / "server.log")  # one server, so both flows start at once
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")} | {
-        "QUADGEN_DATA_DIR": str(mocap_dir), "PREFECT_API_URL": api,
+        "QUADGEN_DATA_DIR": str(mocap_dir), "PREFECT_API_URL": api, "PREFECT_HOME": str(tmp_path / "prefect-home"),
         "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     cmd = [sys.executable, "-m", "quadgen.cli", "run", "data_prep", "--profile", "smoke",
            "--set", f"paths.run_root={root}", "--set", "data.takes=[trot, pace, run02, walk03, walk00, run04]"]
