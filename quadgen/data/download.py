@@ -26,7 +26,6 @@ import hashlib
 import http.client
 import json
 import re
-import socket
 import time
 import urllib.error
 import urllib.request

@@ -122,6 +122,12 @@ def test_two_data_prep_flows_at_once_build_once(tmp_path, mocap_dir, monkeypatch
     from quadgen.ops.prefect_server import start_temporary_server, stop_server
 
     root = tmp_path / "runs"
+    root.mkdir()
+    # the MLflow store exists already: two processes creating a fresh SQLite store at once race in
+    # MLflow's own migrations (a separate problem from the stage lock this test is about)
+    from mlflow.tracking import MlflowClient
+
+    MlflowClient(f"sqlite:///{root / 'mlflow.db'}").search_experiments()
     monkeypatch.setenv("PREFECT_HOME", str(tmp_path / "prefect-home"))  # the server's own database
     server, api = start_temporary_server(tmp_path / "server.log")  # one server, so both flows start at once
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")} | {
