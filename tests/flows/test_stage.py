@@ -64,7 +64,11 @@ def test_keys_follow_config_inputs_and_code(cfg):
 def test_prefect_cache_key_changes_when_the_output_is_deleted(cfg):
     key_fn = stage.prefect_cache_key("demo")
     params = {"cfg": cfg, "key": "k1"}
-    missing_a, missing_b = key_fn(None, params), key_fn(None, params)
-    assert missing_a != missing_b  # no output: never a cache hit
+    assert key_fn(None, params) is None  # no output: no caching, and no result record persisted
     stage.run_stage(cfg, "demo", "k1", lambda tmp: {})
-    assert key_fn(None, params) == key_fn(None, params)
+    present = key_fn(None, params)
+    assert present is not None and present == key_fn(None, params)
+    import shutil
+
+    shutil.rmtree(stage.stage_dir(cfg, "demo", "k1"))
+    assert key_fn(None, params) is None  # deleted: recomputed, never a path to nothing
