@@ -198,7 +198,7 @@ def test_bad_binary_files(tmp_path: Path) -> None:
     junk = tmp_path / "junk.qclip.npz"
     junk.write_bytes(b"definitely not a zip")
     _fails(junk, "truncated or corrupt", format="binary")
-    _fails(junk, "malformed JSON")  # not a zip, so taken for JSON, and it is not JSON either
+    _fails(junk, "not a motion file quadgen reads", ".qclip.npz")  # not a zip, not JSON: the formats it takes are named
     _fails(good, "robot 'aliengo'", "robot='a1'", robot="a1")
     npy = tmp_path / "single.npy"
     np.save(npy, np.zeros(3))
