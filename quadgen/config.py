@@ -93,6 +93,7 @@ class TrackingConfig(Section):
 class DownloadConfig(Section):
     #: Base URL of a mirror laid out like the data directory (``<base>/amp_a1/trot0.txt``).
     base_url: str = ""
+    #: Total seconds one attempt at one file may take (not per read: a trickling server is cut off too).
     timeout_s: float = Field(default=60.0, gt=0)
     retries: int = Field(default=3, ge=0)
 
@@ -198,6 +199,15 @@ class ReportConfig(Section):
     filmstrip_method: Literal["auto", "mujoco", "stick"] = "auto"
 
 
+class GenerateConfig(Section):
+    """``quadgen generate``: bounds and progress of one in-between motion."""
+
+    #: Upper bound of ``--frames`` (the generation is autoregressive, ~20 ms a frame on one CPU core).
+    max_frames: int = Field(default=3000, ge=1, le=1_000_000)
+    #: Seconds between progress lines (rate, ETA) of a generation that takes longer than this.
+    progress_every_s: float = Field(default=5.0, gt=0, le=3600)
+
+
 class QuadgenConfig(Section):
     profile: Literal["smoke", "cpu", "paper"] = "smoke"
     seed: int = 0
@@ -220,6 +230,7 @@ class QuadgenConfig(Section):
     schedules: Schedules = Field(default_factory=list)
     #: Where fan-out tasks run: local processes, or a Dask / Ray cluster.
     cluster: ClusterConfig = ClusterConfig()
+    generate: GenerateConfig = GenerateConfig()
 
     # ------------------------------------------------------------- derived
     def data_dir(self) -> Path:

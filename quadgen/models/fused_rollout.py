@@ -8,6 +8,8 @@ paper's CMoE decoder) with the same mathematics in fewer, larger operations.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import math
 
 import torch
@@ -147,7 +149,8 @@ class FusedRollout:
         return torch.cat([_rotate_rows(x[..., :9] - origin, c, -sn), x[..., 9:]], dim=-1)
 
     def __call__(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int, style_idx: Tensor | None,
-                 latent_noise: float = 0.0, gen: torch.Generator | None = None) -> Tensor:
+                 latent_noise: float = 0.0, gen: torch.Generator | None = None,
+                 progress: Callable[[int], None] | None = None) -> Tensor:
         sp = self.sampler_ref
         B, C = ctx.shape[:2]
         dt = float(self.cfg.dt)
@@ -212,4 +215,6 @@ class FusedRollout:
             b2 = a2p / a2p.norm(dim=1, keepdim=True).clamp_min(1e-8)
             s = torch.cat([_rotate_rows(torch.cat([rn[:, 0:3], b1, b2], dim=1), cs, sn) + o, rn[:, 9:]], dim=1)
             out[:, k] = s
+            if progress is not None:
+                progress(k + 1)
         return out

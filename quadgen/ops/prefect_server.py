@@ -1,51 +1,184 @@
-"""The Prefect server of ``quadgen services up``, with its Host header checked.
+"""The Prefect API a ``quadgen`` flow process talks to, and a temporary server that dies with it.
 
-``python -m quadgen.ops.prefect_server --host 127.0.0.1 --port 4200 --allowed-host 127.0.0.1 ...``
+Without ``PREFECT_API_URL``, Prefect starts a temporary ("ephemeral") API
+server itself: a ``uvicorn`` child process that is stopped by an ``atexit``
+hook. A process killed by SIGKILL or the out-of-memory killer runs no hook, so
+that server (about 230 MB and a port) outlived every killed flow. Here quadgen
+starts the same temporary server itself, before Prefect would, with the
+Linux parent-death signal (``prctl(PR_SET_PDEATHSIG)``): the kernel sends the
+server SIGTERM the moment the flow process dies, however it dies. Prefect then
+finds ``PREFECT_API_URL`` set and uses that server instead of starting one.
 
-This is what ``prefect server start`` runs in the foreground (Prefect's own
-``create_app(final=True)`` under uvicorn, background services included), plus
-Starlette's ``TrustedHostMiddleware``: a request whose ``Host`` header is not
-one of ``--allowed-host`` gets 400 before it reaches the API. Prefect 3.9 has
-a setting for CORS origins (``PREFECT_SERVER_CORS_ALLOWED_ORIGINS``) and for
-CSRF tokens, but none for the Host header, and without a Host check a web
-page can reach a server on 127.0.0.1 through DNS rebinding (its own domain
-resolved to 127.0.0.1 is same-origin to the browser, so CORS does not apply).
-Every other setting comes from the environment :mod:`quadgen.ops.services`
-gives this process.
+Task results that Prefect persists for its cache go under the run root
+(``<run_root>/prefect-results``), beside the outputs they point at, instead of
+``~/.prefect/storage``.
 """
 
 from __future__ import annotations
 
-import argparse
+import contextlib
+import ctypes
+import os
+import signal
+import socket
+import subprocess
 import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+from quadgen.errors import QuadgenError
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+#: the least time the server gets to start (its migrations take tens of seconds on a loaded machine);
+#: Prefect's own PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS raises it
+MIN_STARTUP_TIMEOUT_S = 120.0
 
 
-def build_app(allowed_hosts: list[str]):
-    """Prefect's server app (API, UI, background services) behind a Host header check."""
-    from prefect.server.api.server import create_app
-    from starlette.middleware.trustedhost import TrustedHostMiddleware
-
-    app = create_app(final=True)
-    app.add_middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)
-    return app
+class PrefectServerError(QuadgenError):
+    """The temporary Prefect server did not come up."""
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m quadgen.ops.prefect_server", description=__doc__.splitlines()[0])
-    parser.add_argument("--host", required=True)
-    parser.add_argument("--port", type=int, required=True)
-    parser.add_argument("--allowed-host", dest="allowed_hosts", action="append", required=True,
-                        help="a Host header value (without port) to accept; repeatable")
-    args = parser.parse_args(argv)
-
-    import uvicorn
-
-    app = build_app(args.allowed_hosts)
-    # The line `services` tests and users look for, as `prefect server start` prints it.
-    print(f"Check out the dashboard at http://{args.host}:{args.port}", flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
-    return 0
+def _die_with_parent(parent_pid: int) -> None:
+    """``preexec_fn`` of the server: SIGTERM when the process that started it dies."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os._exit(1)
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def free_port() -> int:
+    with contextlib.closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def server_command(port: int) -> list[str]:
+    """The command of Prefect's own temporary server (prefect.server.api.server.SubprocessASGIServer)."""
+    import prefect
+
+    return [sys.executable, "-m", "uvicorn", "--app-dir", str(Path(prefect.__file__).parent.parent),
+            "--factory", "prefect.server.api.server:create_app", "--host", "127.0.0.1", "--port", str(port),
+            "--log-level", "error", "--lifespan", "on"]
+
+
+def start_temporary_server(log: Path | None = None, timeout_s: float | None = None) -> tuple[subprocess.Popen, str]:
+    """Start a temporary Prefect API server bound to 127.0.0.1 that dies with this process; (process, api url)."""
+    if timeout_s is None:
+        from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
+
+        timeout_s = max(float(PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()), MIN_STARTUP_TIMEOUT_S)
+    with _startup_lock():
+        return _start(log, timeout_s)
+
+
+@contextlib.contextmanager
+def _startup_lock() -> Iterator[None]:
+    """One server at a time migrates the shared database of ``$PREFECT_HOME`` (two flows started at
+    once on a fresh home otherwise race in the migration and one fails)."""
+    import fcntl
+
+    from prefect.settings import PREFECT_HOME
+
+    home = Path(PREFECT_HOME.value()).expanduser()
+    home.mkdir(parents=True, exist_ok=True)
+    fd = os.open(home / ".quadgen-server-start.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _start(log: Path | None, timeout_s: float) -> tuple[subprocess.Popen, str]:
+    import httpx
+
+    port = free_port()
+    env = os.environ | {"PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1",
+                        "PREFECT_SERVER_ANALYTICS_ENABLED": "false"}
+    env.pop("PREFECT_API_URL", None)
+    out = log.open("ab") if log else subprocess.DEVNULL
+    parent = os.getpid()
+    proc = subprocess.Popen(server_command(port), env=env, stdout=out, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, preexec_fn=lambda: _die_with_parent(parent))
+    if log:
+        out.close()
+    api = f"http://127.0.0.1:{port}/api"
+    deadline = time.monotonic() + timeout_s
+    with httpx.Client(timeout=2.0) as client:
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                raise PrefectServerError(f"the temporary Prefect server exited with code {proc.returncode} "
+                                         f"at startup{f' (see {log})' if log else ''}")
+            try:
+                if client.get(f"{api}/health").status_code == 200:
+                    return proc, api
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+    stop_server(proc)
+    raise PrefectServerError(f"the temporary Prefect server did not answer at {api} within {timeout_s:g} s")
+
+
+def stop_server(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@contextlib.contextmanager
+def flow_runtime(run_root: Path) -> Iterator[str]:
+    """Where this process's flows report to; yields the Prefect API URL.
+
+    ``$PREFECT_API_URL`` when set (a ``quadgen services up`` server or yours);
+    otherwise a temporary server started here, stopped on exit and killed by
+    the kernel if this process dies first. Cached task results go to
+    ``<run_root>/prefect-results`` unless ``$PREFECT_RESULTS_LOCAL_STORAGE_PATH`` says otherwise.
+    """
+    from prefect.settings import PREFECT_API_URL, PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
+
+    saved = {k: os.environ.get(k) for k in ("PREFECT_API_URL", "PREFECT_RESULTS_LOCAL_STORAGE_PATH")}
+    storage = os.environ.get("PREFECT_RESULTS_LOCAL_STORAGE_PATH") or str(Path(run_root) / "prefect-results")
+    proc = None
+    api = os.environ.get("PREFECT_API_URL", "").strip()
+    try:
+        if not api:
+            Path(run_root).mkdir(parents=True, exist_ok=True)
+            proc, api = start_temporary_server(Path(run_root) / "prefect-temporary-server.log")
+        # the environment for worker processes (process-pool task runner), the settings for this one
+        os.environ["PREFECT_API_URL"] = api
+        os.environ["PREFECT_RESULTS_LOCAL_STORAGE_PATH"] = storage
+        with temporary_settings(updates={PREFECT_API_URL: api, PREFECT_RESULTS_LOCAL_STORAGE_PATH: storage}):
+            yield api
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        if proc is not None:
+            _drain_prefect_workers()
+            stop_server(proc)
+
+
+def _drain_prefect_workers(timeout_s: float = 10.0) -> None:
+    """Send the flow's last logs and events before the server they go to stops (else Prefect prints
+    'Error logging to API' at exit)."""
+    import logging
+
+    from prefect.events.worker import EventsWorker
+    from prefect.logging.handlers import APILogHandler
+
+    for logger in [logging.getLogger(), *(logging.getLogger(n) for n in list(logging.root.manager.loggerDict))]:
+        for handler in getattr(logger, "handlers", []):
+            if isinstance(handler, APILogHandler):
+                handler.flush()
+                break
+    try:
+        EventsWorker.drain_all(timeout=timeout_s)
+    except Exception:  # noqa: BLE001 - best effort at shutdown; the flow's own result is already final
+        pass

@@ -124,7 +124,7 @@ def service_specs(cfg, services: ServicesConfig | None = None,
     prefect = ServiceSpec(
         name="prefect",
         # Prefect's server app behind a Host header check (Prefect has no setting for it).
-        argv=[sys.executable, "-m", "quadgen.ops.prefect_server", "--host", svc.host,
+        argv=[sys.executable, "-m", "quadgen.ops.prefect_service", "--host", svc.host,
               "--port", str(svc.prefect_port), *[f"--allowed-host={h}" for h in prefect_hosts]],
         env=base_env | {
             "PREFECT_HOME": str(prefect_home),

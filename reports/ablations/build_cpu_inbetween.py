@@ -81,7 +81,7 @@ def main(stage_root: Path, foot_lock_dir: Path) -> None:
     for g in GAITS:
         keys = [(g, n) for n in LENGTHS if base["lerp"][(g, n)]["sequences"]]
 
-        def mean_over(table, metric):
+        def mean_over(table, metric, keys=keys):
             return statistics.fmean(table[k][metric] for k in keys)
 
         last_o = statistics.fmean(mean_over(ours[s], "l2_pos_last") for s in ours)

@@ -173,9 +173,9 @@ def test_unknown_robot_name(tmp_path: Path) -> None:
 
 def test_joint_limits_opt_in(tmp_path: Path) -> None:
     rows = [_amp_frame(i) for i in range(6)]
-    rows[4][7 + 3 + 2] = 3.0  # file leg 1 (FR) calf -> canonical joint 2, far beyond any calf limit
+    rows[4][7 + 3 + 2] = -0.5  # file leg 1 (FR) calf -> canonical joint 2, 0.42 rad beyond the A1's -0.916
     p = _write(tmp_path, rows)
-    assert read_clip(p).num_frames == 6  # the default reads
+    assert read_clip(p).num_frames == 6  # the default reads (within the plausibility margin)
     msg = _fails(p, "joint 2 at frame 4", "outside", check_limits=True)
     assert "a1" in msg
 
@@ -198,7 +198,7 @@ def test_bad_binary_files(tmp_path: Path) -> None:
     junk = tmp_path / "junk.qclip.npz"
     junk.write_bytes(b"definitely not a zip")
     _fails(junk, "truncated or corrupt", format="binary")
-    _fails(junk, "malformed JSON")  # not a zip, so taken for JSON, and it is not JSON either
+    _fails(junk, "not a motion file quadgen reads", ".qclip.npz")  # not a zip, not JSON: the formats it takes are named
     _fails(good, "robot 'aliengo'", "robot='a1'", robot="a1")
     npy = tmp_path / "single.npy"
     np.save(npy, np.zeros(3))

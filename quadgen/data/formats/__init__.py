@@ -56,6 +56,7 @@ from quadgen.data.formats.common import (
     licence_of,
     load_motion_json,
     normalise_quaternions,
+    os_problem,
     resolve_robot,
     source_info,
     source_of,
@@ -120,6 +121,8 @@ def _is_zip(path: Path) -> bool:
         raise MotionFormatError(path, "file does not exist") from None
     except IsADirectoryError:
         raise MotionFormatError(path, "is a directory, not a motion file") from None
+    except OSError as exc:
+        raise MotionFormatError(path, os_problem(exc)) from None
 
 
 def read_clip(
