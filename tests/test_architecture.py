@@ -33,12 +33,13 @@ PACKAGES = ("quadgen", "tasks", "flows")
 NOT_USER_ERRORS = {
     # control flow: a stop request unwinds the training loops like KeyboardInterrupt (a BaseException)
     "quadgen.utils.interrupt.StopRequested",
+    # control flow inside the downloader: one attempt ran past its time limit and is retried like a
+    # dropped connection; it never leaves quadgen.data.download (the last failure is a DownloadError)
+    "quadgen.data.download._Overdue",
 }
-#: the one import cycle left: quadgen.config builds component profiles, the components build their
-#: config with quadgen.config.build_component. Issue 11's config move (each component owns its
-#: config type) removes it; no other module may join it.
-CONFIG_CYCLE = {"quadgen.config", "quadgen.data.pipeline", "quadgen.rl.config", "quadgen.rl.policy_stage",
-                "quadgen.rl.runner", "quadgen.sim.registry"}
+#: no module may be part of an import cycle (issue 11's config move removed the last one, which ran
+#: through quadgen.config and the components that built their config with it)
+CONFIG_CYCLE: set[str] = set()
 
 
 def _all_modules() -> list[str]:
@@ -183,7 +184,7 @@ def _cycles(graph: grimp.ImportGraph) -> list[set[str]]:
     return found
 
 
-def test_no_import_cycle_but_the_config_one():
+def test_no_import_cycle():
     sys.setrecursionlimit(max(sys.getrecursionlimit(), 10_000))
     graph = grimp.build_graph(*PACKAGES, include_external_packages=False)
     assert len(graph.modules) > 100

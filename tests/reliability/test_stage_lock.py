@@ -27,7 +27,12 @@ WORKER = textwrap.dedent("""
         with log.open("a") as fh:
             fh.write(f"start {os.getpid()}\\n")
         (work / "model.txt").write_text(str(os.getpid()))
-        time.sleep(3)
+        # hold the lock until the second process has started and had time to import and reach it
+        started = log.parent / "second_started"
+        deadline = time.time() + 60
+        while not started.exists() and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(8)
         (work / "spec.txt").write_text(str(os.getpid()))  # must name the same writer as model.txt
         with log.open("a") as fh:
             fh.write(f"end {os.getpid()}\\n")
@@ -53,6 +58,7 @@ def test_second_process_on_the_same_key_waits_and_reuses(tmp_path, kind):
         assert time.time() < deadline and first.poll() is None, first.communicate()
         time.sleep(0.05)
     second = start_worker(tmp_path, kind)
+    (tmp_path / "second_started").write_text(str(second.pid))
     out1, err1 = first.communicate(timeout=120)
     out2, err2 = second.communicate(timeout=120)
     assert first.returncode == 0 and second.returncode == 0, err1 + err2
