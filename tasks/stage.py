@@ -28,6 +28,7 @@ import hashlib
 import json
 import os
 import re
+import threading
 import shutil
 import socket
 import sys
@@ -82,9 +83,25 @@ def _runtime_nodes(tree: ast.AST):
             todo.append(child)
 
 
+#: ``ast.parse`` is not thread-safe in CPython 3.11 (concurrent calls fail with "AST constructor
+#: recursion depth mismatch"), and flows compute stage keys from worker threads: parse under a lock,
+#: and once per file version.
+_PARSE_LOCK = threading.Lock()
+_IMPORTS: dict[tuple[str, int, int, str], frozenset[str]] = {}
+
+
 def imported_names(path: Path, module: str) -> set[str]:
     """Every module ``path`` may import: top-level and in-function imports, ``from X import Y`` as
     both ``X`` and ``X.Y`` (Y may be a submodule), relative imports resolved, module-path strings."""
+    info = path.stat()
+    key = (str(path), info.st_mtime_ns, info.st_size, module)
+    with _PARSE_LOCK:
+        if key not in _IMPORTS:
+            _IMPORTS[key] = frozenset(_parse_imports(path, module))
+        return set(_IMPORTS[key])
+
+
+def _parse_imports(path: Path, module: str) -> set[str]:
     tree = ast.parse(path.read_bytes(), filename=str(path))
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     names: set[str] = set()

@@ -154,3 +154,16 @@ def test_imports_for_annotations_only_do_not_count(tmp_path):
     retarget = root / "quadgen" / "data" / "retarget.py"
     retarget.write_text(retarget.read_text() + "\n# edited\n")
     assert stage.code_fingerprint(*DATA_CODE, root=root) != before
+
+
+def test_stage_keys_from_many_threads_at_once():
+    """Flows compute stage keys in worker threads; CPython 3.11's ast.parse fails when called
+    concurrently ('AST constructor recursion depth mismatch'), which once failed the smoke flow."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    stage._IMPORTS.clear()  # parse again, from every thread at once
+    entries = ("quadgen.rl.policy_stage", "quadgen.evaluation.stage", "quadgen.training.generator")
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        prints = list(pool.map(lambda i: stage.code_fingerprint(entries[i % 3]), range(48)))
+    for i, fp in enumerate(prints):
+        assert fp == prints[i % 3]
