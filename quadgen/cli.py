@@ -25,6 +25,7 @@ from quadgen.config import build_component, component_configs, load_config
 from quadgen.errors import QuadgenError, report_user_errors
 from quadgen.locate import completed_outputs, resolve_output
 from quadgen.ops.cli import register as register_ops
+from quadgen.robots.zoo import CONTROLLED_ROBOTS
 from quadgen.utils.interrupt import request_stop
 from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
@@ -65,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     dsub = data.add_subparsers(dest="data_command", required=True)
     prep = dsub.add_parser("prep", help="retarget, label, split and write the gait dataset")
     _add_config_args(prep)
-    prep.add_argument("--robot", choices=("aliengo", "a1"), default=None)
+    prep.add_argument("--robot", choices=CONTROLLED_ROBOTS, default=None)
     prep.add_argument("--data-dir", default=None, help="motion data directory (default: config / $QUADGEN_DATA_DIR)")
     prep.add_argument("--out", default=None, help="also write the dataset to this directory")
     inspect = dsub.add_parser("inspect", help="print a clip's summary and gait label")

@@ -45,6 +45,7 @@ from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
 from quadgen.models.foot_lock import FootLockConfig
 from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.rl.config import RLTrainConfig
+from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
 from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.training.generator import GeneratorConfig
 from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
@@ -99,7 +100,8 @@ class DownloadConfig(Section):
 
 
 class DataConfig(Section):
-    robot: Literal["aliengo", "a1"] = "aliengo"
+    #: a robot of the zoo that quadgen trains for (quadgen.robots.zoo.CONTROLLED_ROBOTS).
+    robot: Literal[CONTROLLED_ROBOTS] = DEFAULT_ROBOT
     fps: float = Field(default=30.0, gt=0, le=1000)
     #: Raw dog takes to retarget (names like ``run04``); empty list: every take found.
     takes: list[str] = Field(default_factory=list)

@@ -5,8 +5,9 @@ the canonical foot order **FR, FL, RR, RL**, sampled at ``fps``. Contacts of a
 :class:`~quadgen.data.clip.MotionClip` come from :func:`clip_contacts`: toe
 sphere height above a robust per-clip ground estimate below
 ``height_threshold`` and horizontal toe speed below ``speed_threshold``, with
-thresholds per robot (:data:`ROBOT_CONTACT`: A1 2.5 cm / 0.6 m/s, AlienGo and
-Laikago 3.5 cm / 0.8 m/s) and per source folder (:data:`SOURCE_CONTACT`: the
+thresholds per robot (:data:`ROBOT_CONTACT`, from the robot's module in
+:mod:`quadgen.robots.zoo`: A1 2.5 cm / 0.6 m/s, AlienGo and Laikago
+3.5 cm / 0.8 m/s) and per source folder (:data:`SOURCE_CONTACT`: the
 video-extracted ``arclab_aliengo`` clips have sliding stance feet and a trunk
 too low and tilted, so there each foot is measured against its own lowest
 level, without a speed test, and a leg whose trunk-frame toe height stays
@@ -88,6 +89,7 @@ from torch import Tensor
 from quadgen.data.clip import MotionClip
 from quadgen.robots import get_kinematics, get_robot
 from quadgen.robots.ik import solve_leg_ik
+from quadgen.robots.zoo import ROBOTS, robot_of_folder
 from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
 
@@ -143,26 +145,16 @@ class ContactConfig:
             raise ValueError(f"ContactConfig.ground must be 'zero', 'clip' or 'foot', got {self.ground!r}")
 
 
-# Per robot: the A1 clips are clean (stance toes within 1 cm of the ground,
-# stance toe speed < 0.4 m/s, swing > 1 m/s); AlienGo and Laikago data
-# (retargeted mocap) hovers and slides a little more.
-ROBOT_CONTACT: dict[str, ContactConfig] = {
-    "a1": ContactConfig(height_threshold=0.025, speed_threshold=0.6),
-    "aliengo": ContactConfig(height_threshold=0.035, speed_threshold=0.8),
-    "laikago": ContactConfig(height_threshold=0.035, speed_threshold=0.8),
-}
-# Per source folder, overriding the robot's entry. arclab_aliengo was
-# extracted from monocular video: its trunk sits too low and tilted (one toe
-# 3-9 cm under the others' level all the time) and its stance toes slide at
-# 0.2-1.5 m/s, so contacts there come from each foot's own height range only.
+# The thresholds, with their reasons, are the robots' own (quadgen.robots.zoo, one module per robot).
+#: Per robot: the contact thresholds of its clips.
+ROBOT_CONTACT: dict[str, ContactConfig] = {name: ContactConfig(**r.contact) for name, r in ROBOTS.items()}
+#: Per source folder, overriding the robot's entry (e.g. the video-extracted ``arclab_aliengo`` clips).
 SOURCE_CONTACT: dict[str, ContactConfig] = {
-    "arclab_aliengo": ContactConfig(
-        height_threshold=0.03, speed_threshold=None, ground="foot", ground_quantile=0.05, tuck_margin=0.05
-    ),
+    f.folder: ContactConfig(**f.contact) for r in ROBOTS.values() for f in r.clip_folders if f.contact is not None
 }
 
-
-KNOWN_SOURCES = ("ai4animation_dog_keypoints", "amp_a1", "arclab_aliengo", "motion_imitation_laikago")
+#: the raw dog takes (retargeted by quadgen.data.retarget), then every robot's clip folders.
+KNOWN_SOURCES = ("ai4animation_dog_keypoints", *robot_of_folder())
 
 
 def source_group(clip_or_source: "MotionClip | str") -> str:

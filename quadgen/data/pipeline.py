@@ -27,14 +27,15 @@ from quadgen.data.formats.dog_keypoints import iter_dog_takes, read_dog_keypoint
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_gait, dataset_gait, label_frames
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
 from quadgen.data.split import SplitConfig
+from quadgen.robots.zoo import CONTROLLED_ROBOTS, clip_folders
 from quadgen.utils.io import atomic_write_json, atomic_write_text
 from quadgen.utils.schema import build_component
 
 if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
     from quadgen.config import QuadgenConfig
 
-#: Robot clips of the data directory usable for each robot (folder names).
-ROBOT_CLIP_FOLDERS = {"aliengo": ("arclab_aliengo",), "a1": ("amp_a1",)}
+#: Robot clips of the data directory usable for each robot quadgen trains for (folder names, from the robot zoo).
+ROBOT_CLIP_FOLDERS = {name: clip_folders(name) for name in CONTROLLED_ROBOTS}
 
 
 def retarget_config(cfg: QuadgenConfig) -> RetargetConfig:

@@ -3,8 +3,10 @@
 Every number that the URDF holds (joint limits, torques, speeds, masses, toe
 radius) is read from the URDF shipped in the ``pybullet_data`` package, so the
 spec, the torch FK and both simulators describe one robot. Only what a URDF
-cannot say is chosen here, with the reason next to it: the missing thigh limit
-of the AlienGo, the standing pose, the PD gains.
+cannot say is chosen by the robot's module in the zoo (:mod:`quadgen.robots.zoo`,
+one module per robot), with the reason next to it: the missing thigh limit of
+the AlienGo, the standing pose, the PD gains. :func:`build_spec` turns such a
+description into a :class:`RobotSpec`.
 
 Canonical joint order (``quadgen`` everywhere; index ``3 * leg + part``)::
 
@@ -49,7 +51,6 @@ pass body orientations. It is the identity for AlienGo and A1.
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,12 +60,21 @@ from torch import Tensor
 
 from quadgen.robots.kinematics import RobotKinematics
 from quadgen.robots.urdf import UrdfModel, parse_urdf
+from quadgen.robots.zoo import DEFAULT_ROBOT, ROBOT_NAMES, RobotDescription, canonical_name, robot_description
+from quadgen.robots.zoo.aliengo import THIGH_LIMITS as ALIENGO_THIGH_LIMITS
 from quadgen.utils import rotations as rot
 from quadgen.vocabulary import LEG_NAMES
 
-ROBOT_NAMES: tuple[str, ...] = ("aliengo", "a1", "laikago")
-DEFAULT_ROBOT = "aliengo"
-
+__all__ = [
+    "ALIENGO_THIGH_LIMITS",
+    "DEFAULT_ROBOT",
+    "ROBOT_NAMES",
+    "RobotSpec",
+    "build_spec",
+    "canonical_name",
+    "get_kinematics",
+    "get_robot",
+]
 
 @dataclass(frozen=True, eq=False)
 class RobotSpec:
@@ -118,21 +128,32 @@ def _urdf_limits(urdf: UrdfModel, names, attr: str) -> list[float | None]:
     return [getattr(urdf.joint(n), attr) for n in names]
 
 
-def _finish(
-    name: str,
-    urdf: UrdfModel,
-    trunk: str,
-    joint_names: list[str],
-    foot_links: list[str],
-    lower: list[float],
-    upper: list[float],
-    default: list[float],
-    kp: float,
-    kd: float,
-    base_rotation: Tensor,
-) -> RobotSpec:
+_IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
+
+
+def build_spec(robot: RobotDescription) -> RobotSpec:
+    """The :class:`RobotSpec` of a zoo description: its choices plus every number its URDF holds.
+
+    ValueError when the URDF and the description disagree (root link, limits
+    missing or empty, standing pose outside the limits)."""
+    name, trunk = robot.name, robot.trunk_link
+    joint_names, foot_links = list(robot.joint_names), list(robot.foot_links)
+    urdf = parse_urdf(_data_path(robot.urdf))
+    limits = urdf if robot.limits_urdf is None else parse_urdf(_data_path(robot.limits_urdf))
+    lower = _urdf_limits(limits, joint_names, "lower")
+    upper = _urdf_limits(limits, joint_names, "upper")
+    for joint, (lo_q, hi_q) in robot.limit_overrides.items():
+        i = joint_names.index(joint)
+        lower[i], upper[i] = lo_q, hi_q
+    default = list(robot.default_joint_pos)
+    if robot.base_euler_xyz is None:
+        base_rotation = torch.tensor(_IDENTITY_Q, dtype=torch.float64)
+    else:
+        base_rotation = rot.canonical(rot.from_euler_xyz(*torch.tensor(robot.base_euler_xyz, dtype=torch.float64)))
     if urdf.root != trunk:
         raise ValueError(f"{urdf.path}: root link is {urdf.root!r}, expected {trunk!r}")
+    if any(v is None for v in lower + upper):
+        raise ValueError(f"{limits.path}: every actuated joint needs <limit lower upper> (or a limit_overrides entry)")
     t = lambda v: torch.tensor(v, dtype=torch.float64)  # noqa: E731
     lo, hi, q0 = t(lower), t(upper), t(default)
     if not bool((lo < hi).all()):
@@ -152,114 +173,18 @@ def _finish(
         name=name, urdf_path=urdf.path, trunk_link=trunk,
         joint_names=tuple(joint_names), foot_links=tuple(foot_links),
         lower=lo, upper=hi, torque_limit=t(effort), velocity_limit=t(velocity),
-        default_joint_pos=q0, standing_height=standing_height, kp=kp, kd=kd,
+        default_joint_pos=q0, standing_height=standing_height, kp=robot.kp, kd=robot.kd,
         mass=urdf.total_mass, foot_radius=radius, urdf_base_rotation=base_rotation,
     )
 
 
-_IDENTITY_Q = (1.0, 0.0, 0.0, 0.0)
-
-#: (hip, thigh, calf) per leg in the order FR, FL, RR, RL: legged_gym's A1
-#: default_joint_angles (thigh 0.8 front, 1.0 rear; calf -1.5).
-STANDING_POSE = [0.0, 0.8, -1.5] * 2 + [0.0, 1.0, -1.5] * 2
-
-# AlienGo thigh limit. The URDF makes the thigh 'continuous'. Unitree's own
-# description package (unitree_ros, robots/aliengo_description/xacro/const.xacro)
-# documents the hardware range as -120 deg .. +240 deg, the same +240 deg upper
-# end that the A1 URDF carries (4.18879 rad). We use that documented range:
-# the motor can turn that far before the thigh strikes the trunk/hip housing,
-# and it contains every thigh angle of normal locomotion with ample margin
-# (the AMP and arclab clips reach -0.52 .. 1.59 rad, a gallop stays well inside
-# -1 .. 2.5 rad). Note it is 2 pi wide, so every thigh angle has exactly one
-# representative inside it; IK wraps into it.
-ALIENGO_THIGH_LIMITS = (-120.0 * math.pi / 180.0, 240.0 * math.pi / 180.0)
-
-
-def _aliengo() -> RobotSpec:
-    urdf = parse_urdf(_data_path("aliengo/aliengo.urdf"))
-    names = [f"{leg}_{part}_joint" for leg in LEG_NAMES for part in ("hip", "upper", "lower")]
-    lower = _urdf_limits(urdf, names, "lower")
-    upper = _urdf_limits(urdf, names, "upper")
-    for i in range(1, 12, 3):
-        lower[i], upper[i] = ALIENGO_THIGH_LIMITS
-    return _finish(
-        "aliengo", urdf, "trunk", names, [f"{leg}_toe" for leg in LEG_NAMES], lower, upper,
-        # Standing pose (hip, thigh, calf): legged_gym's A1 stance (Rudin et
-        # al. 2022, a1_config.py: thigh 0.8 in front, 1.0 behind, calf -1.5)
-        # on the geometrically similar 0.25 m + 0.25 m AlienGo leg. The rear
-        # thigh 1.0 puts the rear toes under the hips' load line: with 0.8 on
-        # all legs the trunk held at Kp 40 sagged 10 cm nose-up until the rear
-        # thighs touched the ground (and PyBullet tipped over after 3-4 s);
-        # with 1.0 behind it stays level (tests/sim/test_default_pose.py).
-        # (The AlienGo clips crouch more: mean thigh ~1.0, calf ~-1.9.)
-        STANDING_POSE,
-        # PD gains of the AlienGo AMP setups (REFERENCE.md section 3).
-        kp=40.0, kd=1.2,
-        base_rotation=torch.tensor(_IDENTITY_Q, dtype=torch.float64),
-    )
-
-
-def _a1() -> RobotSpec:
-    urdf = parse_urdf(_data_path("a1/a1.urdf"))
-    names = [f"{leg}_{part}_joint" for leg in LEG_NAMES for part in ("hip", "upper", "lower")]
-    return _finish(
-        "a1", urdf, "trunk", names, [f"{leg}_toe" for leg in LEG_NAMES],
-        _urdf_limits(urdf, names, "lower"), _urdf_limits(urdf, names, "upper"),
-        # legged_gym's A1 stance, rear thighs 1.0 as for the AlienGo.
-        STANDING_POSE,
-        # Kp 20, Kd 0.5: the A1 gains of legged_gym (Rudin et al. 2022,
-        # "Learning to Walk in Minutes Using Massively Parallel Deep RL"),
-        # half the AlienGo's for a robot of about 60 % of its mass and torque.
-        kp=20.0, kd=0.5,
-        base_rotation=torch.tensor(_IDENTITY_Q, dtype=torch.float64),
-    )
-
-
-def _laikago() -> RobotSpec:
-    urdf = parse_urdf(_data_path("laikago/laikago_toes.urdf"))
-    names = [
-        f"{leg}_{j}" for leg in LEG_NAMES
-        for j in ("hip_motor_2_chassis_joint", "upper_leg_2_hip_motor_joint", "lower_leg_2_upper_leg_joint")
-    ]
-    # laikago_toes.urdf has only continuous joints; its sibling
-    # laikago_toes_limits.urdf (same package, same geometry) gives the limits.
-    limits = parse_urdf(_data_path("laikago/laikago_toes_limits.urdf"))
-    base = rot.from_euler_xyz(*torch.tensor([math.pi / 2, 0.0, math.pi / 2], dtype=torch.float64))
-    return _finish(
-        "laikago", urdf, "chassis", names, [f"toe{leg}" for leg in LEG_NAMES],
-        _urdf_limits(limits, names, "lower"), _urdf_limits(limits, names, "upper"),
-        # Rounded mean pose of the motion_imitation dog_trot / dog_pace clips,
-        # hips zeroed for symmetry (0.39 m to the toe centres, as in those
-        # clips). motion_imitation's own reset pose is (0, 0.07, -0.59) in
-        # URDF angles (motor angles (0, 0.67, -1.25) plus its joint offsets).
-        [0.0, 0.1, -0.85] * 4,
-        # motion_imitation's Laikago PD gains (Peng et al. 2020, "Learning
-        # Agile Robotic Locomotion Skills by Imitating Animals"): Kp 220,
-        # Kd 2.0 (0.3 on the abduction joints). quadgen only reads Laikago
-        # clips; it does not control this robot.
-        kp=220.0, kd=2.0,
-        base_rotation=rot.canonical(base),
-    )
-
-
-_BUILDERS = {"aliengo": _aliengo, "a1": _a1, "laikago": _laikago}
-
-
-def canonical_name(name: str) -> str:
-    """Lower-cased known robot name; ValueError listing the known ones otherwise."""
-    key = name.lower() if isinstance(name, str) else name
-    if key not in _BUILDERS:
-        raise ValueError(f"unknown robot {name!r}; known robots: {', '.join(ROBOT_NAMES)}")
-    return key
-
-
 @functools.lru_cache(maxsize=None)
 def _cached_robot(key: str) -> RobotSpec:
-    return _BUILDERS[key]()
+    return build_spec(robot_description(key))
 
 
 def get_robot(name: str = DEFAULT_ROBOT) -> RobotSpec:
-    """Spec of a known robot ('aliengo' default, 'a1', 'laikago'; case-insensitive).
+    """Spec of a robot of the zoo ('aliengo' default, 'a1', 'laikago'; case-insensitive).
 
     Cached: every call for one robot returns the same object."""
     return _cached_robot(canonical_name(name))
@@ -270,7 +195,7 @@ def _cached_kinematics(key: str) -> RobotKinematics:
     return RobotKinematics.from_spec(get_robot(key))
 
 
-def get_kinematics(name: str = "aliengo") -> RobotKinematics:
+def get_kinematics(name: str = DEFAULT_ROBOT) -> RobotKinematics:
     """Cached :class:`~quadgen.robots.kinematics.RobotKinematics` of a robot known to :func:`get_robot`
     (same object on every call; ValueError for unknown names)."""
     return _cached_kinematics(canonical_name(name))
