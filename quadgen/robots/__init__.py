@@ -3,7 +3,9 @@
 ``from quadgen.robots import get_robot, get_kinematics, solve_leg_ik`` is the
 usual entry point. The simulator helpers live in
 ``quadgen.robots.mujoco_model`` and ``quadgen.robots.pybullet_body`` and are
-not imported here, so that importing quadgen does not load PyBullet.
+not imported here, so that importing quadgen does not load PyBullet. Each
+robot is one module of :mod:`quadgen.robots.zoo` (asset, constants, contact
+thresholds, clip folders); :func:`get_robot` builds its spec from it.
 """
 
 from quadgen.robots.ik import solve_leg_ik
