@@ -143,8 +143,8 @@ def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path,
 
 def _data_prep_runs(client, parent_run_id):
     """The data-prep MLflow runs nested under ``parent_run_id`` (one per pass through data prep)."""
-    exp = client.get_experiment_by_name("quadgen-data_prep")
-    runs = client.search_runs([exp.experiment_id], max_results=1000)
+    # every stage sits in its parent's experiment (one experiment per flow and profile): search them all
+    runs = client.search_runs([e.experiment_id for e in client.search_experiments()], max_results=1000)
     return [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parent_run_id
             and r.data.tags.get("quadgen.stage") == "data_prep"]
 

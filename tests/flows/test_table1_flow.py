@@ -82,9 +82,8 @@ def test_table1_passes_through_data_prep_once(table1):
     and RSMT flow (they used to re-enter data prep, one data-prep run each)."""
     cfg, result = table1
     client = MlflowClient(cfg.tracking_uri())
-    exp = client.get_experiment_by_name("quadgen-data_prep")
     parent = result["provenance"]["mlflow_parent_run"]
-    runs = [r for r in client.search_runs([exp.experiment_id], max_results=1000)
+    runs = [r for r in client.search_runs([e.experiment_id for e in client.search_experiments()], max_results=1000)
             if r.data.tags.get("mlflow.parentRunId") == parent and r.data.tags.get("quadgen.stage") == "data_prep"]
     assert len(runs) == 1, [r.info.run_id for r in runs]
     logged = json.loads(Path(client.download_artifacts(runs[0].info.run_id, "manifest.json")).read_text())

@@ -55,8 +55,7 @@ def test_sigkill_then_rerun_continues_the_same_run(tmp_path):
     assert second.returncode == 0, second.stderr[-2000:]
     ids = json.loads(second.stdout.strip().splitlines()[-1])
     client = MlflowClient(f"sqlite:///{tmp_path / 'mlflow.db'}")
-    exp = client.get_experiment_by_name("quadgen-demo")
-    runs = client.search_runs([exp.experiment_id])
+    runs = client.search_runs([e.experiment_id for e in client.search_experiments()])
     trains = [r for r in runs if r.info.run_name == "train_demo"]
     assert len(trains) == 1 and trains[0].info.run_id == ids["run"]
     (train,) = trains

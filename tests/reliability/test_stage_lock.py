@@ -139,19 +139,38 @@ def test_two_data_prep_flows_at_once_build_once(tmp_path, mocap_dir, monkeypatch
     env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")} | {
         "QUADGEN_DATA_DIR": str(mocap_dir), "PREFECT_API_URL": api, "PREFECT_HOME": str(tmp_path / "prefect-home"),
         "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    cmd = [sys.executable, "-m", "quadgen.cli", "run", "data_prep", "--profile", "smoke",
-           "--set", f"paths.run_root={root}", "--set", "data.takes=[trot, pace, run02, walk03, walk00, run04]"]
+    overrides = [f"paths.run_root={root}", "data.takes=[trot, pace, run02, walk03, walk00, run04]"]
+    cmd = [sys.executable, "-m", "quadgen.cli", "run", "data_prep", "--profile", "smoke"]
+    cmd += [arg for o in overrides for arg in ("--set", o)]
+    # Data prep takes about 2 s, less than two processes take to start, so left alone the second
+    # would find the first one's output done and never meet the lock. This process holds the
+    # retarget stage's lock until both flows wait on it, then lets them go: one builds, one reuses.
+    from quadgen.config import load_config
+    from tasks import data_prep as data_tasks
+
+    monkeypatch.setenv("QUADGEN_DATA_DIR", str(mocap_dir))
+    cfg = load_config("smoke", overrides=overrides)
+    retarget_out = stage.stage_dir(cfg, "retarget", data_tasks.retarget_key(cfg))
+    errs = [tmp_path / f"err{i}.txt" for i in range(2)]
     try:
-        procs = [subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                  text=True) for _ in range(2)]
-        outs = [p.communicate(timeout=900) for p in procs]
+        with stage.stage_lock(retarget_out, say=lambda message: None):
+            procs = [subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=e.open("w"),
+                                      text=True) for e in errs]
+            deadline = time.time() + 300
+            while not all("is being built by process" in e.read_text() for e in errs):
+                assert time.time() < deadline and all(p.poll() is None for p in procs), [e.read_text()[-1500:] for e in errs]
+                time.sleep(0.2)
+        outs = [(p.communicate(timeout=900)[0], e.read_text()) for p, e in zip(procs, errs)]
     finally:
         stop_server(server)
     for p, (out, err) in zip(procs, outs):
         assert p.returncode == 0, err[-3000:]
+    # both waited on this process's hold; after it, one built the stage and the other waited for it
+    holder = f"pid {os.getpid()} on"
+    assert all(f"is being built by process {holder}" in err for _, err in outs)
     waits = [(p.pid, other.pid) for p, other, (_, err) in zip(procs, procs[::-1], outs)
              if f"is being built by process pid {other.pid}" in err]
-    assert len(waits) == 1, [err[-1500:] for _, err in outs]  # one flow waited for the other, not both
+    assert len(waits) <= 1, [err[-1500:] for _, err in outs]  # never both waiting for each other
     import json as _json
 
     results = [_json.loads(out[out.index("{"):]) for out, _ in outs]
