@@ -44,10 +44,12 @@ from quadgen.data.formats.binary import read_binary, write_binary
 from quadgen.data.formats.common import (
     BINARY_SUFFIX,
     COLUMN_COUNTS,
+    DEFAULT_READ,
     FORMATS,
     QUAT_NORM_TOLERANCE,
     SOURCES,
     MotionFormatError,
+    ReadOptions,
     SourceInfo,
     apply_limit_check,
     build_clip,
@@ -70,6 +72,8 @@ from quadgen.data.formats.motion_imitation import (
 
 __all__ = [
     "MotionFormatError",
+    "ReadOptions",
+    "DEFAULT_READ",
     "SourceInfo",
     "SOURCES",
     "FORMATS",
@@ -145,16 +149,18 @@ def read_clip(
     ``limit_tolerance`` rad) into an error.
     """
     p = Path(path)
-    kwargs = dict(check_limits=check_limits, limit_tolerance=limit_tolerance, source=source, name=name)
+    options = ReadOptions(
+        robot=robot, check_limits=check_limits, limit_tolerance=limit_tolerance, source=source, name=name
+    )
     if format is not None and format not in FORMATS:
         raise MotionFormatError(p, f"unknown format {format!r}; expected one of {FORMATS}")
     if format == "binary" or (format is None and _is_zip(p)):
-        return read_binary(p, robot, **kwargs)
+        return read_binary(p, options)
     if format == "amp_json":
-        return read_amp_json(p, robot, **kwargs)
+        return read_amp_json(p, options)
     if format == "motion_imitation":
-        return read_motion_imitation(p, robot, **kwargs)
+        return read_motion_imitation(p, options)
     header, frames = load_motion_json(p, expected_columns=(AMP_NUM_COLUMNS, MI_NUM_COLUMNS))
     if frames.shape[1] == AMP_NUM_COLUMNS:
-        return amp_clip_from_table(p, header, frames, robot, **kwargs)
-    return mi_clip_from_table(p, header, frames, robot, **kwargs)
+        return amp_clip_from_table(p, header, frames, options)
+    return mi_clip_from_table(p, header, frames, options)

@@ -43,15 +43,13 @@ from torch import Tensor
 
 from quadgen.data.clip import NUM_FEET, MotionClip
 from quadgen.data.formats.common import (
+    DEFAULT_READ,
     MotionFormatError,
-    apply_limit_check,
-    build_clip,
-    clip_name_of,
-    licence_of,
+    ReadOptions,
+    build_json_clip,
     load_motion_json,
     normalise_quaternions,
     resolve_robot,
-    source_of,
     to_jsonable,
 )
 from quadgen.utils import rotations as rot
@@ -122,20 +120,10 @@ _LEG_PERM = torch.tensor(AMP_LEG_PERM)
 
 
 # ------------------------------------------------------------------ reading
-def read_amp_json(
-    path: str | os.PathLike[str],
-    robot: str | None = None,
-    *,
-    check_limits: bool = False,
-    limit_tolerance: float = 0.0,
-    source: str | None = None,
-    name: str | None = None,
-) -> MotionClip:
+def read_amp_json(path: str | os.PathLike[str], options: ReadOptions = DEFAULT_READ) -> MotionClip:
     """Read an AMP JSON file (61 values a frame) into a canonical MotionClip."""
     header, table = load_motion_json(path, expected_columns=AMP_NUM_COLUMNS, column_names=AMP_COLUMN_NAMES)
-    return amp_clip_from_table(
-        path, header, table, robot, check_limits=check_limits, limit_tolerance=limit_tolerance, source=source, name=name
-    )
+    return amp_clip_from_table(path, header, table, options)
 
 
 def _stored_meta(path: str | os.PathLike[str], header: dict[str, Any]) -> dict[str, Any]:
@@ -164,19 +152,11 @@ def _synthetic_mask(path: str | os.PathLike[str], stored: dict[str, Any], num_fr
 
 
 def amp_clip_from_table(
-    path: str | os.PathLike[str],
-    header: dict[str, Any],
-    table: np.ndarray,
-    robot: str | None = None,
-    *,
-    check_limits: bool = False,
-    limit_tolerance: float = 0.0,
-    source: str | None = None,
-    name: str | None = None,
+    path: str | os.PathLike[str], header: dict[str, Any], table: np.ndarray, options: ReadOptions = DEFAULT_READ
 ) -> MotionClip:
     """Build the clip from an already parsed and validated (T, 61) table."""
     stored = _stored_meta(path, header)
-    robot = resolve_robot(path, robot, stored.get("robot"))
+    robot = resolve_robot(path, options.robot, stored.get("robot"))
     frames = torch.from_numpy(table)
     quat = normalise_quaternions(path, rot.xyzw_to_wxyz(frames[:, AMP_BLOCKS["root_quat_xyzw"]]))
     fps = 1.0 / float(header["FrameDuration"])
@@ -188,22 +168,18 @@ def amp_clip_from_table(
     meta = dict(stored.get("meta", {})) if isinstance(stored.get("meta", {}), dict) else {}
     meta["format"] = "amp_json"
     meta["amp_header"] = {k: v for k, v in header.items() if k != QUADGEN_KEY}
-    clip = build_clip(
+    return build_json_clip(
         path,
-        name=name or stored.get("name") or clip_name_of(path),
+        frames,
+        options,
+        stored,
         robot=robot,
         fps=fps,
-        root_pos=frames[:, AMP_BLOCKS["root_pos"]].clone(),
         root_quat=quat,
         joint_pos=frames[:, AMP_BLOCKS["joint_pos"]][:, _JOINT_PERM].clone(),
-        source=source or stored.get("source") or source_of(path),
-        licence=stored.get("licence") or licence_of(path),
         synthetic=_synthetic_mask(path, stored, frames.shape[0]),
         meta=meta,
     )
-    if check_limits:
-        apply_limit_check(path, clip, limit_tolerance)
-    return clip
 
 
 # ------------------------------------------------------------------ writing
@@ -326,7 +302,7 @@ def compare_amp_derived(
     """
     header, table = load_motion_json(path, expected_columns=AMP_NUM_COLUMNS, column_names=AMP_COLUMN_NAMES)
     if clip is None:
-        clip = amp_clip_from_table(path, header, table, robot)
+        clip = amp_clip_from_table(path, header, table, ReadOptions(robot=robot))
     ours = amp_frames(clip)
     theirs = torch.from_numpy(table)
     q_ours, q_theirs = ours[:, AMP_BLOCKS["root_quat_xyzw"]], theirs[:, AMP_BLOCKS["root_quat_xyzw"]]

@@ -24,9 +24,10 @@ import torch
 from quadgen.data.clip import MotionClip
 from quadgen.data.formats.common import (
     BINARY_SUFFIX,
-    MotionFormatError,
-    apply_limit_check,
+    DEFAULT_READ,
     MAX_MOTION_FILE_BYTES,
+    MotionFormatError,
+    ReadOptions,
     build_clip,
     resolve_robot,
     to_jsonable,
@@ -91,18 +92,10 @@ def _read_metadata(path: Path, raw: np.ndarray) -> dict[str, Any]:
     return metadata
 
 
-def read_binary(
-    path: str | os.PathLike[str],
-    robot: str | None = None,
-    *,
-    check_limits: bool = False,
-    limit_tolerance: float = 0.0,
-    source: str | None = None,
-    name: str | None = None,
-) -> MotionClip:
+def read_binary(path: str | os.PathLike[str], options: ReadOptions = DEFAULT_READ) -> MotionClip:
     """Read a ``.qclip.npz`` file written by :func:`write_binary`.
 
-    The robot is stored in the file; a ``robot`` argument that names another
+    The robot is stored in the file; an ``options.robot`` that names another
     one is an error (joint angles of one robot are not a motion of another).
     """
     p = Path(path)
@@ -135,21 +128,21 @@ def read_binary(
         if arrays[key].dtype != dtype:
             raise MotionFormatError(p, f"entry '{key}' has dtype {arrays[key].dtype}, expected {np.dtype(dtype)}")
     stored_robot = metadata["robot"]
-    if robot is not None and robot != stored_robot:
-        raise MotionFormatError(p, f"file holds a motion of robot '{stored_robot}', but robot='{robot}' was asked for")
-    clip = build_clip(
+    if options.robot is not None and options.robot != stored_robot:
+        raise MotionFormatError(
+            p, f"file holds a motion of robot '{stored_robot}', but robot='{options.robot}' was asked for"
+        )
+    return build_clip(
         p,
-        name=name or metadata["name"],
+        options,
+        name=options.name or metadata["name"],
         robot=resolve_robot(p, None, stored_robot),
         fps=float(metadata["fps"]),
         root_pos=torch.from_numpy(arrays["root_pos"]),
         root_quat=torch.from_numpy(arrays["root_quat"]),
         joint_pos=torch.from_numpy(arrays["joint_pos"]),
-        source=source or metadata.get("source", ""),
+        source=options.source or metadata.get("source", ""),
         licence=metadata.get("licence", ""),
         synthetic=torch.from_numpy(arrays["synthetic"]),
         meta={**(metadata.get("meta") or {}), "format": "binary"},
     )
-    if check_limits:
-        apply_limit_check(p, clip, limit_tolerance)
-    return clip

@@ -439,14 +439,76 @@ def to_jsonable(obj: Any) -> Any:
     return repr(obj)
 
 
-def build_clip(path: str | os.PathLike[str], **fields: Any) -> MotionClip:
-    """Construct a MotionClip, turning its validation errors into file errors."""
+@dataclass(frozen=True)
+class ReadOptions:
+    """What a caller asks of every format reader: the keywords of :func:`quadgen.data.formats.read_clip`.
+
+    ``robot`` overrides the source folder's (or, for formats that store one, must match the
+    file's); ``source`` and ``name`` override what the file or its path says; ``check_limits``
+    turns joint angles outside the robot's limits by more than ``limit_tolerance`` rad into an
+    error (:func:`apply_limit_check`).
+    """
+
+    robot: str | None = None
+    check_limits: bool = False
+    limit_tolerance: float = 0.0
+    source: str | None = None
+    name: str | None = None
+
+
+#: the options of a plain read: the folder's robot, the file's name and source, no limit check
+DEFAULT_READ = ReadOptions()
+
+
+def build_clip(path: str | os.PathLike[str], options: ReadOptions = DEFAULT_READ, **fields: Any) -> MotionClip:
+    """Construct a MotionClip, turning its validation errors into file errors.
+
+    Every reader ends here: the clip must pass :func:`check_physical_range`, and, when
+    ``options.check_limits``, the robot's joint limits (:func:`apply_limit_check`).
+    """
     try:
         clip = MotionClip(**fields)
     except ClipError as exc:
         raise MotionFormatError(path, str(exc)) from exc
     check_physical_range(path, clip)
+    if options.check_limits:
+        apply_limit_check(path, clip, options.limit_tolerance)
     return clip
+
+
+def build_json_clip(
+    path: str | os.PathLike[str],
+    frames: Tensor,
+    options: ReadOptions,
+    stored: dict[str, Any],
+    *,
+    robot: str,
+    fps: float,
+    root_quat: Tensor,
+    joint_pos: Tensor,
+    meta: dict[str, Any],
+    synthetic: Tensor | None = None,
+) -> MotionClip:
+    """The clip of a JSON container's (T, C) ``frames``, whose columns 0-2 are the root position.
+
+    Both JSON formats name their clip the same way: what the caller asked (``options``), else
+    the quadgen metadata the file stores (``stored``, empty for a file we did not write), else
+    the path (:func:`clip_name_of`, :func:`source_of`, :func:`licence_of`).
+    """
+    return build_clip(
+        path,
+        options,
+        name=options.name or stored.get("name") or clip_name_of(path),
+        robot=robot,
+        fps=fps,
+        root_pos=frames[:, 0:3].clone(),
+        root_quat=root_quat,
+        joint_pos=joint_pos,
+        source=options.source or stored.get("source") or source_of(path),
+        licence=stored.get("licence") or licence_of(path),
+        synthetic=synthetic,
+        meta=meta,
+    )
 
 
 def apply_limit_check(path: str | os.PathLike[str], clip: MotionClip, tolerance: float) -> None:

@@ -22,14 +22,12 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.formats.common import (
-    apply_limit_check,
-    build_clip,
-    clip_name_of,
-    licence_of,
+    DEFAULT_READ,
+    ReadOptions,
+    build_json_clip,
     load_motion_json,
     normalise_quaternions,
     resolve_robot,
-    source_of,
 )
 from quadgen.utils import rotations as rot
 from quadgen.vocabulary import LEG_NAMES, PART_NAMES
@@ -77,35 +75,17 @@ def urdf_base_rotation(robot: str) -> Tensor:
     return rot.normalize(torch.as_tensor(value, dtype=torch.float64).reshape(4))
 
 
-def read_motion_imitation(
-    path: str | os.PathLike[str],
-    robot: str | None = None,
-    *,
-    check_limits: bool = False,
-    limit_tolerance: float = 0.0,
-    source: str | None = None,
-    name: str | None = None,
-) -> MotionClip:
+def read_motion_imitation(path: str | os.PathLike[str], options: ReadOptions = DEFAULT_READ) -> MotionClip:
     """Read a motion_imitation JSON file (19 values a frame) into a canonical MotionClip."""
     header, table = load_motion_json(path, expected_columns=MI_NUM_COLUMNS, column_names=MI_COLUMN_NAMES)
-    return mi_clip_from_table(
-        path, header, table, robot, check_limits=check_limits, limit_tolerance=limit_tolerance, source=source, name=name
-    )
+    return mi_clip_from_table(path, header, table, options)
 
 
 def mi_clip_from_table(
-    path: str | os.PathLike[str],
-    header: dict[str, Any],
-    table: np.ndarray,
-    robot: str | None = None,
-    *,
-    check_limits: bool = False,
-    limit_tolerance: float = 0.0,
-    source: str | None = None,
-    name: str | None = None,
+    path: str | os.PathLike[str], header: dict[str, Any], table: np.ndarray, options: ReadOptions = DEFAULT_READ
 ) -> MotionClip:
     """Build the clip from an already parsed and validated (T, 19) table."""
-    robot = resolve_robot(path, robot)
+    robot = resolve_robot(path, options.robot)
     frames = torch.from_numpy(table)
     q_file = normalise_quaternions(path, rot.xyzw_to_wxyz(frames[:, 3:7]))
     base_rot = urdf_base_rotation(robot)
@@ -115,18 +95,15 @@ def mi_clip_from_table(
         "mi_header": dict(header),
         "urdf_base_rotation_removed": base_rot.tolist(),
     }
-    clip = build_clip(
+    # a motion_imitation file stores no quadgen metadata: name, source and licence come from the path
+    return build_json_clip(
         path,
-        name=name or clip_name_of(path),
+        frames,
+        options,
+        {},
         robot=robot,
         fps=1.0 / float(header["FrameDuration"]),
-        root_pos=frames[:, 0:3].clone(),
         root_quat=q_body,
         joint_pos=frames[:, 7:19].clone(),
-        source=source or source_of(path),
-        licence=licence_of(path),
         meta=meta,
     )
-    if check_limits:
-        apply_limit_check(path, clip, limit_tolerance)
-    return clip
