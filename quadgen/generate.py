@@ -22,7 +22,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -33,10 +33,11 @@ from quadgen.data.clip import MotionClip
 from quadgen.data.formats import to_jsonable, write_amp_json
 from quadgen.models import state as st
 from quadgen.models.foot_lock import FootLockConfig, lock_feet
-from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.sampler import target_correction
 from quadgen.robots import get_robot
-from quadgen.training.generator import GENERATOR_FORMAT, read_model_doc
+from quadgen.training.generator import GENERATOR_FORMAT
+from quadgen.training.generator import NETWORKS as GENERATOR_NETWORKS
+from quadgen.training.pipeline import TrainedInbetweenModel
 from quadgen.training.sequences import predictor_features
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json
@@ -48,45 +49,13 @@ GENERATOR_SOURCE = "quadgen.generate"
 
 # ============================================================================ the generator
 @dataclass
-class Generator:
-    """The four trained networks (eval mode) and what they were trained on."""
+class Generator(TrainedInbetweenModel):
+    """The four trained networks (eval mode) and what they were trained on: the PAE, CMoE and sampler of
+    :class:`~quadgen.training.pipeline.TrainedInbetweenModel` and the first-frame phase predictor."""
 
-    pae: torch.nn.Module
-    cmoe: torch.nn.Module
-    sampler: torch.nn.Module
+    NETWORKS = GENERATOR_NETWORKS
+
     phase_predictor: torch.nn.Module
-    robot: str
-    fps: float
-    gaits: tuple[str, ...]
-    path: Path | None = None
-    info: dict[str, Any] = field(default_factory=dict)
-    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
-    #: use :class:`FusedRollout` (same maths, fewer and larger ops); False: the modules step by step.
-    fast: bool = True
-
-    def __post_init__(self) -> None:
-        for m in self.modules():
-            m.eval()
-            m.requires_grad_(False)
-        self._fused: FusedRollout | None = None
-
-    def modules(self) -> list[torch.nn.Module]:
-        return [self.pae, self.cmoe, self.sampler, self.phase_predictor]
-
-    def to(self, device: str | torch.device) -> "Generator":
-        self.device = torch.device(device)
-        for m in self.modules():
-            m.to(self.device)
-        self._fused = None
-        return self
-
-    @property
-    def phase_channels(self) -> int:
-        return int(self.pae.cfg.phase_channels)
-
-    @property
-    def context_frames(self) -> int:
-        return int(self.info.get("context_frames", 10))
 
     @property
     def predictor_styles(self) -> int:
@@ -181,9 +150,7 @@ class Generator:
                  latent_noise: float, gen: torch.Generator | None,
                  progress: Callable[[int], None] | None = None) -> Tensor:
         if self.fast:
-            if self._fused is None:
-                self._fused = FusedRollout(self.sampler, self.cmoe)
-            out = self._fused(ctx, ctx_phase, target, n, style_idx, latent_noise, gen, progress)
+            out = self.fused_rollout()(ctx, ctx_phase, target, n, style_idx, latent_noise, gen, progress)
         else:
             out = self.reference_rollout(ctx, ctx_phase, target, n, style_idx, latent_noise, gen, progress)
         # the sampler was trained through the same correction (InBetweenSampler.rollout)
@@ -252,11 +219,8 @@ class ProgressLine:
 # ============================================================================ loading
 def load_generator(path_or_dir: str | Path, device: str | torch.device = "cpu") -> Generator:
     """Load the four networks listed in ``generator.json`` (a directory holding it, or the file itself)."""
-    doc, root, nets = read_model_doc(path_or_dir, "generator.json", GENERATOR_FORMAT,
-                                     ("pae", "cmoe", "sampler", "phase_predictor"),
-                                     "quadgen.training.generator.train_generator")
-    gen = Generator(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]), path=root, info=doc)
-    return gen.to(device)
+    return Generator.load(path_or_dir, device, "generator.json", GENERATOR_FORMAT,
+                          "quadgen.training.generator.train_generator")
 
 
 # ============================================================================ inputs

@@ -71,7 +71,6 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
-from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
 from quadgen.robots import get_kinematics
@@ -79,6 +78,7 @@ from quadgen.training import losses as L
 from quadgen.training.generator import CMoELoss, GeneratorConfig, SamplerLoss
 from quadgen.training.pipeline import (
     MetricsFn,
+    TrainedInbetweenModel,
     TrainingContext,
     cmoe_spec_extra,
     compute_phases_cached,
@@ -88,7 +88,6 @@ from quadgen.training.pipeline import (
     jsonable,
     network_entries,
     prefixed_metrics,
-    read_model_doc,
     sampler_spec_extra,
     seeded,
     train_cmoe_network,
@@ -473,51 +472,20 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
 
 # ============================================================================ the trained model
 @dataclass
-class RSMTModel:
-    """The three trained RSMT networks (eval mode) and what they were trained on."""
-
-    pae: nn.Module
-    cmoe: nn.Module
-    sampler: nn.Module
-    robot: str
-    fps: float
-    gaits: tuple[str, ...]
-    path: Path | None = None
-    info: dict[str, Any] = field(default_factory=dict)
-    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
-    #: use :class:`quadgen.models.fused_rollout.FusedRollout` (same maths, faster); False: ``Sampler.rollout``.
-    fast: bool = True
+class RSMTModel(TrainedInbetweenModel):
+    """The three trained RSMT networks (eval mode) and what they were trained on
+    (:class:`~quadgen.training.pipeline.TrainedInbetweenModel`, whose :attr:`NETWORKS` are RSMT's;
+    ``fast=False``: ``Sampler.rollout``)."""
 
     def __post_init__(self) -> None:
-        for m in self.modules():
-            m.eval()
-            m.requires_grad_(False)
+        super().__post_init__()
         if self.sampler.num_styles:
             raise ValueError("an RSMT sampler has no style conditioning")
         self.kin = get_kinematics(self.robot)
         if self.pae.cfg.input_channels != 3 * self.kin.num_links:
             raise ValueError(f"PAE has {self.pae.cfg.input_channels} input channels; the keypoint velocities of "
                              f"{self.robot} have {3 * self.kin.num_links}")
-        self._fused = None
         self._warned_context: set[int] = set()
-
-    def modules(self) -> list[nn.Module]:
-        return [self.pae, self.cmoe, self.sampler]
-
-    def to(self, device: str | torch.device) -> "RSMTModel":
-        self.device = torch.device(device)
-        for m in self.modules():
-            m.to(self.device)
-        self._fused = None
-        return self
-
-    @property
-    def context_frames(self) -> int:
-        return int(self.info.get("context_frames", 10))
-
-    @property
-    def phase_channels(self) -> int:
-        return int(self.pae.cfg.phase_channels)
 
     @torch.inference_mode()
     def context_phases(self, context: Tensor) -> Tensor:
@@ -555,9 +523,7 @@ class RSMTModel:
 
     def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int) -> Tensor:
         if self.fast:
-            if self._fused is None:
-                self._fused = FusedRollout(self.sampler, self.cmoe)
-            return self._fused(ctx, ctx_phase, target, n, None)
+            return self.fused_rollout()(ctx, ctx_phase, target, n, None)
         return self.sampler.rollout(self.cmoe, ctx, ctx_phase, target, n, style=None).states
 
     def as_model(self):
@@ -572,8 +538,4 @@ class RSMTModel:
 
 def load_rsmt(path_or_dir: str | Path, device: str | torch.device = "cpu") -> RSMTModel:
     """Load the networks listed in ``rsmt.json`` (a directory holding it, or the file itself)."""
-    doc, root, nets = read_model_doc(path_or_dir, "rsmt.json", RSMT_FORMAT, NETWORKS,
-                                     "quadgen.baselines.rsmt.train_rsmt")
-    model = RSMTModel(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]), path=root,
-                      info=doc)
-    return model.to(device)
+    return RSMTModel.load(path_or_dir, device, "rsmt.json", RSMT_FORMAT, "quadgen.baselines.rsmt.train_rsmt")

@@ -22,7 +22,6 @@ Bounds, because a mirror may be broken or hostile:
 
 from __future__ import annotations
 
-import hashlib
 import http.client
 import json
 import re
@@ -34,7 +33,7 @@ from pathlib import Path, PurePosixPath
 from typing import Callable
 
 from quadgen.errors import QuadgenError
-from quadgen.utils.io import atomic_path
+from quadgen.utils.io import atomic_path, file_sha256
 
 SOURCES_FILE = Path(__file__).with_name("sources.json")
 #: the longest a socket may stay silent before the attempt counts as a dropped connection
@@ -76,14 +75,6 @@ def confined(data_dir: Path, relative: str) -> Path:
     return target
 
 
-def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def verify(data_dir: Path, sources_file: Path = SOURCES_FILE) -> list[str]:
     """Problems with the data directory, one line each; empty when complete and intact."""
     _, files = registry(sources_file)
@@ -92,7 +83,7 @@ def verify(data_dir: Path, sources_file: Path = SOURCES_FILE) -> list[str]:
         target = confined(data_dir, f.path)
         if not target.exists():
             problems.append(f"{target}: missing")
-        elif sha256_of(target) != f.sha256:
+        elif file_sha256(target) != f.sha256:
             problems.append(f"{target}: sha256 mismatch")
     return problems
 
@@ -121,7 +112,7 @@ def download(
     started = time.monotonic()
     for i, f in enumerate(files, 1):
         target = confined(data_dir, f.path)
-        if target.exists() and sha256_of(target) == f.sha256:
+        if target.exists() and file_sha256(target) == f.sha256:
             counts["present"] += 1
             continue
         url = base_url.rstrip("/") + "/" + f.path
@@ -153,7 +144,7 @@ def _fetch_verified(url: str, target: Path, f: DataFile, timeout_s: float, retri
             have = tmp.stat().st_size
             raise DownloadError(f"{url}: failed after {retries + 1} attempts ({have} of {f.bytes} bytes received): "
                                 f"{type(last).__name__}: {last}")
-        digest = sha256_of(tmp)
+        digest = file_sha256(tmp)
         if digest != f.sha256:
             raise DownloadError(f"{url}: sha256 {digest} does not match the registry ({f.sha256})")
 

@@ -17,6 +17,7 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.mapping import config_with_overrides
 from quadgen.utils.schema import PositiveInt
 
 _ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
@@ -163,10 +164,7 @@ class CMoEDecoder(nn.Module):
 
     def __init__(self, cfg: CMoEConfig | None = None, **overrides) -> None:
         super().__init__()
-        cfg = cfg or CMoEConfig()
-        if overrides:
-            cfg = CMoEConfig(**{**cfg.__dict__, **overrides})
-        self.cfg = cfg
+        self.cfg = cfg = config_with_overrides(CMoEConfig, cfg, overrides)
         d, v, p, zd = cfg.state_dim, cfg.velocity_dim, cfg.phase_dim, cfg.latent_dim
         self.state_norm = StateNormalizer(d)
         self.delta_norm = StateNormalizer(d)

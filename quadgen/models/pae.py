@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.mapping import config_with_overrides
 from quadgen.utils.schema import NonNegativeInt, PositiveFloat, PositiveInt
 
 
@@ -100,10 +101,7 @@ class PeriodicAutoencoder(nn.Module):
 
     def __init__(self, cfg: PAEConfig | None = None, **overrides) -> None:
         super().__init__()
-        cfg = cfg or PAEConfig()
-        if overrides:
-            cfg = PAEConfig(**{**cfg.__dict__, **overrides})
-        self.cfg = cfg
+        self.cfg = cfg = config_with_overrides(PAEConfig, cfg, overrides)
         c_in, n_phase, n = cfg.input_channels, cfg.phase_channels, cfg.window
         hidden = cfg.hidden_channels or max(1, c_in // 3)
         pad = "same"

@@ -14,6 +14,7 @@ from torch import Tensor, nn
 
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.mapping import config_with_overrides
 from quadgen.utils.schema import DropoutRate, PositiveInt
 
 
@@ -54,9 +55,7 @@ class PhasePredictor(nn.Module):
 
     def __init__(self, cfg: PhasePredictorConfig | None = None, **overrides) -> None:
         super().__init__()
-        cfg = cfg or PhasePredictorConfig()
-        if overrides:
-            cfg = PhasePredictorConfig(**{**cfg.__dict__, **overrides})
+        cfg = config_with_overrides(PhasePredictorConfig, cfg, overrides)
         if len(cfg.kernel_sizes) != len(cfg.paddings):
             raise ValueError("PhasePredictorConfig: kernel_sizes and paddings differ in length")
         self.cfg = cfg

@@ -18,6 +18,7 @@ from torch import Tensor, nn
 from quadgen.models import state as st
 from quadgen.models.cmoe import mlp
 from quadgen.models.state import StateNormalizer
+from quadgen.utils.mapping import config_with_overrides
 from quadgen.utils.schema import DropoutRate, NonNegativeFloat, PositiveInt
 from quadgen.vocabulary import GAITS
 
@@ -151,10 +152,7 @@ class InBetweenSampler(nn.Module):
 
     def __init__(self, cfg: SamplerConfig | None = None, **overrides) -> None:
         super().__init__()
-        cfg = cfg or SamplerConfig()
-        if overrides:
-            cfg = SamplerConfig(**{**cfg.__dict__, **overrides})
-        self.cfg = cfg
+        self.cfg = cfg = config_with_overrides(SamplerConfig, cfg, overrides)
         act = _ACT[cfg.activation]
         d, e, n_ph = cfg.state_dim, cfg.embedding_dim, cfg.phase_channels
         self.state_norm = StateNormalizer(d)

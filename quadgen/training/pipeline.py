@@ -14,7 +14,9 @@ does not depend on the method:
 * phases: :func:`compute_phases_cached`, :func:`load_phases`,
   :func:`frames_with_phases`;
 * model documents: :func:`load_model`, :func:`model_info`,
-  :func:`read_model_doc`, :func:`network_entries`, :func:`data_licences`.
+  :func:`read_model_doc`, :func:`network_entries`, :func:`data_licences`;
+* the trained model: :class:`TrainedInbetweenModel`, the networks of a run
+  document frozen for inference (``Generator`` and ``RSMTModel`` extend it).
 
 :mod:`quadgen.training.generator` (the paper's generator) and
 :mod:`quadgen.baselines.rsmt` (the Table I baseline, Song et al. 2023) are
@@ -31,20 +33,21 @@ import json
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable, Mapping, Protocol
+from typing import Any, Callable, ClassVar, Mapping, Protocol, Self
 
 import torch
 from torch import Tensor, nn
 
 from quadgen.models import registry
 from quadgen.models.cmoe import CMoEDecoder
+from quadgen.models.fused_rollout import FusedRollout
 from quadgen.models.pae import PeriodicAutoencoder
 from quadgen.models.sampler import InBetweenSampler
 from quadgen.robots import get_kinematics, get_robot
 from quadgen.training import losses as L
 from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, transition_length
 from quadgen.training.trainer import CheckpointError, Trainer, TrainerConfig, load_checkpoint
-from quadgen.utils.io import atomic_path, atomic_write_json, read_json_document
+from quadgen.utils.io import atomic_path, atomic_write_json, file_sha256, read_json_document
 
 MetricsFn = Callable[[int, dict[str, float]], None]
 #: ``phases_fn(dataset, cfg, out_dir, frames=...)``: a method's phase computation (writes ``out_dir/phases.pt``).
@@ -141,14 +144,6 @@ def to_device(batch: dict[str, Tensor], device: torch.device) -> dict[str, Tenso
     return {k: v.to(device) for k, v in batch.items()}
 
 
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def config_dict(cfg) -> dict[str, Any]:
     return jsonable(asdict(cfg))
 
@@ -241,6 +236,75 @@ def read_model_doc(path_or_dir: str | Path, filename: str, fmt: str, networks: t
             raise ValueError(f"{doc_path}: field 'networks.{name}' is missing")
         nets[name] = load_model(root / entry["path"])
     return doc, root, nets
+
+
+@dataclasses.dataclass
+class TrainedInbetweenModel:
+    """What every trained in-between method holds at inference: its networks and what they were trained on.
+
+    The PAE, CMoE and sampler of :mod:`quadgen.models` (the paper's generator adds its phase
+    predictor, :class:`quadgen.generate.Generator`; RSMT, Song et al. 2023, has none,
+    :class:`quadgen.baselines.rsmt.RSMTModel`), frozen in eval mode; the robot, frame rate and
+    gaits of the data; the run document (``info``) and its directory (``path``). A subclass
+    names its networks in :attr:`NETWORKS` (the order of its run document) and writes its own
+    phases and ``generate``; the rollout of the sampler through the frozen CMoE is shared
+    (:meth:`fused_rollout`).
+    """
+
+    #: the networks a subclass adds after ``pae, cmoe, sampler`` are fields of its own, and named here
+    NETWORKS: ClassVar[tuple[str, ...]] = ("pae", "cmoe", "sampler")
+
+    pae: nn.Module
+    cmoe: nn.Module
+    sampler: nn.Module
+    robot: str = dataclasses.field(kw_only=True)
+    fps: float = dataclasses.field(kw_only=True)
+    gaits: tuple[str, ...] = dataclasses.field(kw_only=True)
+    path: Path | None = dataclasses.field(default=None, kw_only=True)
+    info: dict[str, Any] = dataclasses.field(default_factory=dict, kw_only=True)
+    device: torch.device = dataclasses.field(default_factory=lambda: torch.device("cpu"), kw_only=True)
+    #: use :class:`quadgen.models.fused_rollout.FusedRollout` (same maths, fewer and larger ops); False: the
+    #: modules step by step.
+    fast: bool = dataclasses.field(default=True, kw_only=True)
+
+    def __post_init__(self) -> None:
+        for m in self.modules():
+            m.eval()
+            m.requires_grad_(False)
+        self._fused: FusedRollout | None = None
+
+    @classmethod
+    def load(cls, path_or_dir: str | Path, device: str | torch.device, filename: str, fmt: str,
+             train_hint: str) -> Self:
+        """The model of the run document ``filename`` (:func:`read_model_doc`), on ``device``."""
+        doc, root, nets = read_model_doc(path_or_dir, filename, fmt, cls.NETWORKS, train_hint)
+        model = cls(**nets, robot=doc["robot"], fps=float(doc["fps"]), gaits=tuple(doc["gaits"]), path=root, info=doc)
+        return model.to(device)
+
+    def modules(self) -> list[nn.Module]:
+        return [getattr(self, name) for name in self.NETWORKS]
+
+    def to(self, device: str | torch.device) -> Self:
+        self.device = torch.device(device)
+        for m in self.modules():
+            m.to(self.device)
+        self._fused = None
+        return self
+
+    @property
+    def phase_channels(self) -> int:
+        return int(self.pae.cfg.phase_channels)
+
+    @property
+    def context_frames(self) -> int:
+        """Context frames the sampler was trained with (its run document's ``context_frames``)."""
+        return int(self.info.get("context_frames", 10))
+
+    def fused_rollout(self) -> FusedRollout:
+        """The sampler and CMoE as one :class:`FusedRollout`, built once per device."""
+        if self._fused is None:
+            self._fused = FusedRollout(self.sampler, self.cmoe)
+        return self._fused
 
 
 def check_spec(net_dir: Path, spec: dict[str, Any]) -> None:

@@ -17,6 +17,7 @@ the right extension, and stray temporaries are easy to spot and ignore.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import secrets
@@ -214,3 +215,12 @@ def read_json_document(path: str | os.PathLike[str], fmt: str, version: int | No
     if version is not None and doc.get("version") != version:
         raise ValueError(f"{path}: field 'version' is {doc.get('version')!r}, expected {version}")
     return doc
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """Hex SHA-256 of a file's bytes, read in 1 MiB chunks (a data file or model need not fit in memory twice)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
