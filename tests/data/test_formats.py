@@ -318,6 +318,44 @@ def test_check_limits_on_real_files(mocap_dir: Path) -> None:
             read_clip(path, check_limits=True)
 
 
+@pytest.mark.parametrize("fmt", ["binary", "amp_json", "motion_imitation"])
+def test_read_options_act_alike_in_every_format(tmp_path: Path, fmt: str) -> None:
+    """read_clip's keywords (one ReadOptions for every reader) mean the same in each format.
+
+    ``name`` / ``source`` override the file's; without them a binary or AMP clip keeps the name it
+    stores and a motion_imitation clip is named after its file; ``check_limits`` refuses a joint
+    0.3 rad past the robot's limit unless ``limit_tolerance`` covers the excess.
+    """
+    from quadgen.robots import get_robot
+
+    spec = get_robot("aliengo")
+    lower = torch.as_tensor(spec.lower, dtype=torch.float64)
+    upper = torch.as_tensor(spec.upper, dtype=torch.float64)
+    joints = ((lower + upper) / 2).repeat(6, 1)
+    joints[4, 2] = upper[2] + 0.3
+    root_pos = torch.tensor([0.0, 0.0, 0.35], dtype=torch.float64).repeat(6, 1)
+    clip = MotionClip(name="stored", robot="aliengo", fps=50.0, root_pos=root_pos,
+                      root_quat=torch.tensor([[1.0, 0.0, 0.0, 0.0]], dtype=torch.float64).repeat(6, 1),
+                      joint_pos=joints)
+    if fmt == "binary":
+        path = write_binary(clip, tmp_path / "orig.qclip.npz")
+    elif fmt == "amp_json":
+        path = write_amp_json(clip, tmp_path / "orig.json")
+    else:
+        path = tmp_path / "orig.json"
+        rows = torch.cat([root_pos, torch.tensor([[0.0, 0.0, 0.0, 1.0]]).repeat(6, 1), joints], 1)
+        path.write_text(json.dumps({"FrameDuration": 0.02, "Frames": rows.tolist()}))
+    plain = read_clip(path, robot="aliengo")
+    assert plain.name == ("orig" if fmt == "motion_imitation" else "stored")
+    assert plain.meta["format"] == fmt
+    asked = read_clip(path, robot="aliengo", name="asked", source="asked/source")
+    assert (asked.name, asked.source, asked.robot) == ("asked", "asked/source", "aliengo")
+    with pytest.raises(MotionFormatError, match="outside") as err:
+        read_clip(path, robot="aliengo", check_limits=True, limit_tolerance=0.29)
+    assert str(path) in str(err.value)
+    assert read_clip(path, robot="aliengo", check_limits=True, limit_tolerance=0.31).num_frames == 6
+
+
 # ----------------------------------------------------------- atomic writes
 def test_atomic_path_keeps_previous_file_on_error(tmp_path: Path) -> None:
     target = tmp_path / "out.txt"
