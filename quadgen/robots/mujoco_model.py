@@ -32,10 +32,10 @@ from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
-import torch
 
 from quadgen.robots.spec import get_kinematics
 from quadgen.robots.spec import ROBOT_NAMES, get_robot
+from quadgen.utils.arrays import float_vector
 
 ROOT_JOINT = "root"
 
@@ -143,16 +143,16 @@ class MujocoJointMap:
         """Place the robot: body-frame pose of the trunk link origin (w, x, y, z)
         and 12 canonical joint angles; velocities zero unless ``joint_vel``.
         Runs ``mj_forward`` so positions in ``data`` are up to date."""
-        pos = _np(root_pos, 3)
-        quat = _quat_mul(_np(root_quat_wxyz, 4), self.base_rotation)
-        q = _np(joint_pos, 12)
+        pos = float_vector(root_pos, 3)
+        quat = _quat_mul(float_vector(root_quat_wxyz, 4), self.base_rotation)
+        q = float_vector(joint_pos, 12)
         a = self.root_qpos_adr
         data.qpos[a:a + 3] = pos
         data.qpos[a + 3:a + 7] = quat / np.linalg.norm(quat)
         data.qpos[self.qpos_adr] = q
         data.qvel[:] = 0.0
         if joint_vel is not None:
-            data.qvel[self.qvel_adr] = _np(joint_vel, 12)
+            data.qvel[self.qvel_adr] = float_vector(joint_vel, 12)
         mujoco.mj_forward(model, data)
 
     def foot_positions(self, data) -> np.ndarray:
@@ -161,14 +161,6 @@ class MujocoJointMap:
     def link_positions(self, data) -> np.ndarray:
         return data.xpos[self.link_body_ids].copy()
 
-
-def _np(x, n: int) -> np.ndarray:
-    if isinstance(x, torch.Tensor):
-        x = x.detach().cpu().numpy()
-    a = np.asarray(x, dtype=np.float64).reshape(-1)
-    if a.shape != (n,):
-        raise ValueError(f"expected {n} values, got shape {np.shape(x)}")
-    return a
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

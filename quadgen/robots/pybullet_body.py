@@ -26,19 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
-import torch
 
 from quadgen.robots.spec import get_kinematics
 from quadgen.robots.spec import get_robot
+from quadgen.utils.arrays import float_vector
 
-
-def _np(x, n: int) -> np.ndarray:
-    if isinstance(x, torch.Tensor):
-        x = x.detach().cpu().numpy()
-    a = np.asarray(x, dtype=np.float64).reshape(-1)
-    if a.shape != (n,):
-        raise ValueError(f"expected {n} values, got shape {np.shape(x)}")
-    return a
 
 
 def _wxyz_to_xyzw(q: np.ndarray) -> list[float]:
@@ -79,8 +71,8 @@ class PybulletRobot:
     def set_state(self, root_pos, root_quat_wxyz, joint_pos, joint_vel=None) -> None:
         """Trunk link-frame pose (body orientation, w-x-y-z) and 12 canonical
         joint angles; base and joint velocities are set to zero (or ``joint_vel``)."""
-        pos = _np(root_pos, 3)
-        q = _np(root_quat_wxyz, 4)
+        pos = float_vector(root_pos, 3)
+        q = float_vector(root_quat_wxyz, 4)
         q = q / np.linalg.norm(q)
         trunk = np.empty(4)
         # q_trunk = q_root * q_base (Hamilton product, w-x-y-z)
@@ -96,8 +88,8 @@ class PybulletRobot:
         cid = self.client_id
         pb.resetBasePositionAndOrientation(self.body_id, ipos, iorn, physicsClientId=cid)
         pb.resetBaseVelocity(self.body_id, [0, 0, 0], [0, 0, 0], physicsClientId=cid)
-        angles = _np(joint_pos, 12)
-        vel = np.zeros(12) if joint_vel is None else _np(joint_vel, 12)
+        angles = float_vector(joint_pos, 12)
+        vel = np.zeros(12) if joint_vel is None else float_vector(joint_vel, 12)
         for j, a, v in zip(self.joint_indices, angles, vel):
             pb.resetJointState(self.body_id, j, float(a), float(v), physicsClientId=cid)
 
