@@ -97,8 +97,12 @@ def test_mlflow_parent_nested_tags_registry(paper_run):
     names = {r.info.run_name for r in stages}
     # The whole tree sits in the parent's experiment (sub-flows' stages included), tagged to group by.
     assert {r.info.experiment_id for r in stages} == {parent.info.experiment_id}
-    tops = [r for r in everything if "mlflow.parentRunId" not in r.data.tags]
-    assert len(tops) == 2  # the cold and the cached paper run; every other run is a stage of one
+    # In the paper flow's experiment: the cold and the cached paper run are the only top-level runs,
+    # every other run is a stage of one (other tests may run flows of their own on this store, e.g.
+    # Table I alone, whose runs sit in that flow's experiment).
+    tops = [r for r in everything if "mlflow.parentRunId" not in r.data.tags
+            and r.info.experiment_id == parent.info.experiment_id]
+    assert len(tops) == 2, [r.info.run_name for r in tops]
     policy_tags = next(r for r in stages if r.info.run_name == "train_policy-trotting-generated-s0").data.tags
     assert (policy_tags["gait"], policy_tags["arm"], policy_tags["seed"]) == ("trotting", "generated", "0")
     assert {"build_report", "train_policy-trotting-generated-s0", "generate_amp_clips"} <= names
