@@ -48,6 +48,22 @@ def fmt(mean: float, std: float | None = None, digits: int = 3) -> str:
     return f"{mean:.{digits}f}" if std is None else f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
+def scored_cells(lerp_rows: dict[tuple[str, int], dict[str, float]]):
+    """(gait, length, windows) of every cell that has test windows, in table order."""
+    for g in GAITS:
+        for n in LENGTHS:
+            w = int(lerp_rows[(g, n)]["sequences"])
+            if w:
+                yield g, n, w
+
+
+def provenance_lines(table1_md: Path) -> list[str]:
+    """The provenance bullets (commit, config hash, MLflow run ids) of the Table I this builds on."""
+    text = table1_md.read_text() if table1_md.exists() else ""
+    section = text.split("## Provenance", 1)[1].split("\n## ", 1)[0] if "## Provenance" in text else ""
+    return [line for line in section.splitlines() if line.startswith("- ")]
+
+
 def main(stage_root: Path, foot_lock_dir: Path) -> None:
     dataset_key = next(p.name for p in (stage_root / "baselines").iterdir() if (p / "lerp.csv").exists())
     base = {m: read_rows(stage_root / "baselines" / dataset_key / f"{m}.csv") for m in ("lerp", "hold", "ground_truth")}
@@ -60,20 +76,19 @@ def main(stage_root: Path, foot_lock_dir: Path) -> None:
     print(f"Seeds: ours {sorted(ours)}, RSMT {sorted(rsmt)}; baselines and ground truth are deterministic (1 run). "
           "Test split, real or real-derived windows only, 10 context frames, windows every 5 frames; "
           "mean ± sample std over seeds. Built by `reports/ablations/build_cpu_inbetween.py` from the "
-          "benchmark CSVs of the Table I run whose provenance is in `reports/cpu/table1.md`.\n")
+          "benchmark CSVs of the Table I run in `reports/cpu/table1.md`, whose provenance is:\n")
+    for line in provenance_lines(Path(__file__).resolve().parents[1] / "cpu" / "table1.md"):
+        print(line)
+    print()
     print("## Whole-clip L2 (m) per length\n")
     print("| gait | length | windows | hold | lerp | RSMT | ours | ours < lerp? |")
     print("|---|---|---|---|---|---|---|---|")
-    for g in GAITS:
-        for n in LENGTHS:
-            w = int(base["lerp"][(g, n)]["sequences"])
-            if not w:
-                continue
-            o = stats([ours[s][(g, n)]["l2_pos_mean"] for s in ours])
-            r = stats([rsmt[s][(g, n)]["l2_pos_mean"] for s in rsmt])
-            lerp = base["lerp"][(g, n)]["l2_pos_mean"]
-            print(f"| {g} | {n} | {w} | {fmt(base['hold'][(g, n)]['l2_pos_mean'])} | {fmt(lerp)} | {fmt(*r)} | "
-                  f"{fmt(*o)} | {'yes' if o[0] < lerp else 'no'} |")
+    for g, n, w in scored_cells(base["lerp"]):
+        o = stats([ours[s][(g, n)]["l2_pos_mean"] for s in ours])
+        r = stats([rsmt[s][(g, n)]["l2_pos_mean"] for s in rsmt])
+        lerp = base["lerp"][(g, n)]["l2_pos_mean"]
+        print(f"| {g} | {n} | {w} | {fmt(base['hold'][(g, n)]['l2_pos_mean'])} | {fmt(lerp)} | {fmt(*r)} | "
+              f"{fmt(*o)} | {'yes' if o[0] < lerp else 'no'} |")
     print("\n## Targets (issue 12), mean over seeds and lengths\n")
     print("| gait | last-frame L2 ours / RSMT | style accuracy ours (GT) | foot skating ours / GT | "
           "joint-limit violation rate ours |")
@@ -100,27 +115,26 @@ def main(stage_root: Path, foot_lock_dir: Path) -> None:
         print("\n## Ablation: foot locking at inference (`inference.foot_lock.enabled`), same trained generators\n")
         print("Parameters fixed before any evaluation (contact height 3 cm as the data's contact detector, "
               "tether 0.10 m, 3 release frames); nothing was tuned on these numbers. "
-              f"Seeds {sorted(runs['true'])}.\n")
+              f"Seeds {sorted(runs['true'])}. Each cell: `quadgen evaluate generator <dir> --profile cpu "
+              "--set inference.foot_lock.enabled=<false|true>` on the Table I run's generators, one run each "
+              "(their CSVs; this command does not log to MLflow, the 'off' column equals the Table I MLflow "
+              "evaluation runs above).\n")
         print("| gait | length | windows | whole-clip L2 off / on | style acc. off / on | foot skating off / on (GT) | "
               "penetration m off / on | joint-limit rate off / on |")
         print("|---|---|---|---|---|---|---|---|")
-        for g in GAITS:
-            for n in LENGTHS:
-                w = int(base["lerp"][(g, n)]["sequences"])
-                if not w:
-                    continue
-                cell = {}
-                for flag in ("false", "true"):
-                    cell[flag] = {m: stats([runs[flag][s][(g, n)][m] for s in runs[flag]])[0]
-                                  for m in ("l2_pos_mean", "style_accuracy", "foot_skating", "ground_penetration",
-                                            "joint_limit_violation_rate")}
-                a, b = cell["false"], cell["true"]
-                gt = base["ground_truth"][(g, n)]["foot_skating"]
-                print(f"| {g} | {n} | {w} | {a['l2_pos_mean']:.3f} / {b['l2_pos_mean']:.3f} | "
-                      f"{a['style_accuracy']:.2f} / {b['style_accuracy']:.2f} | "
-                      f"{a['foot_skating']:.2f} / {b['foot_skating']:.2f} ({gt:.2f}) | "
-                      f"{a['ground_penetration']:.4f} / {b['ground_penetration']:.4f} | "
-                      f"{a['joint_limit_violation_rate']:.3f} / {b['joint_limit_violation_rate']:.3f} |")
+        for g, n, w in scored_cells(base["lerp"]):
+            cell = {}
+            for flag in ("false", "true"):
+                cell[flag] = {m: stats([runs[flag][s][(g, n)][m] for s in runs[flag]])[0]
+                              for m in ("l2_pos_mean", "style_accuracy", "foot_skating", "ground_penetration",
+                                        "joint_limit_violation_rate")}
+            a, b = cell["false"], cell["true"]
+            gt = base["ground_truth"][(g, n)]["foot_skating"]
+            print(f"| {g} | {n} | {w} | {a['l2_pos_mean']:.3f} / {b['l2_pos_mean']:.3f} | "
+                  f"{a['style_accuracy']:.2f} / {b['style_accuracy']:.2f} | "
+                  f"{a['foot_skating']:.2f} / {b['foot_skating']:.2f} ({gt:.2f}) | "
+                  f"{a['ground_penetration']:.4f} / {b['ground_penetration']:.4f} | "
+                  f"{a['joint_limit_violation_rate']:.3f} / {b['joint_limit_violation_rate']:.3f} |")
 
 
 if __name__ == "__main__":
