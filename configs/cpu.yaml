@@ -8,16 +8,25 @@ evaluation:
 # AMP: 128 MuJoCo robots on 2 cores; one iteration = 128 x 24 policy steps.
 # The discriminator keeps the paper's [1024, 512] but takes 5 steps an
 # iteration instead of PPO's 20 (it dominates the update time on a CPU).
+# AMP sized for 2 cores: two policies train side by side, one simulation thread each.
+# Samples are cheap here (a 128-robot rollout costs ~0.3 s) and gradient steps dear, so PPO
+# reuses each rollout 2 x 2 times (not 5 x 4) and the discriminator is half as wide with 2 steps
+# of 768 pairs: one iteration 1.22 s -> 0.55 s (profiled, 2 threads). The commands are forward
+# speed and a gentle yaw rate (no sideways command): the claims evaluation measures vx tracking.
 amp:
   seeds: [0]
   num_envs: 128
-  iterations: 1500
+  iterations: 800
   save_interval: 25
   generated_per_gait: 64
+  env:
+    num_threads: 1
+    commands: {lin_vel_y: [0.0, 0.0], yaw_rate: [-0.5, 0.5]}
   algorithm:
-    amp: {num_updates: 5}
+    ppo: {num_learning_epochs: 2, num_mini_batches: 2}
+    amp: {disc_hidden_dims: [512, 256], num_updates: 2, batch_size: 768}
 policy_eval:
-  sweep: {episodes_per_command: 2, seconds: 20.0}
+  sweep: {axes: [vx, yaw_rate], episodes_per_command: 2, seconds: 20.0}
 # `quadgen serve --profile cpu` runs these (needs `quadgen services up` or another Prefect server).
 schedules:
   - {name: nightly-cpu-paper, flow: paper, profile: cpu, cron: "0 2 * * *"}
