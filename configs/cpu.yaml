@@ -16,7 +16,7 @@ evaluation:
 amp:
   seeds: [0]
   num_envs: 128
-  iterations: 800
+  iterations: 1200
   save_interval: 25
   generated_per_gait: 64
   env:
