@@ -58,6 +58,7 @@ def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = Non
         seconds = round(time.time() - started, 2)
         tracking.log_metrics(run_id, stamps | {"paper_flow_seconds": seconds})
         return {"report": report, "table1": table1["table"], "comparison": evaluation["comparison"],
+                "evaluation_results": evaluation["results"],
                 "policies": amp["policies"], "mlflow_parent_run_id": run_id, "seconds": seconds}
 
 

@@ -105,6 +105,12 @@ def build_parser() -> argparse.ArgumentParser:
     rb = rsub.add_parser("build", help="the whole report: Table I, AMP comparison in both simulators, figures "
                                        "(reports/<profile>/report.md and .html)")
     _add_config_args(rb)
+    ra = rsub.add_parser("amp", help="the AMP experiment alone: mocap vs generated vs time-scaled control in both "
+                                     "simulators, targets, per-command tables (reports/<profile>/amp/)")
+    ra.add_argument("--policies", choices=("train", "latest"), default="train",
+                    help="train: the profile's policies (trained when missing, else cached); latest: the newest "
+                         "finished policy of every gait, arm and seed, whatever code trained it")
+    _add_config_args(ra)
 
     conf = sub.add_parser("config", help="configuration commands")
     csub = conf.add_subparsers(dest="config_command", required=True)
@@ -181,6 +187,13 @@ def _dispatch_command(args: argparse.Namespace) -> int:
             from flows.report import report_flow
 
             result = report_flow(_load(args))
+            print(Path(result["markdown"]).read_text())
+            print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
+            return 0
+        if args.report_command == "amp":
+            from flows.amp_report import amp_report_flow
+
+            result = amp_report_flow(_load(args), policies=args.policies)
             print(Path(result["markdown"]).read_text())
             print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
             return 0

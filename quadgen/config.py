@@ -40,6 +40,7 @@ from quadgen.data.retarget import RetargetConfig
 from quadgen.data.split import SplitConfig
 from quadgen.errors import ConfigError
 from quadgen.evaluation.claims import ClaimsConfig
+from quadgen.evaluation.targets import AmpTargets
 from quadgen.evaluation.sweep import SweepConfig
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
 from quadgen.models.foot_lock import FootLockConfig
@@ -199,6 +200,8 @@ class ReportConfig(Section):
     filmstrip_gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: ["trotting"])
     #: ``auto``: MuJoCo offscreen rendering when an OpenGL backend works, else a stick figure from the FK.
     filmstrip_method: Literal["auto", "mujoco", "stick"] = "auto"
+    #: ``quadgen report amp``: the thresholds its targets table checks each policy against.
+    amp_targets: AmpTargets = Field(default_factory=AmpTargets)
 
 
 class GenerateConfig(Section):

@@ -41,3 +41,23 @@ def resolve_output(cfg: QuadgenConfig, what: str, stage: str, marker: str) -> Pa
     if not out or not (Path(out) / marker).exists():
         raise NotFound(f"MLflow run {what} has no local output with {marker} (param output_dir={out!r})")
     return Path(out)
+
+
+def latest_policies(cfg: QuadgenConfig) -> dict[str, Path]:
+    """The newest finished policy of every (gait, arm, seed) of ``amp.gaits x amp.arms x amp.seeds``
+    under this profile's run folder, whatever code version trained it (``<gait>-<arm>-s<seed>`` -> dir).
+    Refuses when one is missing, naming it."""
+    import json
+
+    folder = cfg.run_root() / cfg.profile / "amp"
+    done = [p.parent for p in folder.glob("*/policy.json") if (p.parent / "_SUCCESS").exists()]
+    newest: dict[str, Path] = {}
+    for d in sorted(done, key=lambda p: (p / "_SUCCESS").stat().st_mtime, reverse=True):
+        doc = json.loads((d / "policy.json").read_text())
+        newest.setdefault(f"{doc['gait']}-{doc['arm']}-s{doc['seed']}", d)
+    wanted = [f"{g}-{a}-s{s}" for g in cfg.amp.gaits for a in cfg.amp.arms for s in cfg.amp.seeds]
+    missing = [w for w in wanted if w not in newest]
+    if missing:
+        raise NotFound(f"no finished policy under {folder} for {', '.join(missing)}: "
+                       f"run 'quadgen run amp --profile {cfg.profile}' first")
+    return {w: newest[w] for w in wanted}

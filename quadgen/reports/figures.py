@@ -28,7 +28,7 @@ import numpy as np
 from quadgen.metrics.rollout import Rollout
 from quadgen.robots import get_robot
 from quadgen.utils.io import atomic_path
-from quadgen.vocabulary import LEG_NAMES, PART_NAMES
+from quadgen.vocabulary import ARMS, GAITS, LEG_NAMES, PART_NAMES
 
 __all__ = [
     "REFERENCE_COLOR",
@@ -403,3 +403,51 @@ def plot_learning_curves(history: Any, path: str | Path, panels: Mapping[str, Se
                          title: str = "AMP training") -> Path:
     """Write :func:`figure_learning_curves` to ``path``; returns the path."""
     return save_figure(figure_learning_curves(history, panels, title), path)
+
+
+# ----------------------------------------------------------------------------- speed tracking per arm
+#: One colour per data arm (colour-blind safe), in the vocabulary's order.
+ARM_COLORS = {"mocap": "#0072B2", "generated": "#D55E00", "timescaled": "#009E73", "lerp": "#CC79A7"}
+
+
+def figure_speed_tracking(rows: Sequence[Mapping[str, Any]], simulator: str, tolerance: float | None = None):
+    """Achieved mean vx (fallen steps count as 0) against the commanded vx: one panel per gait, one
+    line per arm (seeds averaged), the identity in gray and, with ``tolerance``, its band.
+
+    ``rows``: :func:`quadgen.evaluation.targets.per_command_rows` (``gait, arm, simulator,
+    command_vx, mean_vx``)."""
+    mine = [r for r in rows if r["simulator"] == simulator and r.get("mean_vx") is not None]
+    gaits = [g for g in GAITS if any(r["gait"] == g for r in mine)]
+    if not gaits:
+        raise ValueError(f"figure_speed_tracking: no tracking rows for simulator {simulator!r}")
+    fig = _new_figure(3.0 * len(gaits), 3.0)
+    axes = np.atleast_1d(fig.subplots(1, len(gaits), squeeze=False)[0])
+    for ax, gait in zip(axes, gaits):
+        cmds = sorted({r["command_vx"] for r in mine if r["gait"] == gait})
+        lo, hi = min(cmds), max(cmds)
+        pad = 0.1 * max(hi - lo, 0.2)
+        line = np.array([lo - pad, hi + pad])
+        if tolerance:
+            ax.fill_between(line, line - tolerance, line + tolerance, color="0.92", linewidth=0)
+        ax.plot(line, line, color=REFERENCE_COLOR, linestyle="--", linewidth=1.0)
+        for arm in ARMS:
+            pts = [r for r in mine if r["gait"] == gait and r["arm"] == arm]
+            if not pts:
+                continue
+            xs = sorted({r["command_vx"] for r in pts})
+            ys = [float(np.mean([r["mean_vx"] for r in pts if r["command_vx"] == x])) for x in xs]
+            ax.plot(xs, ys, marker="o", markersize=3.5, linewidth=1.2, color=ARM_COLORS.get(arm), label=arm)
+        ax.set_title(gait, fontsize=9)
+        ax.set_xlabel("commanded $v_x$ (m/s)", fontsize=8)
+        _style_axes(ax)
+    axes[0].set_ylabel("achieved mean $v_x$ (m/s)", fontsize=8)
+    axes[-1].legend(fontsize=7, frameon=False, loc="upper left")
+    fig.suptitle(f"Speed tracking per data arm ({simulator})", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_speed_tracking(rows: Sequence[Mapping[str, Any]], path: str | Path, simulator: str,
+                        tolerance: float | None = None) -> Path:
+    """Write :func:`figure_speed_tracking` to ``path``; returns the path."""
+    return save_figure(figure_speed_tracking(rows, simulator, tolerance), path)

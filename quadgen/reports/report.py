@@ -42,6 +42,7 @@ __all__ = [
     "ReportFigure",
     "ReportInputs",
     "ReportResult",
+    "ReportSection",
     "ReportTable",
     "METRIC_DIRECTIONS",
     "build_report",
@@ -80,6 +81,16 @@ class ReportFigure:
         raise TypeError(f"report figure: expected ReportFigure, (path, caption) or {{'path', 'caption'}}, got {item!r}")
 
 
+@dataclass(frozen=True)
+class ReportSection:
+    """A table of its own: ``name`` (its CSV's stem), a heading, a paragraph saying how to read it, rows."""
+
+    name: str
+    heading: str
+    intro: str
+    rows: Sequence[Mapping[str, Any]]
+
+
 @dataclass
 class ReportInputs:
     """What the report shows.
@@ -107,6 +118,10 @@ class ReportInputs:
     mlflow_ui_url: str | None = None
     #: One entry per policy evaluation (``gait, arm, seed, simulator, mlflow_run_id``): the AMP table's run links.
     amp_evaluations: Sequence[Mapping[str, Any]] = ()
+    #: More tables after the AMP comparison, each a :class:`ReportSection` (and ``<name>.csv``).
+    sections: Sequence["ReportSection"] = ()
+    #: False: no Table I section at all (a report of the AMP experiment alone).
+    show_table1: bool = True
 
 
 @dataclass(frozen=True)
@@ -354,7 +369,8 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
     doc += [("h", 2, "Caveats")]
     doc += [("ul", list(inputs.notes))] if inputs.notes else [("p", "None recorded.")]
 
-    doc.append(("h", 2, "Table I: in-between motion (L2 norm of global positions)"))
+    if inputs.show_table1 or "table1" in tables:
+        doc.append(("h", 2, "Table I: in-between motion (L2 norm of global positions)"))
     if "table1" in tables:
         if table1_meta:
             doc.append(("p", f"{table1_meta.get('title', 'Table I')}; {table1_meta.get('length_text', '')}; "
@@ -373,7 +389,7 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
             doc.append(("table", tables["table1"]))
         if table1_meta and table1_meta.get("notes"):
             doc.append(("ul", list(table1_meta["notes"])))
-    else:
+    elif inputs.show_table1:
         doc.append(("p", "Not produced by this run."))
 
     doc.append(("h", 2, "AMP: policies imitating mocap vs generated reference motion"))
@@ -385,6 +401,9 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
         doc.append(("grid", amp_grid(tables["amp_comparison"].rows, inputs.amp_evaluations, inputs.mlflow_ui_url)))
     else:
         doc.append(("p", "Not produced by this run."))
+
+    for section in inputs.sections:
+        doc += [("h", 2, section.heading), ("p", section.intro), ("table", tables[section.name])]
 
     doc.append(("h", 2, "Figures"))
     if figures:
@@ -602,6 +621,13 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
         if not rows:
             raise ValueError("build_report: amp_comparison has no rows")
         tables["amp_comparison"] = ReportTable("amp_comparison", _columns(rows), tuple(rows))
+    reserved = {"table1", "amp_comparison", "manifest", "provenance"}
+    for section in inputs.sections:
+        if section.name in reserved or section.name in tables or not section.name.isidentifier():
+            raise ValueError(f"build_report: section name {section.name!r} is taken or not a plain name")
+        if not section.rows:
+            raise ValueError(f"build_report: section {section.name!r} has no rows")
+        tables[section.name] = ReportTable(section.name, _columns(section.rows), tuple(section.rows))
     if inputs.manifest is not None:
         rows = manifest_rows(inputs.manifest)
         tables["manifest"] = ReportTable("manifest", _columns(rows), tuple(rows))

@@ -286,3 +286,19 @@ def test_filmstrip_from_rollout_stops_at_the_fall(rollout, tmp_path):
     res = FS.filmstrip_from_rollout(rollout, tmp_path / "roll.png", episode=1, num_panels=4, method="stick")
     assert res.frame_indices[-1] == FALL_STEP - 1
     assert_png(res.path, min_w=800)
+
+
+def test_speed_tracking_one_panel_per_gait_one_line_per_arm(tmp_path):
+    rows = [{"gait": g, "arm": a, "seed": 0, "simulator": "mujoco", "command_vx": c, "mean_vx": c * k}
+            for g in ("trotting", "gallop") for a, k in (("mocap", 0.5), ("generated", 1.0)) for c in (0.5, 1.0, 1.5)]
+    rows.append({"gait": "pacing", "arm": "mocap", "seed": 0, "simulator": "pybullet", "command_vx": 1.0,
+                 "mean_vx": 0.3})
+    fig = F.figure_speed_tracking(rows, "mujoco", tolerance=0.15)
+    axes = fig.axes
+    assert [ax.get_title() for ax in axes] == ["gallop", "trotting"]  # the vocabulary's gait order
+    lines = {ln.get_label(): ln for ln in axes[1].get_lines()}
+    assert list(lines["generated"].get_ydata()) == [0.5, 1.0, 1.5]
+    assert list(lines["mocap"].get_ydata()) == [0.25, 0.5, 0.75]
+    assert F.plot_speed_tracking(rows, tmp_path / "s.png", "pybullet").stat().st_size > 1000
+    with pytest.raises(ValueError, match="no tracking rows"):
+        F.figure_speed_tracking(rows, "isaac")

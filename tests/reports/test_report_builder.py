@@ -250,3 +250,26 @@ def test_minimal_report_and_formatting(tmp_path):
     assert [R.format_value(v) for v in (None, float("nan"), True, 3, 0.0, 0.123456, 12345.6, 0.00012)] == \
         ["–", "–", "yes", "3", "0", "0.1235", "1.235e+04", "1.200e-04"]
     assert R.format_value(np.float32(0.5)) == "0.5"
+
+
+def test_sections_become_tables_csvs_and_headings_and_table1_can_be_left_out(tmp_path):
+    rows = [{"gait": "trotting", "simulator": "mujoco", "metric": "survival", "mocap": 0.9, "generated": 0.95}]
+    targets = [{"gait": "trotting", "arm": "mocap", "target": "footfall similarity", "value": 0.8123, "met": True},
+               {"gait": "tripod", "arm": "generated", "target": "footfall similarity", "value": 0.41, "met": False}]
+    inputs = R.ReportInputs(profile="cpu", amp_comparison=rows, show_table1=False,
+                            sections=[R.ReportSection("targets", "Targets per policy", "How to read it.", targets)])
+    res = R.build_report(inputs, tmp_path / "amp")
+    md = res.markdown.read_text()
+    assert "## Targets per policy" in md and "How to read it." in md and "0.8123" in md and "0.41" in md
+    assert "Table I" not in md
+    with open(res.csv["targets"], newline="") as f:
+        assert [r["value"] for r in csv.DictReader(f)] == ["0.8123", "0.41"]
+    assert json.loads(res.json.read_text())["tables"]["targets"]["rows"][1]["met"] is False
+    parse_html(res.html.read_text())
+    for bad in ("provenance", "not a name", "targets"):
+        sections = [R.ReportSection("targets", "T", "", targets), R.ReportSection(bad, "B", "", targets)]
+        with pytest.raises(ValueError, match="section name"):
+            R.build_report(R.ReportInputs(profile="cpu", amp_comparison=rows, sections=sections), tmp_path / "bad")
+    with pytest.raises(ValueError, match="no rows"):
+        R.build_report(R.ReportInputs(profile="cpu", sections=[R.ReportSection("empty", "E", "", [])]),
+                       tmp_path / "bad")

@@ -1,0 +1,174 @@
+"""Issue 13's acceptance targets, read from evaluation results: per policy, did it meet them?
+
+The evaluation (:func:`quadgen.evaluation.stage.evaluate_trained_policy`) runs the claims
+experiments: ``tracking_commands`` forward speeds across the gait's range for
+``seconds`` each, then pushes, frictions and a payload at the middle speed. This
+module turns one result per (gait, arm, seed, simulator) into rows a reader can check:
+
+* ``per_command_rows``: mean vx against each command (falls count as vx 0), falls;
+* ``stability_rows``: survival per perturbation, push recovery;
+* ``target_rows``: each target with its threshold, value and verdict;
+* ``arm_verdicts``: per gait and simulator, the arm that met most targets (ties: the
+  smaller worst speed gap), and whether the generated arm beat mocap and the
+  time-scaled control on speed tracking and on stability, the paper's second claim.
+
+Pure functions of the result dictionaries: no simulator, no files.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from quadgen.vocabulary import ARMS
+
+__all__ = ["AmpTargets", "per_command_rows", "stability_rows", "target_rows", "arm_verdicts"]
+
+
+@dataclass(frozen=True)
+class AmpTargets:
+    """Thresholds of the AMP acceptance targets (``report.amp_targets``)."""
+
+    #: Mean vx within this of the command (m/s) at every tracking command.
+    vx_tolerance: float = 0.15
+    #: Fewest tracking commands the verdict needs.
+    min_commands: int = 3
+    #: Footfall similarity to the gait's test clips, at least.
+    min_footfall_similarity: float = 0.8
+    #: Tripod: contact fraction of the raised foot (FL), at most.
+    max_raised_foot_contact: float = 0.05
+    #: Episodes that must end without a fall in the simulator that did not train the policy.
+    min_transfer_survival: float = 0.9
+    #: The simulator the policies trained in; the others are transfer simulators.
+    training_simulator: str = "mujoco"
+
+    def __post_init__(self) -> None:
+        checks = {"vx_tolerance": self.vx_tolerance > 0, "min_commands": self.min_commands >= 1,
+                  "min_footfall_similarity": 0 <= self.min_footfall_similarity <= 1,
+                  "max_raised_foot_contact": 0 <= self.max_raised_foot_contact <= 1,
+                  "min_transfer_survival": 0 <= self.min_transfer_survival <= 1}
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"AmpTargets: out of range: {', '.join(bad)}")
+
+
+def _finite(v: Any) -> float | None:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _who(r: Mapping[str, Any]) -> dict[str, Any]:
+    return {"gait": r["gait"], "arm": r["arm"], "seed": r["seed"], "simulator": r["simulator"]}
+
+
+def per_command_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (policy, simulator, command): achieved mean vx (fallen steps at 0), its gap, RMSE, falls."""
+    rows = []
+    for r in results:
+        for t in r.get("tracking_table") or ():
+            mean_all = _finite(t.get("mean_vx_all"))
+            cmd = float(t["command_vx"])
+            rows.append({**_who(r), "command_vx": cmd, "mean_vx": mean_all,
+                         "gap": None if mean_all is None else abs(mean_all - cmd),
+                         "mean_vx_alive": _finite(t.get("mean_vx")), "rmse_vx": _finite(t.get("rmse_vx")),
+                         "episodes": t.get("episodes"), "falls": t.get("falls")})
+    return rows
+
+
+def stability_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (policy, simulator, perturbation): survival, and for pushes the recovery."""
+    rows = []
+    for r in results:
+        for s in r.get("stability_table") or ():
+            rows.append({**_who(r), **{k: (_finite(v) if isinstance(v, float) else v) for k, v in s.items()}})
+    return rows
+
+
+def _target(who: dict[str, Any], name: str, value: float | None, threshold: float, at_most: bool) -> dict[str, Any]:
+    met = None if value is None else (value <= threshold if at_most else value >= threshold)
+    return {**who, "target": name, "value": value, "threshold": threshold,
+            "direction": "<=" if at_most else ">=", "met": met}
+
+
+def target_rows(results: Sequence[Mapping[str, Any]], targets: AmpTargets = AmpTargets()) -> list[dict[str, Any]]:
+    """The targets of each (policy, simulator). In the training simulator: the worst speed gap over
+    the tracking commands (a missing command counts as unmet), no fall in any tracking episode,
+    footfall similarity and, for tripod, the raised foot's contact fraction. In a transfer
+    simulator: the share of tracking episodes that end on their feet."""
+    rows = []
+    for r in results:
+        who = _who(r)
+        m = r.get("metrics") or {}
+        if r["simulator"] == targets.training_simulator:
+            table = r.get("tracking_table") or []
+            gaps = [abs(float(t["mean_vx_all"]) - float(t["command_vx"])) for t in table
+                    if _finite(t.get("mean_vx_all")) is not None]
+            worst = max(gaps) if len(gaps) >= targets.min_commands and len(gaps) == len(table) else None
+            rows.append(_target(who, "worst |mean vx - command| (m/s)", worst, targets.vx_tolerance, True))
+            rows.append(_target(who, "tracking episodes with a fall", _finite(m.get("claims_fall_rate")), 0.0, True))
+            rows.append(_target(who, "footfall similarity", _finite(m.get("claims_footfall_similarity")),
+                                targets.min_footfall_similarity, False))
+            if r["gait"] == "tripod":
+                rows.append(_target(who, "raised foot contact fraction",
+                                    _finite(m.get("claims_raised_foot_contact_fraction")),
+                                    targets.max_raised_foot_contact, True))
+        else:
+            fall = _finite(m.get("claims_fall_rate"))
+            rows.append(_target(who, "episodes survived", None if fall is None else 1.0 - fall,
+                                targets.min_transfer_survival, False))
+    return rows
+
+
+def _score(rows: Sequence[Mapping[str, Any]]) -> tuple[int, int]:
+    return sum(1 for t in rows if t["met"]), len(rows)
+
+
+def _mean(values: Sequence[float]) -> float | None:
+    values = [v for v in values if v is not None]
+    return sum(values) / len(values) if values else None
+
+
+def arm_verdicts(results: Sequence[Mapping[str, Any]], targets: AmpTargets = AmpTargets()) -> list[dict[str, Any]]:
+    """Per (gait, simulator): targets met per arm (over its seeds), the better arm, and the paper's
+    claim tested on speed tracking (lower RMSE over all settled steps) and on stability (higher
+    mean survival over pushes, frictions and payload): ``generated`` against ``mocap`` and against
+    the control ``timescaled`` separately, with the seed counts behind each number."""
+    by_key: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
+    for r in results:
+        by_key.setdefault((r["gait"], r["simulator"], r["arm"]), []).append(r)
+    all_targets = target_rows(results, targets)
+    out = []
+    for gait, sim in sorted({(g, s) for g, s, _ in by_key}):
+        arms = [a for a in ARMS if (gait, sim, a) in by_key]
+        row: dict[str, Any] = {"gait": gait, "simulator": sim}
+        ranking = []
+        rmse: dict[str, float | None] = {}
+        stable: dict[str, float | None] = {}
+        for arm in arms:
+            runs = by_key[(gait, sim, arm)]
+            met, total = _score([t for t in all_targets if (t["gait"], t["simulator"], t["arm"]) == (gait, sim, arm)])
+            gap = _mean([_finite((r.get("metrics") or {}).get("claims_track_vx_max_gap")) for r in runs])
+            rmse[arm] = _mean([_finite((r.get("metrics") or {}).get("claims_track_rmse_vx_all")) for r in runs])
+            stable[arm] = _mean([_mean([_finite((r.get("metrics") or {}).get(k)) for k in
+                                        ("claims_push_survival", "claims_friction_survival", "claims_payload_survival")])
+                                 for r in runs])
+            row[f"{arm}_targets_met"] = f"{met}/{total}"
+            row[f"{arm}_seeds"] = len(runs)
+            row[f"{arm}_rmse_vx"] = rmse[arm]
+            row[f"{arm}_stability"] = stable[arm]
+            ranking.append((-met, math.inf if gap is None else gap, arm))
+        row["better_arm"] = min(ranking)[2] if ranking else None
+        for control in ("mocap", "timescaled"):
+            if "generated" in arms and control in arms:
+                row[f"generated_tracks_better_than_{control}"] = _less(rmse["generated"], rmse[control])
+                row[f"generated_more_stable_than_{control}"] = _less(stable[control], stable["generated"])
+        out.append(row)
+    return out
+
+
+def _less(a: float | None, b: float | None) -> bool | None:
+    return None if a is None or b is None else a < b
