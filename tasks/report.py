@@ -119,6 +119,7 @@ def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent
             "policies": training,
         }
         t = targets
+        checked = target_rows(results, targets)
         sections = [
             ReportSection("targets", "Targets per policy",
                           f"In {t.training_simulator} (where the policies trained): mean vx within "
@@ -127,7 +128,7 @@ def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent
                           f"{t.min_footfall_similarity:g}, and for tripod the raised foot in contact <= "
                           f"{t.max_raised_foot_contact:g} of the time. Elsewhere: >= {t.min_transfer_survival:g} "
                           "of the episodes survived. 'met' is empty where the value is missing.",
-                          target_rows(results, targets)),
+                          checked),
             ReportSection("verdicts", "Which arm is better, and the paper's claim",
                           "Per gait and simulator: targets met per arm, the better arm (most targets met, then the "
                           "smaller worst speed gap), speed-tracking RMSE over every settled step (falls at vx 0) "
@@ -157,7 +158,7 @@ def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent
         for name, rows in result.tables.items():
             tracking.log_table(run_id, rows, f"tables/{name}.json")
         tracking.log_dict(run_id, provenance, "amp_report/provenance.json")
-        met = [r for r in target_rows(results, targets) if r["met"] is not None]
+        met = [r for r in checked if r["met"] is not None]
         tracking.log_metrics(run_id, {"targets_met": sum(bool(r["met"]) for r in met), "targets": len(met)})
     return {"markdown": str(result.markdown), "html": str(result.html), "tables": list(result.tables),
             "figures": result.figures, "mlflow_run_id": run_id}
