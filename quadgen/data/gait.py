@@ -74,6 +74,9 @@ Per-frame labels are the majority over the windows covering the frame (ties
 broken by the order of :data:`LABELS`). The paper's four gaits are
 ``gallop``, ``tripod``, ``trotting`` (= ``trot``) and ``pacing`` (= ``pace``)
 (:func:`dataset_gait`); ``walk``, ``stand`` and ``unknown`` are not kept.
+
+The window features are computed in :mod:`quadgen.data.footfall`; the ideal footfall pattern of
+each label, and kinematic clips walking it, are in :mod:`quadgen.data.ideal_gaits`.
 """
 
 from __future__ import annotations
@@ -87,20 +90,29 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
-from quadgen.robots import get_kinematics, get_robot
-from quadgen.robots.ik import solve_leg_ik
+from quadgen.data.footfall import smooth_contacts, window_features, window_scores, window_starts
+from quadgen.data.ideal_gaits import IDEAL_PATTERNS, ideal_clip, ideal_contacts
 from quadgen.robots.zoo import ROBOTS, robot_of_folder
 from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
 
+__all__ = [
+    # the rule and its settings
+    "ContactConfig", "GaitConfig", "WindowLabel", "classify_features",
+    "LABELS", "DATASET_GAITS", "GAIT_MAP", "FOOT_NAMES", "dataset_gait",
+    # contacts of a clip
+    "ROBOT_CONTACT", "SOURCE_CONTACT", "KNOWN_SOURCES", "source_group", "contact_config_for",
+    "clip_contacts", "tucked_feet", "clip_speed",
+    # labelling
+    "label_windows", "label_frames", "label_clip", "dominant_label", "clip_gait", "segments_from_labels",
+    # the footfall features (quadgen.data.footfall) and ideal patterns (quadgen.data.ideal_gaits) the rule
+    # is defined and tested with, importable from here too
+    "smooth_contacts", "window_starts", "window_features", "IDEAL_PATTERNS", "ideal_contacts", "ideal_clip",
+]
+
 LABELS = GAIT_LABELS
 DATASET_GAITS = GAITS
 GAIT_MAP = STYLE_OF_LABEL
-
-FR, FL, RR, RL = range(4)
-_DIAGONAL = ((FR, RL), (FL, RR))
-_LATERAL = ((FR, RR), (FL, RL))
-_GIRDLE = ((FR, FL), (RR, RL))
 
 
 def dataset_gait(label: str) -> str | None:
@@ -266,83 +278,11 @@ def clip_speed(clip: "MotionClip") -> Tensor:
     return clip.root_lin_vel_world[:, :2].norm(dim=-1)
 
 
-def smooth_contacts(contacts: Tensor, frames: int) -> Tensor:
-    """Running majority over ``frames`` (odd) frames; the ends use the frames available."""
-    contacts = torch.as_tensor(contacts, dtype=torch.bool)
-    if frames <= 1 or contacts.shape[0] < frames:
-        return contacts
-    x = contacts.to(torch.float64).T.unsqueeze(0)  # (1, 4, T)
-    avg = torch.nn.functional.avg_pool1d(x, frames, stride=1, padding=frames // 2, count_include_pad=False)
-    return (avg[0].T > 0.5)
-
-
 def _smooth_frames(cfg: GaitConfig, fps: float) -> int:
     n = int(round(cfg.smooth_s * fps))
     if n <= 1:
         return 1
     return n if n % 2 == 1 else n + 1
-
-
-def window_starts(num_frames: int, length: int, hop: int) -> list[int]:
-    """Window starts every ``hop`` frames plus one aligned with the end."""
-    if num_frames < length:
-        return []
-    starts = list(range(0, num_frames - length + 1, hop))
-    if starts[-1] != num_frames - length:
-        starts.append(num_frames - length)
-    return starts
-
-
-# -------------------------------------------------------------- the features
-def window_features(windows: Tensor, fps: float, speed: Tensor | None = None) -> dict[str, Tensor]:
-    """Features of contact windows (W, L, 4) bool -> dict of (W,) tensors (or (W, 4))."""
-    x = windows.to(torch.float64)
-    W, L, _ = x.shape
-    feats: dict[str, Tensor] = {}
-    duty = x.mean(dim=1)  # (W, 4)
-    feats["duty"] = duty
-
-    def agreement(pairs):
-        return torch.stack([(windows[..., a] == windows[..., b]).to(torch.float64).mean(1) for a, b in pairs]).mean(0)
-
-    feats["diagonal"] = agreement(_DIAGONAL)
-    feats["lateral"] = agreement(_LATERAL)
-    feats["girdle"] = agreement(_GIRDLE)
-    n_down = x.sum(dim=2)  # (W, L)
-    feats["flight"] = (n_down == 0).to(torch.float64).mean(1)
-    feats["support3"] = (n_down >= 3).to(torch.float64).mean(1)
-    feats["mean_support"] = n_down.mean(1)
-    if speed is not None:
-        feats["speed"] = speed.to(torch.float64).mean(1)
-
-    # touchdowns: contact now, not in the previous frame (frame 0 never counts)
-    onset = torch.zeros_like(windows)
-    onset[:, 1:] = windows[:, 1:] & ~windows[:, :-1]
-    idx = torch.arange(L).view(1, L, 1).expand(W, L, 4)
-    last_on = torch.cummax(torch.where(onset, idx, torch.full_like(idx, -1)), dim=1).values  # (W, L, 4)
-    prev_on = torch.cat([torch.full_like(last_on[:, :1], -1), last_on[:, :-1]], dim=1)
-    valid = onset & (prev_on >= 0)
-    intervals = torch.where(valid, (idx - prev_on).to(torch.float64), torch.zeros((), dtype=torch.float64))
-    count = valid.sum(dim=(1, 2))
-    period = intervals.sum(dim=(1, 2)) / count.clamp_min(1)
-    period = torch.where(count > 0, period, torch.full_like(period, math.nan))  # frames
-    feats["period_s"] = period / fps
-
-    # phase of each foot's touchdown in FR's stride, circular mean over FR touchdowns
-    ref = onset[..., FR] & (last_on >= 0).all(dim=2)  # (W, L)
-    delta = (idx - last_on).to(torch.float64)  # frames since each foot last landed
-    angle = 2 * math.pi * delta / period.view(W, 1, 1)
-    c = torch.where(ref.unsqueeze(-1), torch.cos(angle), torch.zeros((), dtype=torch.float64)).sum(1)
-    s = torch.where(ref.unsqueeze(-1), torch.sin(angle), torch.zeros((), dtype=torch.float64)).sum(1)
-    phase = torch.remainder(-torch.atan2(s, c) / (2 * math.pi), 1.0)  # (W, 4)
-    has_ref = (ref.sum(1) > 0) & torch.isfinite(period)
-    phase = torch.where(has_ref.unsqueeze(-1), phase, torch.full_like(phase, math.nan))
-    for foot in (FL, RR, RL):
-        feats[f"phase_{FOOT_NAMES[foot]}"] = phase[:, foot]
-    seq = (phase[:, RL] < phase[:, RR]).to(torch.float64)
-    feats["lateral_sequence"] = torch.where(has_ref, seq, torch.full_like(seq, math.nan))
-    feats["lifted_foot"] = duty.argmin(dim=1).to(torch.float64)
-    return feats
 
 
 def classify_features(feats: dict[str, Tensor], cfg: GaitConfig) -> Tensor:
@@ -385,17 +325,6 @@ def classify_features(feats: dict[str, Tensor], cfg: GaitConfig) -> Tensor:
     )
     assign("gallop", asymmetric & steps & moving)
     return label
-
-
-def _scores(feats: dict[str, Tensor], w: int) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for k, v in feats.items():
-        if k == "duty":
-            for f, name in enumerate(FOOT_NAMES):
-                out[f"duty_{name}"] = float(v[w, f])
-        else:
-            out[k] = float(v[w])
-    return out
 
 
 # ---------------------------------------------------------------- labelling
@@ -443,7 +372,7 @@ def label_windows(
     cfg = cfg or GaitConfig()
     starts, length, labels, feats = _label_windows_tensors(contacts, fps, speed, cfg)
     return [
-        WindowLabel(s, s + length, LABELS[int(labels[w])], _scores(feats, w)) for w, s in enumerate(starts)
+        WindowLabel(s, s + length, LABELS[int(labels[w])], window_scores(feats, w)) for w, s in enumerate(starts)
     ]
 
 
@@ -507,103 +436,3 @@ def segments_from_labels(labels: list[str] | Tensor) -> list[tuple[int, int, str
     return [(s, e, LABELS[int(ids[s])]) for s, e in zip(starts.tolist(), ends.tolist())]
 
 
-# --------------------------------------------------------- ideal patterns
-# (touchdown phase of FR, FL, RR, RL in the stride, duty factor)
-IDEAL_PATTERNS: dict[str, tuple[tuple[float, float, float, float], float]] = {
-    "trot": ((0.0, 0.5, 0.5, 0.0), 0.55),
-    "pace": ((0.0, 0.5, 0.0, 0.5), 0.55),
-    "gallop": ((0.55, 0.45, 0.1, 0.0), 0.3),  # transverse gallop, two flight phases
-    "bound": ((0.5, 0.5, 0.0, 0.0), 0.3),
-    "walk": ((0.75, 0.25, 0.5, 0.0), 0.75),  # lateral sequence RL, FL, RR, FR
-    "tripod": ((0.0, 0.0, 0.5, 0.0), 0.65),  # FL held up, the others step
-    "stand": ((0.0, 0.0, 0.0, 0.0), 1.0),
-}
-
-
-def ideal_contacts(
-    gait: str,
-    num_frames: int,
-    fps: float,
-    stride_hz: float = 2.0,
-    flip_prob: float = 0.0,
-    generator: torch.Generator | None = None,
-) -> Tensor:
-    """(T, 4) bool contacts of an ideal gait pattern, with a fraction ``flip_prob`` of bits flipped."""
-    offsets, duty = IDEAL_PATTERNS[gait]
-    t = torch.arange(num_frames, dtype=torch.float64).unsqueeze(1) / fps
-    phase = torch.remainder(t * stride_hz - torch.tensor(offsets, dtype=torch.float64), 1.0)
-    c = phase < duty
-    if gait == "tripod":
-        c[:, FL] = False
-    if flip_prob > 0:
-        flip = torch.rand(c.shape, generator=generator, dtype=torch.float64) < flip_prob
-        c = c ^ flip
-    return c
-
-
-def ideal_clip(
-    robot: str,
-    gait: str,
-    num_frames: int,
-    fps: float = 30.0,
-    speed: float = 0.8,
-    stride_hz: float = 2.0,
-    step_height: float = 0.08,
-    lift_height: float = 0.12,
-    name: str | None = None,
-    source: str = "synthetic/ideal",
-) -> "MotionClip":
-    """A kinematic clip of ``robot`` walking straight along +x with an ideal footfall pattern.
-
-    Stance toes stay fixed on the ground (toe spheres resting on z = 0), swing
-    toes follow a cycloid of ``step_height``; the trunk moves at ``speed`` at
-    the standing height, level. For ``tripod`` the FL toe is held
-    ``lift_height`` up under its shoulder. Joint angles come from the leg IK.
-    Used by tests and examples; the frames are not marked synthetic.
-    """
-    spec = get_robot(robot)
-    kin = get_kinematics(robot)
-    offsets, duty = IDEAL_PATTERNS[gait]
-    if gait == "stand":
-        speed = 0.0
-    nominal = kin.foot_positions_base(spec.default_joint_pos.to(torch.float64))  # (4, 3)
-    t = torch.arange(num_frames, dtype=torch.float64).unsqueeze(1) / fps  # (T, 1)
-    off = torch.tensor(offsets, dtype=torch.float64)
-    cyc = t * stride_hz - off  # (T, 4) cycles since the first touchdown
-    k = torch.floor(cyc)
-    phase = cyc - k
-
-    def stance_x(kk: Tensor) -> Tensor:  # world x of the stance of cycle kk
-        t_mid = (kk + off + duty / 2.0) / stride_hz
-        return speed * t_mid + nominal[:, 0]
-
-    s = ((phase - duty) / (1.0 - duty)).clamp(0.0, 1.0) if duty < 1 else torch.zeros_like(phase)
-    in_swing = phase >= duty
-    x0, x1 = stance_x(k), stance_x(k + 1)
-    ease = s - torch.sin(2 * math.pi * s) / (2 * math.pi)
-    x = torch.where(in_swing, x0 + (x1 - x0) * ease, x0)
-    z = torch.where(in_swing, step_height * torch.sin(math.pi * s), torch.zeros_like(s)) + spec.foot_radius
-    y = nominal[:, 1].expand(num_frames, 4)
-    root_x = speed * t[:, 0]
-    if gait == "tripod":
-        x[:, FL] = root_x + nominal[FL, 0] - 0.04
-        z[:, FL] = spec.foot_radius + lift_height
-    toes_w = torch.stack([x, y, z], dim=-1)  # (T, 4, 3)
-    root_pos = torch.stack(
-        [root_x, torch.zeros(num_frames, dtype=torch.float64),
-         torch.full((num_frames,), spec.ground_standing_height, dtype=torch.float64)], dim=-1)
-    toes_b = toes_w - root_pos.unsqueeze(1)  # level trunk, heading 0
-    joint_pos, _ = solve_leg_ik(robot, toes_b, initial=spec.default_joint_pos.to(torch.float64).expand(num_frames, 12))
-    quat = torch.zeros(num_frames, 4, dtype=torch.float64)
-    quat[:, 0] = 1.0
-    return MotionClip(
-        name=name or f"ideal_{gait}",
-        robot=robot,
-        fps=fps,
-        root_pos=root_pos,
-        root_quat=quat,
-        joint_pos=joint_pos,
-        source=source,
-        licence="synthetic (quadgen)",
-        meta={"ideal_gait": gait, "speed": speed, "stride_hz": stride_hz},
-    )
