@@ -39,7 +39,7 @@ def prefect_server():
 @pytest.fixture(scope="session")
 def a1_dataset(mocap_dir: Path):
     """The gait data set of the 13 public A1 clips (the tiny trainings' data)."""
-    from quadgen.data.dataset import build_dataset
+    from quadgen.data.dataset_build import build_dataset
     from quadgen.data.formats import read_clip
 
     clips = [read_clip(p) for p in sorted((mocap_dir / "amp_a1").glob("*.txt")) if "LICENSE" not in p.name]

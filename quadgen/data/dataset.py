@@ -1,24 +1,9 @@
 """The gait dataset: labelled, split, optionally augmented segments of one robot at one fps.
 
-:func:`build_dataset` turns clips into a :class:`GaitDataset`:
-
-1. every clip is resampled to ``cfg.fps`` (default 30) when it is at another
-   rate (:func:`quadgen.data.resample.resample`);
-2. every frame is labelled by :func:`quadgen.data.gait.label_clip` and the clip
-   is cut into runs of one label; runs shorter than ``min_segment_s`` are
-   dropped;
-3. runs of the paper's four gaits (gallop, tripod, trotting, pacing), plus the
-   runs used as augmentation sources (trot, walk) when augmentation is on, are
-   split train/test by :func:`quadgen.data.split.plan_split` (tail of each
-   long run to test with a guard gap, short runs by a name hash, every gait
-   gets test data, guard across neighbouring runs);
-4. with ``cfg.augment.enabled``, every split part of a trot or walk run of at
-   least ``augment.min_source_s`` becomes a synthetic tripod
-   (:func:`quadgen.data.augment.augment_tripod`); results whose support-toe IK
-   residual exceeds ``augment.max_residual`` are rejected; the result is
-   labelled like real data and its tripod runs are kept, in the split of the
-   part they came from (so synthetic frames never mix train and test time);
-5. :class:`GaitDataset` holds the segments (MotionClips) per gait and split.
+:class:`GaitDataset` holds the segments (MotionClips) per gait and split, cuts them into
+windows, and writes and reads its folder (``segments/*.qclip.npz``, ``index.json``,
+``manifest.json``); :func:`quadgen.data.dataset_build.build_dataset` makes one from clips, and
+:mod:`quadgen.data.gait_diagram` draws its gait diagrams.
 
 Seconds in the manifest are ``frames / fps`` (so they add up), and
 synthetic frames are counted apart from real ones.
@@ -29,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections import Counter
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,26 +22,13 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from quadgen.data.augment import TripodAugmentConfig, augment_tripod
+from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.clip import ClipError, MotionClip
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, to_jsonable, write_binary
-from quadgen.data.gait import (
-    DATASET_GAITS,
-    FOOT_NAMES,
-    GaitConfig,
-    clip_contacts,
-    dataset_gait,
-    dominant_label,
-    label_clip,
-    segments_from_labels,
-    source_group,
-)
-from quadgen.data.mirror import mirror_clip
-from quadgen.data.resample import resample
-from quadgen.data.split import SPLITS, TEST, TRAIN, LabelledRange, SplitConfig, plan_split
+from quadgen.data.gait import DATASET_GAITS, FOOT_NAMES, GaitConfig, source_group
+from quadgen.data.split import SPLITS, TEST, TRAIN, SplitConfig
 from quadgen.utils import rotations as rot
-from quadgen.utils.io import atomic_dir, atomic_path, atomic_write_json, read_json_document
-from quadgen.vocabulary import STYLE_OF_LABEL
+from quadgen.utils.io import atomic_dir, atomic_write_json, read_json_document
 
 DATASET_FORMAT = "quadgen.gait_dataset"
 DATASET_VERSION = 1
@@ -156,140 +128,6 @@ class Segment:
     def synthetic_frames(self) -> int:
         return int(self.clip.synthetic.sum())
 
-
-# ----------------------------------------------------------------- builder
-def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> "GaitDataset":
-    """Label, segment, split and (optionally) augment ``clips`` into a :class:`GaitDataset`."""
-    cfg = cfg or DatasetConfig()
-    unknown = [g for g in cfg.gaits if g not in DATASET_GAITS]
-    if unknown:
-        raise ValueError(f"DatasetConfig.gaits: unknown gait(s) {unknown}; known: {DATASET_GAITS}")
-    if not clips:
-        raise ValueError("build_dataset: no clips given")
-    robots = sorted({c.robot for c in clips})
-    if len(robots) != 1:
-        by_robot = {r: [c.source or c.name for c in clips if c.robot == r][:3] for r in robots}
-        raise ClipError(f"build_dataset: clips of several robots {by_robot}; a dataset is for one robot")
-    names = Counter(c.name for c in clips)
-    dup = [n for n, k in names.items() if k > 1]
-    if dup:
-        raise ClipError(f"build_dataset: clip names must be unique, repeated: {dup}")
-
-    fps = float(cfg.fps)
-    min_frames = max(2, int(round(cfg.min_segment_s * fps)))
-    aug_labels = set(cfg.augment.source_labels) if cfg.augment.enabled else set()
-    by_name: dict[str, MotionClip] = {}
-    ranges: list[LabelledRange] = []
-    report: dict[str, Any] = {"clips": {}, "augmentation": {"made": [], "rejected": []}}
-    for clip in clips:
-        c = clip if abs(clip.fps - fps) < 1e-9 else resample(clip, fps)
-        labels = label_clip(c, cfg.gait)
-        mirrored = _mirror_tripod(c, labels, cfg)
-        if mirrored is not None:
-            report["mirrored"] = report.get("mirrored", []) + [{"clip": c.name, "as": mirrored.name}]
-            c = mirrored
-            labels = label_clip(c, cfg.gait)
-        by_name[c.name] = c
-        counts = Counter(labels)
-        report["clips"][c.name] = {
-            "source": c.source,
-            "frames": c.num_frames,
-            "dominant": dominant_label(labels),
-            "label_frames": dict(sorted(counts.items())),
-        }
-        for s, e, label in segments_from_labels(labels):
-            gait = dataset_gait(label)
-            if e - s < min_frames:
-                continue
-            if (gait is not None and gait in cfg.gaits) or label in aug_labels:
-                ranges.append(LabelledRange(c.name, s, e, label))
-
-    ensure = {lab for lab in STYLE_OF_LABEL if dataset_gait(lab) in cfg.gaits}
-    parts = plan_split(ranges, cfg.split, ensure_labels=ensure)
-    segments: list[Segment] = []
-    for p in parts:
-        if p.end - p.start < min_frames:  # a train piece shortened by the guard
-            continue
-        origin = by_name[p.origin]
-        sub = origin.slice(p.start, p.end, name=f"{origin.name}[{p.start}:{p.end}]")
-        sub.meta["gait_label"] = p.label
-        gait = dataset_gait(p.label)
-        if gait is not None and gait in cfg.gaits:
-            segments.append(Segment(sub, gait, p.split, p.origin, p.start, p.end, p.rule))
-        if (
-            p.label in aug_labels
-            and "tripod" in cfg.gaits
-            and p.split in cfg.augment_splits
-            and p.end - p.start >= int(round(cfg.augment.min_source_s * fps))
-        ):
-            segments.extend(_augment_part(sub, p, cfg, min_frames, report["augmentation"]))
-
-    order = {g: i for i, g in enumerate(cfg.gaits)}
-    segments.sort(key=lambda s: (order[s.gait], SPLITS.index(s.split), s.origin, s.start, s.synthetic_frames > 0))
-    return GaitDataset(segments, cfg, robots[0], fps, report)
-
-
-def lifted_front_foot(clip: MotionClip, cfg: DatasetConfig) -> str:
-    """The front foot of a tripod clip with the lower contact fraction (FR or FL)."""
-    duty = clip_contacts(clip, cfg.gait).to(torch.float64).mean(0)
-    return FOOT_NAMES[int(duty[:2].argmin())]
-
-
-def _mirror_tripod(clip: MotionClip, labels: list[str], cfg: DatasetConfig) -> MotionClip | None:
-    """The clip's left-right mirror when it is a real tripod lifting the other front foot, else None."""
-    want = cfg.tripod_lifted_foot
-    if want is None or "tripod" not in cfg.gaits or dominant_label(labels) != "tripod":
-        return None
-    if bool(clip.synthetic.any()) or lifted_front_foot(clip, cfg) == want:
-        return None
-    other = {"FR": "FL", "FL": "FR", "RR": "RL", "RL": "RR"}[want]
-    if lifted_front_foot(clip, cfg) != other:
-        return None
-    mirrored = mirror_clip(clip)
-    mirrored.meta["source_group"] = source_group(clip)  # contacts are read with the source's rule
-    return mirrored
-
-
-def _augment_part(sub: MotionClip, p, cfg: DatasetConfig, min_frames: int, log: dict[str, Any]) -> list[Segment]:
-    """Synthetic tripod from one split part; tries ``shift_fallbacks`` when the IK residual is too big."""
-    aug = rep = None
-    tried = []
-    for frac in (cfg.augment.shift_fraction, *cfg.augment.shift_fallbacks):
-        try:
-            aug, rep = augment_tripod(sub, replace(cfg.augment, shift_fraction=frac))
-        except ValueError as exc:
-            log["rejected"].append({"source": sub.name, "reason": str(exc)})
-            return []
-        tried.append((frac, rep["support_residual_max_m"]))
-        if rep["support_residual_max_m"] <= cfg.augment.max_residual:
-            break
-    else:
-        log["rejected"].append({
-            "source": sub.name,
-            "reason": "support IK residual above {} m at every shift fraction: {}".format(
-                cfg.augment.max_residual, ", ".join(f"{f:g} -> {r:.4f} m" for f, r in tried)),
-        })
-        return []
-    out: list[Segment] = []
-    labels = label_clip(aug, cfg.gait)
-    kept = 0
-    for s, e, label in segments_from_labels(labels):
-        if label != "tripod" or e - s < min_frames:
-            continue
-        piece = aug.slice(s, e, name=f"{aug.name}[{s}:{e}]")
-        piece.meta["gait_label"] = "tripod"
-        out.append(Segment(piece, "tripod", p.split, p.origin, p.start + s, p.start + e, f"augmented:{p.rule}"))
-        kept += e - s
-    log["made"].append({
-        "source": sub.name,
-        "split": p.split,
-        "frames": aug.num_frames,
-        "tripod_frames_kept": kept,
-        "shift_fraction": rep["shift_fraction"],
-        "support_residual_max_m": rep["support_residual_max_m"],
-        "held_lift_mean_m": rep["held_lift_mean_m"],
-    })
-    return out
 
 
 # ----------------------------------------------------------------- dataset
@@ -504,22 +342,6 @@ class GaitDataset:
             raise ValueError(f"{index_path}: field 'content_hash' is {index['content_hash']}, but the segments hash to {got}")
         return ds
 
-    # ------------------------------------------------------------ figures
-    def plot_gait_diagrams(self, out_dir: str | Path, split: str | None = None, seconds: float = 3.0) -> dict[str, Path]:
-        """One contact diagram per gait (its longest real segment, else its longest), ``<gait>.png``."""
-        out: dict[str, Path] = {}
-        for g in self.gaits:
-            segs = self.segments_for(g, split)
-            if not segs:
-                continue
-            seg = max(segs, key=lambda s: (s.synthetic_frames == 0, s.num_frames))
-            n = min(seg.num_frames, max(2, int(round(seconds * self.fps))))
-            clip = seg.clip.slice(0, n, name=seg.clip.name)
-            contacts = clip_contacts(clip, self.config.gait)
-            title = f"{g}: {seg.clip.name} ({seg.split}{', synthetic' if seg.synthetic_frames else ''})"
-            out[g] = plot_gait_diagram(clip, contacts, Path(out_dir) / f"{g}.png", title=title)
-        return out
-
 
 def _speed_stats(clips: list[MotionClip], real_only: bool = False) -> dict[str, Any] | None:
     """Forward/lateral speed in the heading frame and yaw rate over all frames of ``clips``."""
@@ -548,41 +370,3 @@ def _speed_stats(clips: list[MotionClip], real_only: bool = False) -> dict[str, 
         "yaw_rate_rps": {"min": r(y.min()), "max": r(y.max())},
     }
 
-
-# ------------------------------------------------------------------ figure
-def plot_gait_diagram(clip: MotionClip, contacts: Tensor, path: str | Path, title: str | None = None) -> Path:
-    """Gait phase diagram: rows FR, FL, RR, RL top to bottom, black bars while in contact.
-
-    Rendered with matplotlib's Agg canvas (no display, no global backend
-    switch) and written atomically. Returns the path.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    contacts = torch.as_tensor(contacts, dtype=torch.bool)
-    if contacts.dim() != 2 or contacts.shape[1] != 4:
-        raise ValueError(f"{clip.name}: contacts must be (T, 4), got {tuple(contacts.shape)}")
-    T = contacts.shape[0]
-    dt = 1.0 / clip.fps
-    fig = Figure(figsize=(8, 2.2), dpi=120)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    for row, foot in enumerate(FOOT_NAMES):
-        c = contacts[:, row]
-        m = torch.cat([torch.tensor([False]), c, torch.tensor([False])])
-        change = (m[1:] != m[:-1]).nonzero().view(-1).tolist()
-        bars = [(s * dt, (e - s) * dt) for s, e in zip(change[0::2], change[1::2])]
-        y = 3 - row
-        ax.broken_barh(bars, (y - 0.4, 0.8), facecolors="black")
-    ax.set_yticks([3, 2, 1, 0])
-    ax.set_yticklabels(list(FOOT_NAMES))
-    ax.set_ylim(-0.6, 3.6)
-    ax.set_xlim(0, T * dt)
-    ax.set_xlabel("time (s)")
-    if title:
-        ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    final = Path(path)
-    with atomic_path(final) as tmp:
-        fig.savefig(tmp, format=final.suffix.lstrip(".") or "png")
-    return final

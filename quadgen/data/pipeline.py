@@ -21,10 +21,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from quadgen.data.augment import TripodAugmentConfig
-from quadgen.data.dataset import DatasetConfig, GaitDataset, build_dataset
+from quadgen.data.dataset import DatasetConfig, GaitDataset
+from quadgen.data.dataset_build import build_dataset
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
 from quadgen.data.formats.dog_keypoints import iter_dog_takes, read_dog_keypoints
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_gait, dataset_gait, label_frames
+from quadgen.data.gait_diagram import plot_gait_diagrams
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
 from quadgen.data.split import SplitConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, clip_folders
@@ -158,7 +160,7 @@ def dataset_stage(cfg: QuadgenConfig, retarget_dir: Path, out: Path) -> dict[str
     labels = gait_label_rows(clips, dcfg)
     atomic_write_json(out / "gait_labels.json", labels)
     atomic_write_text(out / "gait_labels.md", markdown_table(labels, list(labels[0]) if labels else []))
-    figures = dataset.plot_gait_diagrams(out / "figures")
+    figures = plot_gait_diagrams(dataset, out / "figures")
     return {
         "robot": cfg.data.robot,
         "clips": len(clips),

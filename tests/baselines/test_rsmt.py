@@ -9,7 +9,7 @@ import torch
 
 from quadgen.config import TRAINING_PROFILES, generator_profile, rsmt_profile
 from quadgen.baselines import rsmt as R
-from quadgen.data.dataset import build_dataset
+from quadgen.data.dataset_build import build_dataset
 from quadgen.data.formats import read_clip
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, split_windows
 from quadgen.models import state as st

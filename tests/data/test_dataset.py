@@ -10,8 +10,10 @@ import torch
 
 from quadgen.data.augment import TripodAugmentConfig, augment_tripod
 from quadgen.data.clip import MotionClip
-from quadgen.data.dataset import DatasetConfig, GaitDataset, build_dataset, plot_gait_diagram
+from quadgen.data.dataset import DatasetConfig, GaitDataset
+from quadgen.data.dataset_build import build_dataset
 from quadgen.data.gait import DATASET_GAITS, clip_contacts, clip_gait, ideal_clip
+from quadgen.data.gait_diagram import plot_gait_diagram, plot_gait_diagrams
 from quadgen.data.split import (
     TEST,
     TRAIN,
@@ -270,7 +272,7 @@ def test_augmentation_switch():
 def test_gait_diagram(tmp_path, trot_clip, dataset):
     path = plot_gait_diagram(trot_clip, clip_contacts(trot_clip), tmp_path / "trot.png", title="trot")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    figs = dataset.plot_gait_diagrams(tmp_path / "figs")
+    figs = plot_gait_diagrams(dataset, tmp_path / "figs")
     assert set(figs) == set(DATASET_GAITS) and all(p.exists() for p in figs.values())
 
 

@@ -3,7 +3,8 @@
 import pytest
 import torch
 
-from quadgen.data.dataset import DatasetConfig, build_dataset, lifted_front_foot
+from quadgen.data.dataset import DatasetConfig
+from quadgen.data.dataset_build import build_dataset, lifted_front_foot
 from quadgen.data.formats import read_clip
 from quadgen.data.mirror import LEG_SWAP, mirror_clip
 

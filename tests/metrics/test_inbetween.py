@@ -202,7 +202,7 @@ def test_real_test_windows_score_their_own_gait_and_lerp_does_not_step(mocap_dir
     is scored on the same windows. Bounds: the labeller gives these takes' trot frames 'trot' (data prep
     test); a lerp slides its toes at the trunk's speed, far above the data's stance slip."""
     from quadgen.baselines.interpolation import linear_interpolation
-    from quadgen.data.dataset import build_dataset
+    from quadgen.data.dataset_build import build_dataset
     from quadgen.data.formats import read_clip
 
     clips = [read_clip(p) for p in sorted((mocap_dir / "amp_a1").glob("trot*.txt"))]
