@@ -46,6 +46,10 @@ the generator config of the same profile (``quadgen.config.rsmt_profile``), so
 Table I compares methods, not budgets. Our generator additionally trains
 its first-frame phase predictor (RSMT has none).
 
+This module holds RSMT's config and its trainings; the pieces it does differently are in
+:mod:`quadgen.baselines.rsmt_keypoints` (the PAE input) and :mod:`quadgen.baselines.rsmt_losses`,
+its trained model in :mod:`quadgen.baselines.rsmt_model` (all importable from here).
+
 Layout of an output directory::
 
     pae/ phases.pt cmoe/ sampler/ rsmt.json
@@ -59,7 +63,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import logging
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -69,16 +72,22 @@ from typing import Any, Mapping
 import torch
 from torch import Tensor, nn
 
-from quadgen.models import state as st
+from quadgen.baselines.rsmt_keypoints import (
+    PAE_INPUT,
+    frames_keypoint_velocity,
+    keypoint_velocity,
+    keypoint_velocity_source,
+    mean_link_length,
+)
+from quadgen.baselines.rsmt_losses import RSMTCMoELoss, RSMTSamplerLoss
+from quadgen.baselines.rsmt_model import RSMT_FORMAT, RSMT_VERSION, RSMTModel, load_rsmt
 from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
 from quadgen.models.pae import PAEConfig
 from quadgen.models.sampler import InBetweenSampler, SamplerConfig
 from quadgen.robots import get_kinematics
-from quadgen.training import losses as L
-from quadgen.training.generator import CMoELoss, GeneratorConfig, SamplerLoss
+from quadgen.training.generator import GeneratorConfig
 from quadgen.training.pipeline import (
     MetricsFn,
-    TrainedInbetweenModel,
     TrainingContext,
     cmoe_spec_extra,
     compute_phases_cached,
@@ -89,7 +98,6 @@ from quadgen.training.pipeline import (
     network_entries,
     prefixed_metrics,
     sampler_spec_extra,
-    seeded,
     train_cmoe_network,
     train_pae_network,
     train_sampler_network,
@@ -99,15 +107,15 @@ from quadgen.training.trainer import TrainerConfig
 from quadgen.utils.io import atomic_write_json
 from quadgen.utils.mapping import deep_merge
 
-log = logging.getLogger(__name__)
+__all__ = [
+    "RSMTConfig", "rsmt_from_generator", "DEFAULT_CMOE_WEIGHTS", "DEFAULT_SAMPLER_WEIGHTS", "NETWORKS",
+    "train_rsmt", "train_rsmt_pae", "compute_rsmt_phases", "train_rsmt_cmoe", "train_rsmt_sampler",
+    # the pieces RSMT does differently, and its trained model (importable from here too)
+    "PAE_INPUT", "keypoint_velocity", "frames_keypoint_velocity", "mean_link_length", "RSMTCMoELoss",
+    "RSMTSamplerLoss", "RSMT_FORMAT", "RSMT_VERSION", "RSMTModel", "load_rsmt",
+]
 
-RSMT_FORMAT = "quadgen.rsmt"
-RSMT_VERSION = 1
 NETWORKS = ("pae", "cmoe", "sampler")
-PAE_INPUT = "keypoint_velocity_root_frame"
-
-#: the CMoE's rot term covers every rotation of the frame: root 6D + joint angles.
-ROTATIONS = slice(3, None)
 
 #: RSMT manifold CVAE: MSE(pos) + MSE(rot 6D) + 0.001 KL + 0.1 foot contact.
 DEFAULT_CMOE_WEIGHTS = {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
@@ -217,128 +225,6 @@ def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = N
     return cfg
 
 
-# ============================================================================ RSMT-specific pieces
-def root_frame_keypoints(joint_pos: Tensor, kinematics) -> Tensor:
-    """Positions (..., L, 3) of every URDF link in the root (body) frame for joint angles (..., 12)."""
-    lead = joint_pos.shape[:-1]
-    zeros = torch.zeros(lead + (3,), dtype=joint_pos.dtype, device=joint_pos.device)
-    ident = torch.zeros(lead + (4,), dtype=joint_pos.dtype, device=joint_pos.device)
-    ident[..., 0] = 1.0
-    return kinematics.forward(zeros, ident, joint_pos).link_pos
-
-
-def keypoint_velocity(states: Tensor, kinematics, dt: float) -> Tensor:
-    """RSMT's PAE input: velocities (..., T, 3L) of the root-frame link positions of states (..., T, 21).
-
-    Laid out link-major ``[x0, y0, z0, x1, ...]`` in ``kinematics.link_names``
-    order; central differences inside the sequence, one-sided at its ends
-    (:func:`quadgen.models.state.joint_velocity`, which works on any channels).
-    """
-    pos = root_frame_keypoints(states[..., st.JOINTS], kinematics)
-    return st.joint_velocity(pos.flatten(-2), dt)
-
-
-def frames_keypoint_velocity(frames: SegmentFrames, kinematics) -> Tensor:
-    """Keypoint velocities (N, 3L) of every frame of :class:`SegmentFrames`, segment by segment."""
-    dt = 1.0 / frames.fps
-    parts = [keypoint_velocity(frames.states[off:off + T], kinematics, dt).float()
-             for off, T in zip(frames.offsets.tolist(), frames.segment_lengths)]
-    return torch.cat(parts)
-
-
-def _velocity_source(frames: SegmentFrames, velocities: Tensor) -> SimpleNamespace:
-    """What :class:`PAEWindows` reads from frames, with the keypoint velocities as the PAE input."""
-    return SimpleNamespace(offsets=frames.offsets, segment_lengths=frames.segment_lengths,
-                           segment_gaits=frames.segment_gaits, joint_vel=velocities, split=frames.split,
-                           gaits=frames.gaits)
-
-
-def mean_link_length(kinematics) -> float:
-    """Mean distance (m) between each link origin and its parent's at zero joint angles (zero offsets skipped)."""
-    q0 = torch.zeros(len(kinematics.joint_names), dtype=torch.float64)
-    pos = root_frame_keypoints(q0, kinematics)
-    d = [float((pos[i] - pos[p]).norm()) for i, p in enumerate(kinematics.link_parents) if p >= 0]
-    d = [x for x in d if x > 1e-6]
-    return sum(d) / len(d)
-
-
-def _mse(a: Tensor, b: Tensor) -> Tensor:
-    return ((a - b) ** 2).mean()
-
-
-def _l1(a: Tensor, b: Tensor) -> Tensor:
-    return (a - b).abs().mean()
-
-
-class RSMTCMoELoss(CMoELoss):
-    """RSMT's manifold CVAE loss on our CMoE: ``pos``, ``rot``, ``kl``, ``foot`` (no joint limits).
-
-    Same autoregressive rollout over the crop as ours (:meth:`CMoELoss.rollout`).
-    ``pos``: element-wise MSE of the world FK link positions; ``rot``:
-    element-wise MSE of root 6D + joint angles; ``kl`` as ours; ``foot``:
-    the horizontal speed of low feet (:func:`quadgen.training.losses.foot_skating`).
-    """
-
-    def __init__(self, model: CMoEDecoder, kinematics, weights: Mapping[str, float], foot_threshold: float,
-                 foot_radius: float, dt: float, device: torch.device) -> None:
-        super().__init__(model, kinematics, None, None, weights, foot_threshold, foot_radius, dt, device)
-
-    def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        s, v, p = batch["s"], batch["v"], batch["p"]
-        with seeded(int(batch["seed"]), self.device):
-            pred, mu, logvar = self.rollout(s, v, p)
-        gt = s[:, 1:]
-        links, feet = st.state_positions(torch.cat([s[:, :1], pred], dim=1), self.kin)
-        gt_links, _ = st.state_positions(gt, self.kin)
-        terms = {
-            "pos": _mse(links[:, 1:], gt_links),
-            "rot": _mse(pred[..., ROTATIONS], gt[..., ROTATIONS]),
-            "kl": L.kl(mu, logvar),
-            "foot": L.foot_skating(feet, feet[..., 2] - self.foot_radius, self.foot_threshold, self.dt),
-        }
-        return L.total_loss(terms, self.weights)
-
-
-class RSMTSamplerLoss(SamplerLoss):
-    """RSMT's sampler loss (CMoE frozen, no style, no joint limits).
-
-    ``pos`` / ``last_frame_pos``: element-wise L1 of FK link positions divided
-    by ``position_scale``; ``rot`` / ``last_frame_rot``: element-wise L1 of root
-    6D + joint angles; ``phase`` / ``amplitude`` / ``frequency``: element-wise
-    MSE against the PAE manifold; ``foot`` as for the CMoE.
-    """
-
-    def __init__(self, sampler: InBetweenSampler, cmoe: CMoEDecoder, kinematics, weights: Mapping[str, float],
-                 foot_threshold: float, foot_radius: float, dt: float, context: int, device: torch.device,
-                 position_scale: float) -> None:
-        super().__init__(sampler, cmoe, kinematics, None, None, weights, foot_threshold, foot_radius, dt, context,
-                         device, "l1")
-        self.position_scale = float(position_scale)
-
-    def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
-        C, n = self.context, int(batch["transition"])
-        s = batch["s"]
-        gt = s[:, C:C + n]
-        with seeded(int(batch["seed"]), self.device):
-            roll = self.sampler.rollout(self.cmoe, s[:, :C], batch["p"][:, :C], s[:, C + n - 1], n, style=None)
-        pred = roll.states
-        links, feet = st.state_positions(torch.cat([s[:, C - 1:C], pred], dim=1), self.kin)
-        gt_links, _ = st.state_positions(gt, self.kin)
-        links = links[:, 1:] / self.position_scale
-        gt_links = gt_links / self.position_scale
-        terms = {
-            "pos": _l1(links, gt_links),
-            "rot": _l1(pred[..., ROTATIONS], gt[..., ROTATIONS]),
-            "last_frame_pos": _l1(links[:, -1], gt_links[:, -1]),
-            "last_frame_rot": _l1(pred[:, -1, ROTATIONS], gt[:, -1, ROTATIONS]),
-            "phase": _mse(roll.phases, batch["p"][:, C:C + n]),
-            "amplitude": _mse(roll.amplitudes, batch["amplitude"][:, C:C + n]),
-            "frequency": _mse(roll.frequencies, batch["frequency"][:, C:C + n]),
-            "foot": L.foot_skating(feet, feet[..., 2] - self.foot_radius, self.foot_threshold, self.dt),
-        }
-        return L.total_loss(terms, self.weights)
-
-
 # ============================================================================ training
 def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> TrainingContext:
     return TrainingContext(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
@@ -351,7 +237,7 @@ def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Me
 
     def pae_input(ctx: TrainingContext) -> tuple[SimpleNamespace, Tensor]:
         kv = frames_keypoint_velocity(ctx.frames, ctx.kin)
-        return _velocity_source(ctx.frames, kv), kv
+        return keypoint_velocity_source(ctx.frames, kv), kv
 
     return train_pae_network(ctx, {"method": "rsmt", "input": PAE_INPUT, "links": list(ctx.kin.link_names)}, pae_input,
                       on_metrics)
@@ -470,72 +356,3 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
     return atomic_write_json(out_dir / "rsmt.json", doc)
 
 
-# ============================================================================ the trained model
-@dataclass
-class RSMTModel(TrainedInbetweenModel):
-    """The three trained RSMT networks (eval mode) and what they were trained on
-    (:class:`~quadgen.training.pipeline.TrainedInbetweenModel`, whose :attr:`NETWORKS` are RSMT's;
-    ``fast=False``: ``Sampler.rollout``)."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.sampler.num_styles:
-            raise ValueError("an RSMT sampler has no style conditioning")
-        self.kin = get_kinematics(self.robot)
-        if self.pae.cfg.input_channels != 3 * self.kin.num_links:
-            raise ValueError(f"PAE has {self.pae.cfg.input_channels} input channels; the keypoint velocities of "
-                             f"{self.robot} have {3 * self.kin.num_links}")
-        self._warned_context: set[int] = set()
-
-    @torch.inference_mode()
-    def context_phases(self, context: Tensor) -> Tensor:
-        """Phase vectors (B, C, 2I) of context states (B, C, 21): the PAE on the context's keypoint velocities only."""
-        context = context.to(self.device, torch.float32)
-        return self.pae.sequence_manifold(keypoint_velocity(context, self.kin, 1.0 / self.fps)).phase
-
-    @torch.inference_mode()
-    def generate(self, context: Tensor, target: Tensor, n_frames: int, *, context_phase: Tensor | None = None,
-                 batch_size: int = 4096) -> Tensor:
-        """Generated states (B, n_frames, 21) after context states (B, C, 21), C >= 2, towards targets (B, 21)."""
-        if n_frames < 1:
-            raise ValueError(f"n_frames must be >= 1, got {n_frames}")
-        context = context.to(self.device, torch.float32)
-        target = target.to(self.device, torch.float32)
-        if context.dim() != 3 or context.shape[-1] != st.STATE_DIM:
-            raise ValueError(f"RSMT needs context states (B, C, {st.STATE_DIM}), got {tuple(context.shape)}")
-        B, C = context.shape[:2]
-        if C < 2:
-            raise ValueError("RSMT takes its phase from the PAE on the context frames and has no first-frame "
-                             f"predictor: give at least 2 context frames (trained with {self.context_frames}), got {C}")
-        if target.shape != (B, st.STATE_DIM):
-            raise ValueError(f"target must be ({B}, {st.STATE_DIM}), got {tuple(target.shape)}")
-        if C != self.context_frames and C not in self._warned_context:
-            self._warned_context.add(C)
-            log.warning("RSMT was trained with %d context frames, evaluated with %d", self.context_frames, C)
-        if context_phase is None:
-            context_phase = self.context_phases(context)
-        context_phase = context_phase.to(self.device, torch.float32)
-        outs = []
-        for i in range(0, B, batch_size):
-            sl = slice(i, i + batch_size)
-            outs.append(self._rollout(context[sl], context_phase[sl], target[sl], n_frames))
-        return torch.cat(outs, 0)
-
-    def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int) -> Tensor:
-        if self.fast:
-            return self.fused_rollout()(ctx, ctx_phase, target, n, None)
-        return self.sampler.rollout(self.cmoe, ctx, ctx_phase, target, n, style=None).states
-
-    def as_model(self):
-        """A callable ``(context (B, C, 21), target (B, 21), n_frames, gait) -> states (B, n, 21)`` for
-        :func:`quadgen.metrics.inbetween.evaluate_inbetween`; ``gait`` is ignored (RSMT has no style input)."""
-
-        def model(context: Tensor, target: Tensor, n_frames: int, gait: str | None = None) -> Tensor:
-            return self.generate(context, target, n_frames)
-
-        return model
-
-
-def load_rsmt(path_or_dir: str | Path, device: str | torch.device = "cpu") -> RSMTModel:
-    """Load the networks listed in ``rsmt.json`` (a directory holding it, or the file itself)."""
-    return RSMTModel.load(path_or_dir, device, "rsmt.json", RSMT_FORMAT, "quadgen.baselines.rsmt.train_rsmt")

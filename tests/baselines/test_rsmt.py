@@ -9,6 +9,7 @@ import torch
 
 from quadgen.config import TRAINING_PROFILES, generator_profile, rsmt_profile
 from quadgen.baselines import rsmt as R
+from quadgen.baselines.rsmt_keypoints import keypoint_velocity_source
 from quadgen.data.dataset_build import build_dataset
 from quadgen.data.formats import read_clip
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, split_windows
@@ -74,7 +75,7 @@ def test_pae_input_shape_is_keypoint_channels(dataset):
     f = SegmentFrames(dataset, "train")
     kv = R.frames_keypoint_velocity(f, kin)
     assert kv.shape == (f.num_frames, 66)
-    win = PAEWindows(R._velocity_source(f, kv), cfg.pae.window).batch(torch.Generator().manual_seed(0), 8)["windows"]
+    win = PAEWindows(keypoint_velocity_source(f, kv), cfg.pae.window).batch(torch.Generator().manual_seed(0), 8)["windows"]
     assert win.shape == (8, 66, 61)
     pae = PeriodicAutoencoder(cfg.pae)
     pae.input_norm.fit(kv)
