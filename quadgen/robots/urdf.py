@@ -134,7 +134,71 @@ def _origin(el: ET.Element | None, where: str) -> tuple[Vec3, Vec3]:
     return xyz, rpy  # type: ignore[return-value]
 
 
+def _parse_link(el: ET.Element, path: Path) -> UrdfLink:
+    """One ``<link>``: its name, inertial mass and origin, and collision spheres."""
+    name = el.get("name")
+    if not name:
+        raise ValueError(f"{path}: a <link> has no name")
+    where = f"{path}: link {name!r}"
+    mass = 0.0
+    ixyz: Vec3 = (0.0, 0.0, 0.0)
+    irpy: Vec3 = (0.0, 0.0, 0.0)
+    inertial = el.find("inertial")
+    if inertial is not None:
+        m = _opt_float(inertial.find("mass"), "value", f"{where} mass")
+        mass = 0.0 if m is None else m
+        ixyz, irpy = _origin(inertial, f"{where} inertial")
+    spheres = []
+    for col in el.findall("collision"):
+        sph = col.find("geometry/sphere")
+        if sph is not None:
+            r = _opt_float(sph, "radius", f"{where} collision sphere")
+            if r is None:
+                raise ValueError(f"{where}: collision sphere without radius")
+            cxyz, _ = _origin(col, f"{where} collision")
+            spheres.append((r, cxyz))
+    return UrdfLink(name, mass, ixyz, irpy, tuple(spheres))
+
+
+def _parse_joint(el: ET.Element, path: Path, links: dict[str, UrdfLink]) -> UrdfJoint:
+    """One ``<joint>`` between two of ``links``: type, origin, axis and limits, checked."""
+    name = el.get("name")
+    jtype = el.get("type")
+    where = f"{path}: joint {name!r}"
+    if not name or not jtype:
+        raise ValueError(f"{path}: a <joint> lacks name or type")
+    if jtype not in SUPPORTED_JOINT_TYPES:
+        raise ValueError(f"{where}: unknown joint type {jtype!r}")
+    p, c = el.find("parent"), el.find("child")
+    if p is None or c is None or not p.get("link") or not c.get("link"):
+        raise ValueError(f"{where}: missing parent or child link")
+    parent, child = p.get("link"), c.get("link")
+    for ln in (parent, child):
+        if ln not in links:
+            raise ValueError(f"{where}: refers to unknown link {ln!r}")
+    xyz, rpy = _origin(el, where)
+    axis_el = el.find("axis")
+    axis = _floats(None if axis_el is None else axis_el.get("xyz"), 3, (1.0, 0.0, 0.0), f"{where} axis")
+    if jtype != "fixed" and sum(a * a for a in axis) < 1e-12:
+        raise ValueError(f"{where}: zero axis")
+    lim = el.find("limit")
+    lower = _opt_float(lim, "lower", f"{where} limit")
+    upper = _opt_float(lim, "upper", f"{where} limit")
+    if jtype == "continuous":
+        lower = upper = None
+    elif jtype in ("revolute", "prismatic") and (lower is None or upper is None):
+        raise ValueError(f"{where}: {jtype} joint needs <limit lower upper>")
+    return UrdfJoint(
+        name=name, type=jtype, parent=parent, child=child,
+        origin_xyz=xyz, origin_rpy=rpy, axis=axis,  # type: ignore[arg-type]
+        lower=lower, upper=upper,
+        effort=_opt_float(lim, "effort", f"{where} limit"),
+        velocity=_opt_float(lim, "velocity", f"{where} limit"),
+    )
+
+
 def parse_urdf_string(text: str, path: Path | str = "<string>") -> UrdfModel:
+    """Parse URDF text (``path`` names it in errors); one root link, one parent joint per link."""
     path = Path(path)
     try:
         root_el = ET.fromstring(text)
@@ -145,70 +209,18 @@ def parse_urdf_string(text: str, path: Path | str = "<string>") -> UrdfModel:
 
     links: dict[str, UrdfLink] = {}
     for el in root_el.findall("link"):
-        name = el.get("name")
-        if not name:
-            raise ValueError(f"{path}: a <link> has no name")
-        where = f"{path}: link {name!r}"
-        mass = 0.0
-        ixyz: Vec3 = (0.0, 0.0, 0.0)
-        irpy: Vec3 = (0.0, 0.0, 0.0)
-        inertial = el.find("inertial")
-        if inertial is not None:
-            m = _opt_float(inertial.find("mass"), "value", f"{where} mass")
-            mass = 0.0 if m is None else m
-            ixyz, irpy = _origin(inertial, f"{where} inertial")
-        spheres = []
-        for col in el.findall("collision"):
-            sph = col.find("geometry/sphere")
-            if sph is not None:
-                r = _opt_float(sph, "radius", f"{where} collision sphere")
-                if r is None:
-                    raise ValueError(f"{where}: collision sphere without radius")
-                cxyz, _ = _origin(col, f"{where} collision")
-                spheres.append((r, cxyz))
-        if name in links:
-            raise ValueError(f"{path}: duplicate link {name!r}")
-        links[name] = UrdfLink(name, mass, ixyz, irpy, tuple(spheres))
+        link = _parse_link(el, path)
+        if link.name in links:
+            raise ValueError(f"{path}: duplicate link {link.name!r}")
+        links[link.name] = link
 
     joints: list[UrdfJoint] = []
     by_child: dict[str, UrdfJoint] = {}
     for el in root_el.findall("joint"):
-        name = el.get("name")
-        jtype = el.get("type")
-        where = f"{path}: joint {name!r}"
-        if not name or not jtype:
-            raise ValueError(f"{path}: a <joint> lacks name or type")
-        if jtype not in SUPPORTED_JOINT_TYPES:
-            raise ValueError(f"{where}: unknown joint type {jtype!r}")
-        p, c = el.find("parent"), el.find("child")
-        if p is None or c is None or not p.get("link") or not c.get("link"):
-            raise ValueError(f"{where}: missing parent or child link")
-        parent, child = p.get("link"), c.get("link")
-        for ln in (parent, child):
-            if ln not in links:
-                raise ValueError(f"{where}: refers to unknown link {ln!r}")
-        xyz, rpy = _origin(el, where)
-        axis_el = el.find("axis")
-        axis = _floats(None if axis_el is None else axis_el.get("xyz"), 3, (1.0, 0.0, 0.0), f"{where} axis")
-        if jtype != "fixed" and sum(a * a for a in axis) < 1e-12:
-            raise ValueError(f"{where}: zero axis")
-        lim = el.find("limit")
-        lower = _opt_float(lim, "lower", f"{where} limit")
-        upper = _opt_float(lim, "upper", f"{where} limit")
-        if jtype == "continuous":
-            lower = upper = None
-        elif jtype in ("revolute", "prismatic") and (lower is None or upper is None):
-            raise ValueError(f"{where}: {jtype} joint needs <limit lower upper>")
-        j = UrdfJoint(
-            name=name, type=jtype, parent=parent, child=child,
-            origin_xyz=xyz, origin_rpy=rpy, axis=axis,  # type: ignore[arg-type]
-            lower=lower, upper=upper,
-            effort=_opt_float(lim, "effort", f"{where} limit"),
-            velocity=_opt_float(lim, "velocity", f"{where} limit"),
-        )
-        if child in by_child:
-            raise ValueError(f"{where}: link {child!r} has two parent joints")
-        by_child[child] = j
+        j = _parse_joint(el, path, links)
+        if j.child in by_child:
+            raise ValueError(f"{path}: joint {j.name!r}: link {j.child!r} has two parent joints")
+        by_child[j.child] = j
         joints.append(j)
 
     roots = [n for n in links if n not in by_child]
