@@ -66,17 +66,14 @@ from quadgen.data.clip import MotionClip
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames, source_group
 from quadgen.models import state as st
 from quadgen.utils.schema import NonNegativeInt, PositiveInt
+from quadgen.metrics.spec import CI_METRICS, MARKDOWN_METRICS, METRIC_NAMES, POOLED
 from quadgen.robots import get_kinematics, get_robot
 from quadgen.utils.io import atomic_write_text
 
 Model = Callable[[Tensor, Tensor, int, str], Tensor]
 
-METRICS = ("l2_pos_last", "l2_pos_mean", "root_err_last", "root_err_mean", "target_reach", "foot_skating",
-           "foot_skating_gt", "ground_penetration", "ground_penetration_max", "joint_limit_violation_rate",
-           "style_accuracy", "velocity_error", "start_target_distance")
-#: metrics given a bootstrap confidence interval (per-window means, or pooled ratios)
-CI_METRICS = ("l2_pos_last", "l2_pos_mean", "target_reach", "foot_skating", "ground_penetration",
-              "joint_limit_violation_rate", "style_accuracy", "velocity_error")
+#: the benchmark's metric columns and those with a bootstrap interval (both from :mod:`quadgen.metrics.spec`)
+METRICS = METRIC_NAMES
 
 #: pass as the model to score the ground-truth windows themselves
 GROUND_TRUTH = None
@@ -263,24 +260,20 @@ def sequence_metrics(pred: Tensor, gt: Tensor, start: Tensor, robot: str, foot_h
 
 
 # ----------------------------------------------------------------------------- aggregation
-_POOLED = {"foot_skating": ("_foot_sum", "_foot_n"), "foot_skating_gt": ("_foot_gt_sum", "_foot_gt_n"),
-           "target_reach": ("root_err_last", "start_target_distance")}
-
-
 def _summarise(per: dict[str, Tensor], bootstrap: int, seed: int = 0) -> dict[str, Any]:
-    """Means (pooled ratios where :data:`_POOLED` says) and bootstrap 95 % intervals over sequences."""
+    """Means (pooled ratios where :data:`quadgen.metrics.spec.POOLED` says) and bootstrap 95 % intervals over sequences."""
     n = int(next(iter(per.values())).shape[0])
     out: dict[str, Any] = {}
 
     def value(x: dict[str, Tensor], metric: str) -> Tensor:
-        if metric in _POOLED:
-            num, den = _POOLED[metric]
+        if metric in POOLED:
+            num, den = POOLED[metric]
             d = x[den].sum(-1)
             return torch.where(d > 0, x[num].sum(-1) / d.clamp_min(1e-300), torch.full_like(d, math.nan))
         return x[metric].mean(-1)
 
     for k in METRICS:
-        if k in per or k in _POOLED:
+        if k in per or k in POOLED:
             out[k] = float(value(per, k)) if n else math.nan
         else:
             out[k] = math.nan
@@ -290,7 +283,7 @@ def _summarise(per: dict[str, Tensor], bootstrap: int, seed: int = 0) -> dict[st
         idx = torch.randint(0, n, (int(bootstrap), n), generator=gen)
         resampled = {k: v[idx] for k, v in per.items()}
         for k in CI_METRICS:
-            if k not in per and k not in _POOLED:
+            if k not in per and k not in POOLED:
                 continue
             vals = value(resampled, k)
             vals = vals[torch.isfinite(vals)]
@@ -358,9 +351,7 @@ def evaluate_inbetween(model: Model | None, dataset, cfg: InbetweenBenchmarkConf
 
 
 # ----------------------------------------------------------------------------- tables
-MARKDOWN_COLUMNS = ("gait", "length", "sequences", "l2_pos_last", "l2_pos_mean", "target_reach", "foot_skating",
-                    "foot_skating_gt", "ground_penetration", "joint_limit_violation_rate", "style_accuracy",
-                    "velocity_error")
+MARKDOWN_COLUMNS = ("gait", "length", "sequences", *MARKDOWN_METRICS)
 
 def _fmt(v: Any) -> str:
     if isinstance(v, float):

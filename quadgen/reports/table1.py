@@ -35,6 +35,8 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from quadgen.metrics.spec import METRIC_SPECS, PLAUSIBILITY_BLOCKS, TABLE1_BLOCKS
+from quadgen.metrics.verdict import compare
 from quadgen.utils.io import atomic_write_text
 from quadgen.vocabulary import GAITS, METHOD_REGISTRY, REQUIRED_METHODS, TABLE_METHODS
 
@@ -42,18 +44,10 @@ TABLE_GAITS = GAITS
 #: every method a table may hold, in row order: the trivial baselines first (quadgen.baselines.interpolation)
 METHODS = TABLE_METHODS
 METHOD_LABELS = {name: method.label for name, method in METHOD_REGISTRY.items()}
-#: (key, label, metric column of evaluate_inbetween): Table I's two blocks
-BLOCKS = (("last_frame", "last frame", "l2_pos_last"), ("whole_clip", "whole clip", "l2_pos_mean"))
-#: what the paper claims beyond L2 (physically plausible, of the asked style), same layout
-PLAUSIBILITY_BLOCKS = (("target_reach", "target reach (root error / distance)", "target_reach"),
-                       ("style_accuracy", "style accuracy (higher is better)", "style_accuracy"),
-                       ("foot_skating", "foot skating, m/s", "foot_skating"),
-                       ("ground_penetration", "ground penetration, m", "ground_penetration"),
-                       ("joint_limits", "joint-limit violation rate", "joint_limit_violation_rate"),
-                       ("velocity_error", "speed error, m/s", "velocity_error"))
+#: (key, label, metric column of evaluate_inbetween): Table I's two blocks, then the plausibility blocks
+#: (what the paper claims beyond L2: physically plausible, of the asked style), from quadgen.metrics.spec
+BLOCKS = TABLE1_BLOCKS
 PAPER_LABEL = "paper (reference, not measured here)"
-#: metrics where a higher value is better (every other one: lower)
-HIGHER_IS_BETTER = ("style_accuracy",)
 #: differences of means up to this are ties: the networks run in float32, whose rounding of world
 #: positions of a few metres is ~1e-7 m
 TIE_TOLERANCE = 1e-6
@@ -88,18 +82,29 @@ def mean_std(values: Sequence[float]) -> tuple[float | None, float | None]:
 
 def _verdict(ours: dict[str, Any], rsmt: dict[str, Any], higher_is_better: bool = False) -> tuple[str, bool | None]:
     """("yes" / "no" / ... , ours better?) for a metric where lower is better unless ``higher_is_better``."""
-    mo, mr = ours["mean"], rsmt["mean"]
-    if mo is None or mr is None:
+    spread = (ours["std"] or 0.0) + (rsmt["std"] or 0.0)
+    v = compare(ours["mean"], rsmt["mean"], higher_is_better, spread=spread)
+    if not v.known:
         return "n/a", None
-    lower = mo > mr if higher_is_better else mo < mr
-    if mo == mr:
+    if v.tie:
         return "no (tie)", False
-    word = "yes" if lower else "no"
+    word = "yes" if v.better else "no"
     if ours["n_seeds"] < 2 or rsmt["n_seeds"] < 2:
-        return f"{word} (1 seed)", lower
-    if abs(mr - mo) <= (ours["std"] or 0.0) + (rsmt["std"] or 0.0):
-        return f"{word} (within seed spread)", lower
-    return word, lower
+        return f"{word} (1 seed)", v.better
+    if v.within_spread:
+        return f"{word} (within seed spread)", v.better
+    return word, v.better
+
+
+def _lerp_verdict(ours: float | None, lerp: float | None, higher_is_better: bool) -> tuple[bool | None, str]:
+    """(ours better than lerp?, its word): a difference below :data:`TIE_TOLERANCE` is float32 rounding of
+    positions, not a win."""
+    v = compare(ours, lerp, higher_is_better, tie_tolerance=TIE_TOLERANCE)
+    if not v.known:
+        return None, "–"
+    if v.tie:
+        return None, "tie"
+    return v.better, _yes_no(v.better)
 
 
 # ----------------------------------------------------------------------------- building
@@ -146,6 +151,62 @@ def _check_protocol(rows_by: Mapping[str, list[list[dict[str, Any]]]], length: i
     return problems
 
 
+def _checked_rows(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]]]
+                  ) -> dict[str, list[list[dict[str, Any]]]]:
+    """The row lists of the methods given, in :data:`METHODS` order; a required method missing, an
+    unknown one or a seed without rows raises ``ValueError``."""
+    missing = [m for m in REQUIRED_METHODS if not rows_by_method_and_seed.get(m)]
+    if missing:
+        raise ValueError(f"build_table1: no evaluation rows for {missing} "
+                         f"(need one row list per seed for each of {REQUIRED_METHODS})")
+    unknown = sorted(set(rows_by_method_and_seed) - set(METHODS))
+    if unknown:
+        raise ValueError(f"build_table1: unknown methods {unknown}; expected some of {METHODS}")
+    present = tuple(m for m in METHODS if rows_by_method_and_seed.get(m))
+    rows_by = {m: [list(seed) for seed in rows_by_method_and_seed[m]] for m in present}
+    for m in present:
+        for i, rows in enumerate(rows_by[m]):
+            if not rows:
+                raise ValueError(f"build_table1: {m} seed {i} has no rows")
+    return rows_by
+
+
+def _cell(rows_by: Mapping[str, list[list[dict[str, Any]]]], key: str, metric: str, gait: str, length: int | None,
+          ground_truth: list[dict[str, Any]] | None, paper_reference: bool) -> dict[str, Any]:
+    """One cell of a block: every method's mean and std over seeds, the ratios, verdicts and paper values."""
+    cell: dict[str, Any] = {}
+    used: set[int] = set()
+    for m, seeds in rows_by.items():
+        values = []
+        for rows in seeds:
+            v, ls = _seed_values(rows, metric, gait, length)
+            if v is not None:
+                values.append(v)
+                used.update(ls)
+        mean, std = mean_std(values)
+        cell[m] = {"mean": mean, "std": std, "n_seeds": len(values), "values": values}
+    mo, mr = cell["ours"]["mean"], cell["rsmt"]["mean"]
+    cell["ratio_ours_over_rsmt"] = mo / mr if mo is not None and mr not in (None, 0.0) else None
+    higher_is_better = METRIC_SPECS[metric].higher_is_better
+    cell["ours_better"], cell["ours_lower"] = _verdict(cell["ours"], cell["rsmt"], higher_is_better)
+    if "lerp" in cell:
+        ml = cell["lerp"]["mean"]
+        cell["ratio_ours_over_lerp"] = mo / ml if mo is not None and ml not in (None, 0.0) else None
+        cell["ours_beats_lerp"], cell["ours_vs_lerp"] = _lerp_verdict(mo, ml, higher_is_better)
+    if ground_truth:
+        gv, _ = _seed_values(ground_truth, metric, gait, length)
+        cell["ground_truth"] = gv
+    cell["lengths"] = sorted(used)
+    if paper_reference and key in PAPER_TABLE1 and gait in PAPER_TABLE1[key]["rsmt"]:
+        pr, po = PAPER_TABLE1[key]["rsmt"][gait], PAPER_TABLE1[key]["ours"][gait]
+        cell["paper"] = {"rsmt": pr, "ours": po, "ratio_ours_over_rsmt": po / pr, "ours_better": po < pr}
+        cell["agrees_with_paper"] = None if cell["ours_lower"] is None else cell["ours_lower"] == (po < pr)
+    else:
+        cell["paper"] = None
+        cell["agrees_with_paper"] = None
+    return cell
+
+
 def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]]], paper_reference: bool = True, *,
                  length: int | None = None, provenance: Mapping[str, Any] | None = None,
                  gaits: Sequence[str] = TABLE_GAITS, strict: bool = True,
@@ -163,19 +224,8 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
     lengths) raises ``ValueError``; with ``strict=False`` it is listed in
     ``warnings`` and printed with the table.
     """
-    missing = [m for m in REQUIRED_METHODS if not rows_by_method_and_seed.get(m)]
-    if missing:
-        raise ValueError(f"build_table1: no evaluation rows for {missing} "
-                         f"(need one row list per seed for each of {REQUIRED_METHODS})")
-    unknown = sorted(set(rows_by_method_and_seed) - set(METHODS))
-    if unknown:
-        raise ValueError(f"build_table1: unknown methods {unknown}; expected some of {METHODS}")
-    present = tuple(m for m in METHODS if rows_by_method_and_seed.get(m))
-    rows_by = {m: [list(seed) for seed in rows_by_method_and_seed[m]] for m in present}
-    for m in present:
-        for i, rows in enumerate(rows_by[m]):
-            if not rows:
-                raise ValueError(f"build_table1: {m} seed {i} has no rows")
+    rows_by = _checked_rows(rows_by_method_and_seed)
+    present = tuple(rows_by)
     problems = _check_protocol(rows_by, length)
     if problems and strict:
         raise ValueError("build_table1: the runs do not share one protocol:\n  " + "\n  ".join(problems))
@@ -186,43 +236,7 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
     blocks = []
     plausibility = []
     for key, label, metric in BLOCKS + PLAUSIBILITY_BLOCKS:
-        cells: dict[str, Any] = {}
-        for g in gaits:
-            cell: dict[str, Any] = {}
-            used: set[int] = set()
-            for m in present:
-                values = []
-                for rows in rows_by[m]:
-                    v, ls = _seed_values(rows, metric, g, length)
-                    if v is not None:
-                        values.append(v)
-                        used.update(ls)
-                mean, std = mean_std(values)
-                cell[m] = {"mean": mean, "std": std, "n_seeds": len(values), "values": values}
-            mo, mr = cell["ours"]["mean"], cell["rsmt"]["mean"]
-            cell["ratio_ours_over_rsmt"] = mo / mr if mo is not None and mr not in (None, 0.0) else None
-            cell["ours_better"], cell["ours_lower"] = _verdict(cell["ours"], cell["rsmt"],
-                                                               higher_is_better=metric in HIGHER_IS_BETTER)
-            if "lerp" in cell:
-                ml = cell["lerp"]["mean"]
-                cell["ratio_ours_over_lerp"] = mo / ml if mo is not None and ml not in (None, 0.0) else None
-                # a difference below TIE_TOLERANCE is float32 rounding of positions, not a win
-                cell["ours_beats_lerp"] = None if mo is None or ml is None or abs(mo - ml) <= TIE_TOLERANCE else (
-                    mo > ml if metric in HIGHER_IS_BETTER else mo < ml)
-                cell["ours_vs_lerp"] = ("–" if mo is None or ml is None else "tie" if abs(mo - ml) <= TIE_TOLERANCE
-                                        else _yes_no(cell["ours_beats_lerp"]))
-            if ground_truth:
-                gv, _ = _seed_values(ground_truth, metric, g, length)
-                cell["ground_truth"] = gv
-            cell["lengths"] = sorted(used)
-            if paper_reference and key in PAPER_TABLE1 and g in PAPER_TABLE1[key]["rsmt"]:
-                pr, po = PAPER_TABLE1[key]["rsmt"][g], PAPER_TABLE1[key]["ours"][g]
-                cell["paper"] = {"rsmt": pr, "ours": po, "ratio_ours_over_rsmt": po / pr, "ours_better": po < pr}
-                cell["agrees_with_paper"] = None if cell["ours_lower"] is None else cell["ours_lower"] == (po < pr)
-            else:
-                cell["paper"] = None
-                cell["agrees_with_paper"] = None
-            cells[g] = cell
+        cells = {g: _cell(rows_by, key, metric, g, length, ground_truth, paper_reference) for g in gaits}
         block = {"key": key, "label": label, "metric": metric, "cells": cells}
         if (key, label, metric) in BLOCKS:
             blocks.append(block)
