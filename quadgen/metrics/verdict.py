@@ -52,6 +52,8 @@ def compare(a: float | None, b: float | None, higher_is_better: bool | None, *, 
     if not (_usable(a) and _usable(b)) or higher_is_better is None:
         return Verdict(better=None, difference=None if not (_usable(a) and _usable(b)) else a - b)
     diff = a - b
+    if math.isnan(diff):  # inf - inf
+        return Verdict(better=None, difference=diff)
     tie = abs(diff) <= tie_tolerance
     better = not tie and ((diff > 0) == bool(higher_is_better))
     within = None if spread is None else abs(diff) <= spread

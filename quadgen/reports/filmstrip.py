@@ -183,6 +183,7 @@ def _worker_main(request_path: str, out_path: str) -> None:
             with open(tmp, "wb") as fh:
                 np.savez(fh, images=images)
         return
+    # imported here, in the child, after MUJOCO_GL chose the GL backend: mujoco reads it once, at import
     from quadgen.robots.mujoco_model import MujocoJointMap, build_mujoco_spec
 
     robot = str(req["robot"])

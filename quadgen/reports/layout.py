@@ -23,6 +23,8 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL, TABLE_GAITS
+
 #: A 32-hex-digit MLflow run id.
 RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
@@ -118,8 +120,6 @@ def _short_verdict(text: str) -> str:
 
 def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], name: str, ui_url: str | None,
                 with_paper: bool) -> GridTable:
-    from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL
-
     gaits = list(table["gaits"])
     methods = [m for m in METHODS if m in table["methods"]]
     runs = _method_runs(table)
@@ -192,8 +192,6 @@ def amp_grid(rows: Sequence[Mapping[str, Any]], evaluations: Sequence[Mapping[st
              ui_url: str | None = None) -> GridTable:
     """Gait x arm x simulator rows, main metrics as columns (mean ± std over seeds), best arm in bold."""
     by_key = {(r["gait"], r["simulator"], r["metric"]): r for r in rows}
-    from quadgen.reports.table1 import TABLE_GAITS
-
     seen = list(dict.fromkeys(r["gait"] for r in rows))  # the paper's gait order, others after
     gaits = [g for g in TABLE_GAITS if g in seen] + [g for g in seen if g not in TABLE_GAITS]
     sims = list(dict.fromkeys(r["simulator"] for r in rows))

@@ -26,6 +26,7 @@ import numpy as np
 from quadgen.data.formats import read_clip
 from quadgen.metrics.rollout import Rollout
 from quadgen.reports import figures as fig
+from quadgen.reports.filmstrip import filmstrip_from_clip, filmstrip_from_rollout
 from quadgen.reports.report import ReportFigure, ReportInputs
 from quadgen.vocabulary import ARMS, GAITS
 
@@ -46,8 +47,6 @@ def fastest_episode(rollout: Rollout) -> int:
 def make_figures(results: Sequence[dict[str, Any]], out_dir: str | Path, generated_dir: str | None = None,
                  policy_dirs: dict[str, str] | None = None, filmstrip_gaits: Sequence[str] = ("trotting",),
                  filmstrip_method: str = "auto", robot: str = "aliengo", log=print) -> list[ReportFigure]:
-    from quadgen.reports.filmstrip import filmstrip_from_clip, filmstrip_from_rollout
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     figures: list[ReportFigure] = []

@@ -7,10 +7,12 @@ manifest (:meth:`quadgen.data.dataset.GaitDataset.manifest`) and provenance
 (git commit, config hash, profile, MLflow run ids).
 
 The document is a list of blocks (heading, paragraph, bullet list, table,
-figure) that two small renderers turn into Markdown and HTML, so both always
-show the same tables and numbers (formatted once, by :func:`format_value`).
-No Markdown library is needed. The HTML embeds the figures as base64 data,
-so the page opens alone; the Markdown links the copies under ``figures/``.
+figure) that :mod:`quadgen.reports.render` turns into Markdown and HTML, so
+both always show the same tables and numbers. The rooms: this module
+assembles the document and writes the folder; :mod:`quadgen.reports.report_rows`
+makes the flat tables (Table I rows, manifest, provenance);
+:mod:`quadgen.reports.amp_comparison` the AMP comparison with its verdicts;
+:mod:`quadgen.reports.render` prints them.
 
 Atomicity: everything (``report.md``, ``report.html``, ``report.json``, one
 CSV per table, ``figures/``) is written into a temporary folder that replaces
@@ -23,20 +25,18 @@ that holds no ``report.md`` is refused rather than replaced.
 
 from __future__ import annotations
 
-import base64
-import csv
-import html
-import io
 import json
-import math
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
-from quadgen.reports.layout import Cell, GridTable, amp_grid, run_url, table1_grids
+from quadgen.reports.amp_comparison import METRIC_DIRECTIONS, amp_comparison_rows, compare_arms
+from quadgen.reports.layout import amp_grid, table1_grids
+from quadgen.reports.render import ReportTable, csv_text, format_value, render_html, render_markdown
+from quadgen.reports.report_rows import (TABLE1_REPORT_COLUMNS, columns, json_ready, manifest_rows,
+                                         provenance_rows, table1_rows)
 from quadgen.utils.io import atomic_dir
-from quadgen.vocabulary import ARMS, CONTROL_ARMS
 
 __all__ = [
     "ReportFigure",
@@ -53,15 +53,6 @@ __all__ = [
     "manifest_rows",
     "provenance_rows",
 ]
-
-AMP_REQUIRED = ("gait", "simulator", "metric", "mocap", "generated")
-#: Optional control arms of the AMP comparison (quadgen.data.controls), shown when a row has them.
-#: (substring of a metric name, higher is better), first match wins; unknown metrics are not judged
-METRIC_DIRECTIONS: tuple[tuple[str, bool], ...] = (
-    ("survival", True), ("alive", True), ("similarity", True), ("reward", True), ("success", True),
-    ("rmse", False), ("error", False), ("fall", False), ("energy", False), ("cost", False), ("torque", False),
-    ("slip", False),
-)
 
 
 # ----------------------------------------------------------------------------- inputs and outputs
@@ -124,11 +115,6 @@ class ReportInputs:
     show_table1: bool = True
 
 
-@dataclass(frozen=True)
-class ReportTable:
-    name: str
-    columns: tuple[str, ...]
-    rows: tuple[dict[str, Any], ...]
 
 
 @dataclass(frozen=True)
@@ -141,225 +127,6 @@ class ReportResult:
     csv: dict[str, Path]  # table name -> CSV beside the report
     figures: dict[str, str]  # path relative to out_dir -> caption, in report order
 
-
-# ----------------------------------------------------------------------------- formatting
-def format_value(v: Any) -> str:
-    """How every table cell is printed (Markdown, HTML): 4 significant digits, exponent outside [1e-3, 1e4)."""
-    if v is None:
-        return "–"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "–"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        if v == 0.0:
-            return "0"
-        if abs(v) >= 1e4 or abs(v) < 1e-3:
-            return f"{v:.3e}"
-        return f"{v:.4g}"
-    try:  # numpy scalars
-        import numpy as np
-
-        if isinstance(v, np.generic):
-            return format_value(v.item())
-    except ImportError:
-        pass
-    return str(v)
-
-
-def _coerce(text: str) -> Any:
-    """A CSV cell back to int / float / str ('' -> None)."""
-    if text == "":
-        return None
-    for kind in (int, float):
-        try:
-            return kind(text)
-        except ValueError:
-            pass
-    return text
-
-
-def _records(obj: Any, what: str) -> list[dict[str, Any]]:
-    """Row dicts from a DataFrame or an iterable of mappings."""
-    try:
-        import pandas as pd
-
-        if isinstance(obj, pd.DataFrame):
-            return [{str(k): (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
-                    for r in obj.to_dict("records")]
-    except ImportError:
-        pass
-    if isinstance(obj, Mapping) or isinstance(obj, (str, bytes)):
-        raise TypeError(f"report: {what} must be a list of row dicts or a pandas DataFrame, got {type(obj).__name__}")
-    rows = []
-    for i, r in enumerate(obj):
-        if not isinstance(r, Mapping):
-            raise TypeError(f"report: {what} row {i} is a {type(r).__name__}, not a dict")
-        rows.append(dict(r))
-    return rows
-
-
-def _columns(rows: Sequence[Mapping[str, Any]], first: Sequence[str] = ()) -> tuple[str, ...]:
-    cols = list(first)
-    for r in rows:
-        cols += [k for k in r if k not in cols]
-    return tuple(cols)
-
-
-# ----------------------------------------------------------------------------- tables
-#: the Table I columns the report shows (every method's mean, the references and verdicts)
-TABLE1_REPORT_COLUMNS = ("block", "block_key", "gait", "lengths", "hold_mean", "lerp_mean", "rsmt_mean", "rsmt_std", "ours_mean",
-                         "ours_std", "ground_truth", "ours_better", "ours_beats_lerp",
-                         "paper_reference_not_measured_rsmt", "paper_reference_not_measured_ours")
-
-
-def table1_rows(table1: Any) -> list[dict[str, Any]]:
-    """Table I rows: the CSV rows of a :func:`build_table1` dict (numbers typed), or the given rows."""
-    if isinstance(table1, Mapping) and "blocks" in table1:
-        from quadgen.reports.table1 import table1_csv
-
-        return [{k: _coerce(v) for k, v in r.items()} for r in csv.DictReader(io.StringIO(table1_csv(table1)))]
-    return _records(table1, "table1")
-
-
-def _direction(row: Mapping[str, Any]) -> bool | None:
-    if row.get("higher_is_better") is not None:
-        return bool(row["higher_is_better"])
-    name = str(row["metric"]).lower()
-    return next((hib for key, hib in METRIC_DIRECTIONS if key in name), None)
-
-
-def _number(row: Mapping[str, Any], key: str, i: int) -> float | None:
-    v = row.get(key)
-    if v is None:
-        return None
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"report: amp_comparison row {i} ({row.get('gait')}, {row.get('simulator')}, "
-                         f"{row.get('metric')}): field {key!r} is {v!r}, not a number") from None
-
-
-def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
-    """Checked comparison rows with ``generated_minus_mocap`` and ``better`` (which arm, by the metric's
-    direction; "(within std)" when the difference is not larger than the sum of the stds given)."""
-    out = []
-    for i, r in enumerate(_records(rows, "amp_comparison")):
-        missing = [k for k in AMP_REQUIRED if k not in r]
-        if missing:
-            raise ValueError(f"report: amp_comparison row {i} lacks fields {missing} (needs {AMP_REQUIRED}): {r}")
-        mocap, gen = _number(r, "mocap", i), _number(r, "generated", i)
-        ms, gs = _number(r, "mocap_std", i), _number(r, "generated_std", i)
-        diff = None if mocap is None or gen is None else gen - mocap
-        hib = _direction(r)
-        if diff is None or hib is None or math.isnan(diff):
-            better = "n/a"
-        elif diff == 0:
-            better = "tie"
-        else:
-            better = "generated" if (diff > 0) == hib else "mocap"
-            if ms is not None and gs is not None and abs(diff) <= ms + gs:
-                better += " (within std)"
-        row = {"gait": r["gait"], "simulator": r["simulator"], "metric": r["metric"], "unit": r.get("unit"),
-               "mocap": mocap, "mocap_std": ms, "generated": gen, "generated_std": gs}
-        for arm in ("mocap", "generated"):
-            if f"{arm}_seeds" in r:
-                row[f"{arm}_seeds"] = r[f"{arm}_seeds"]
-        for control in CONTROL_ARMS:  # the controls separate "more speeds" from "a better generator"
-            if control in r:
-                value = _number(r, control, i)
-                row[control], row[f"{control}_std"] = value, _number(r, f"{control}_std", i)
-                if f"{control}_seeds" in r:
-                    row[f"{control}_seeds"] = r[f"{control}_seeds"]
-                row[f"generated_minus_{control}"] = None if value is None or gen is None else gen - value
-        row.update({
-               "generated_minus_mocap": diff,
-               "direction": None if hib is None else ("higher is better" if hib else "lower is better"),
-               "better": better})
-        arms = {a: row[a] for a in ARMS
-                if row.get(a) is not None and not math.isnan(row[a])}
-        if hib is not None and len(arms) > 2:  # with a control, which of all the arms did best
-            row["best_arm"] = (max if hib else min)(arms, key=arms.get)
-        out.append(row)
-    return out
-
-
-def compare_arms(mocap: Iterable[Mapping[str, Any]], generated: Iterable[Mapping[str, Any]],
-                 metrics: Sequence[str] | None = None, keys: Sequence[str] = ("gait", "simulator"),
-                 units: Mapping[str, str] | None = None) -> list[dict[str, Any]]:
-    """Long comparison rows from one wide row list per arm (``{gait, simulator, metric_a: .., metric_b: ..}``).
-
-    Every ``keys`` combination must be in both arms; ``metrics`` default to
-    the numeric columns the two arms share. ``<metric>_std`` columns become
-    the stds.
-    """
-    def index(rows, arm):
-        out = {}
-        for i, r in enumerate(rows):
-            miss = [k for k in keys if k not in r]
-            if miss:
-                raise ValueError(f"compare_arms: {arm} row {i} lacks {miss}")
-            out[tuple(r[k] for k in keys)] = r
-        return out
-
-    a, b = index(list(mocap), "mocap"), index(list(generated), "generated")
-    only = sorted(set(a) ^ set(b), key=str)
-    if only:
-        raise ValueError(f"compare_arms: {list(keys)} combinations in one arm only: {only}")
-    rows = []
-    for key in a:  # the mocap arm's order
-        ra, rb = a[key], b[key]
-        names = metrics or [k for k in ra if k in rb and k not in keys and not k.endswith("_std")
-                            and isinstance(ra[k], (int, float)) and not isinstance(ra[k], bool)]
-        for m in names:
-            if m not in ra or m not in rb:
-                raise ValueError(f"compare_arms: metric {m!r} missing for {dict(zip(keys, key))} "
-                                 f"in {'mocap' if m not in ra else 'generated'}")
-            rows.append({**dict(zip(keys, key)), "metric": m, "unit": (units or {}).get(m), "mocap": ra[m],
-                         "generated": rb[m], "mocap_std": ra.get(f"{m}_std"), "generated_std": rb.get(f"{m}_std")})
-    return rows
-
-
-def manifest_rows(manifest: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Per gait and split: segments, frames, seconds, real and synthetic frames (a dataset manifest's ``gaits``)."""
-    gaits = manifest.get("gaits")
-    if not isinstance(gaits, Mapping):
-        raise ValueError("report: the manifest has no 'gaits' mapping (expected GaitDataset.manifest())")
-    rows = []
-    for g, entry in gaits.items():
-        for split in ("train", "test"):
-            s = entry.get(split) if isinstance(entry, Mapping) else None
-            if not isinstance(s, Mapping):
-                raise ValueError(f"report: manifest gaits.{g} has no '{split}' entry")
-            frames = s.get("frames")
-            syn = (s.get("synthetic") or {}).get("frames")
-            rows.append({"gait": g, "split": split, "segments": s.get("segments"), "frames": frames,
-                         "seconds": s.get("seconds"), "real_frames": (s.get("real") or {}).get("frames"),
-                         "synthetic_frames": syn,
-                         "synthetic_share": (syn / frames) if frames and syn is not None else None})
-    return rows
-
-
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    out = []
-    for k, v in d.items():
-        name = f"{prefix}{k}"
-        if isinstance(v, Mapping) and v:
-            out += _flatten(v, name + ".")
-        else:
-            out.append((name, json.dumps(v) if isinstance(v, (list, tuple, Mapping)) else v))
-    return out
-
-
-def provenance_rows(provenance: Mapping[str, Any], profile: str) -> list[dict[str, Any]]:
-    items = _flatten(provenance)
-    if not any(k == "profile" for k, _ in items):
-        items.insert(0, ("profile", profile))
-    return [{"key": k, "value": v} for k, v in items]
 
 
 # ----------------------------------------------------------------------------- document
@@ -432,143 +199,6 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
     return doc
 
 
-def _md_cell(v: Any, ui_url: str | None = None) -> str:
-    text = format_value(v).replace("|", "\\|").replace("\n", " ")
-    href = run_url(ui_url, v)
-    return f"[{text}]({href})" if href else text
-
-
-def _md_grid_cell(c: Cell) -> str:
-    text = c.text.replace("|", "\\|").replace("\n", " ")
-    if c.href:
-        text = f"[{text}]({c.href})"
-    if c.links:
-        text = " ".join([text] * bool(text) + [f"[{t}]({h})" if h else t for t, h in c.links])
-    if c.bold and text:
-        text = f"**{text}**"
-    if c.italic and text:
-        text = f"*{text}*"
-    return text
-
-
-def _md_grid(g: GridTable) -> list[str]:
-    out = ["| " + " | ".join(g.columns) + " |", "|" + "|".join("---" for _ in g.columns) + "|"]
-    for i, row in enumerate(g.rows):
-        if i in g.sections:
-            out.append("| " + " | ".join([f"**{g.sections[i]}**"] + [""] * (len(g.columns) - 1)) + " |")
-        out.append("| " + " | ".join(_md_grid_cell(c) for c in row) + " |")
-    out.append("")
-    out += [f"- {n}" for n in g.notes]
-    if g.csv:
-        out.append(f"- Every number: [{g.csv}.csv]({g.csv}.csv).")
-    return out + [""]
-
-
-def _html_grid_cell(c: Cell) -> str:
-    e = html.escape
-    text = e(c.text)
-    if c.href:
-        text = f'<a href="{e(c.href)}">{text}</a>'
-    if c.links:
-        text = " ".join([text] * bool(text) + [f'<a href="{e(h)}">{e(t)}</a>' if h else e(t) for t, h in c.links])
-    if c.bold:
-        text = f"<b>{text}</b>"
-    if c.italic:
-        text = f"<i>{text}</i>"
-    return f"<td>{text}</td>"
-
-
-def _html_grid(g: GridTable) -> str:
-    e = html.escape
-    head = "".join(f"<th>{e(c)}</th>" for c in g.columns)
-    body = []
-    for i, row in enumerate(g.rows):
-        if i in g.sections:
-            body.append(f'<tr class="section"><th colspan="{len(g.columns)}">{e(g.sections[i])}</th></tr>')
-        body.append("<tr>" + "".join(_html_grid_cell(c) for c in row) + "</tr>")
-    notes = list(g.notes) + ([f"Every number: {g.csv}.csv."] if g.csv else [])
-    foot = ("<ul>" + "".join(f"<li>{e(n)}</li>" for n in notes) + "</ul>") if notes else ""
-    return (f'<table id="table-{e(g.name)}" class="grid"><thead><tr>{head}</tr></thead>'
-            f"<tbody>{''.join(body)}</tbody></table>{foot}")
-
-
-def _render_markdown(doc: list[tuple], ui_url: str | None = None) -> str:
-    out: list[str] = []
-    for block in doc:
-        kind = block[0]
-        if kind == "h":
-            out += ["#" * block[1] + " " + block[2], ""]
-        elif kind == "p":
-            out += [block[1], ""]
-        elif kind == "ul":
-            out += [f"- {str(item)}" for item in block[1]] + [""]
-        elif kind == "table":
-            t: ReportTable = block[1]
-            out.append("| " + " | ".join(t.columns) + " |")
-            out.append("|" + "|".join("---" for _ in t.columns) + "|")
-            out += ["| " + " | ".join(_md_cell(r.get(c), ui_url) for c in t.columns) + " |" for r in t.rows]
-            out += ["", f"(CSV: [{t.name}.csv]({t.name}.csv))", ""]
-        elif kind == "grid":
-            out += _md_grid(block[1])
-        elif kind == "figure":
-            _, rel, cap, n = block
-            out += [f"![Figure {n}: {cap}]({rel})", "", f"*Figure {n}: {cap}*", ""]
-    return "\n".join(out).rstrip() + "\n"
-
-
-_CSS = """body{font-family:-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;
-padding:0 1em;color:#222;line-height:1.45}table{border-collapse:collapse;margin:0.8em 0;font-size:0.85em}
-th,td{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f3f3f3}
-td:first-child,th:first-child{text-align:left}figure{margin:1.2em 0}img{max-width:100%}
-figcaption{font-style:italic;font-size:0.9em;color:#444}
-table.grid td{white-space:nowrap}tr.section th{text-align:left;background:#e8eef6}"""
-
-
-def _html_cell(v: Any, ui_url: str | None) -> str:
-    text = html.escape(format_value(v))
-    href = run_url(ui_url, v)
-    return f'<td><a href="{html.escape(href)}">{text}</a></td>' if href else f"<td>{text}</td>"
-
-
-def _render_html(doc: list[tuple], out_dir: Path, ui_url: str | None = None) -> str:
-    e = html.escape
-    title = next((b[2] for b in doc if b[0] == "h" and b[1] == 1), "report")
-    out = ["<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">', f"<title>{e(title)}</title>",
-           f"<style>{_CSS}</style>", "</head>", "<body>"]
-    for block in doc:
-        kind = block[0]
-        if kind == "h":
-            out.append(f"<h{block[1]}>{e(block[2])}</h{block[1]}>")
-        elif kind == "p":
-            out.append(f"<p>{e(block[1])}</p>")
-        elif kind == "ul":
-            out.append("<ul>" + "".join(f"<li>{e(str(item))}</li>" for item in block[1]) + "</ul>")
-        elif kind == "table":
-            t: ReportTable = block[1]
-            head = "".join(f"<th>{e(c)}</th>" for c in t.columns)
-            body = "".join("<tr>" + "".join(_html_cell(r.get(c), ui_url) for c in t.columns) + "</tr>"
-                           for r in t.rows)
-            out.append(f'<table id="table-{e(t.name)}"><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>')
-        elif kind == "grid":
-            out.append(_html_grid(block[1]))
-        elif kind == "figure":
-            _, rel, cap, n = block
-            data = base64.b64encode((out_dir / rel).read_bytes()).decode("ascii")
-            mime = "image/svg+xml" if rel.lower().endswith(".svg") else f"image/{Path(rel).suffix.lstrip('.').lower()}"
-            out.append(f'<figure><img src="data:{mime};base64,{data}" alt="Figure {n}: {e(cap)}" '
-                       f'data-source="{e(rel)}"><figcaption>Figure {n}: {e(cap)}</figcaption></figure>')
-    out += ["</body>", "</html>"]
-    return "\n".join(out) + "\n"
-
-
-def _csv_text(t: ReportTable) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(t.columns)
-    for r in t.rows:
-        w.writerow(["" if r.get(c) is None else (repr(r[c]) if isinstance(r[c], float) else r[c]) for c in t.columns])
-    return buf.getvalue()
-
 
 # ----------------------------------------------------------------------------- build
 def _figure_names(figures: list[ReportFigure]) -> list[str]:
@@ -580,15 +210,8 @@ def _figure_names(figures: list[ReportFigure]) -> list[str]:
             for i, f in enumerate(figures)]
 
 
-def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping[str, Path] | None = None
-                 ) -> ReportResult:
-    """Write ``report.md``, ``report.html``, ``report.json``, ``<table>.csv`` and ``figures/`` into ``out_dir``
-    (replaced as a whole, atomically); returns what was written. See the module docstring.
-
-    ``extra_files``: name -> file copied into the report folder as well (e.g. Table I's ``.tex``); such
-    files may already live in ``out_dir`` (a folder holding only them counts as the report's own).
-    """
-    out_dir = Path(out_dir)
+def _checked_extras(out_dir: Path, extra_files: Mapping[str, Path] | None) -> dict[str, Path]:
+    """The extra files by name; refuses a missing one, and an ``out_dir`` that is not a previous report."""
     extra = {str(k): Path(v) for k, v in (extra_files or {}).items()}
     for name, src in extra.items():
         if "/" in name or not src.is_file():
@@ -598,13 +221,21 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
             not out_dir.is_dir() or (any(out_dir.iterdir()) and not (out_dir / "report.md").exists())):
         raise FileExistsError(f"build_report: {out_dir} exists and is not a previous report (no report.md); "
                               "refusing to replace it")
+    return extra
+
+
+def _checked_figures(inputs: ReportInputs) -> list[ReportFigure]:
     figures = [ReportFigure.of(f) for f in inputs.figures]
     for i, f in enumerate(figures):
         if not f.path.is_file():
             raise FileNotFoundError(f"build_report: figure {i + 1} ({f.caption!r}) not found at {f.path}")
         if f.path.stat().st_size == 0:
             raise ValueError(f"build_report: figure {i + 1} ({f.caption!r}) at {f.path} is empty")
+    return figures
 
+
+def _tables(inputs: ReportInputs) -> tuple[dict[str, ReportTable], Mapping[str, Any] | None]:
+    """Every flat table of the report by name (checked), and the Table I dict when one was given."""
     tables: dict[str, ReportTable] = {}
     table1_meta = None
     if inputs.table1 is not None:
@@ -613,30 +244,44 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
             raise ValueError("build_report: table1 has no rows")
         if isinstance(inputs.table1, Mapping):
             table1_meta = inputs.table1
-        cols = _columns(rows)
+        cols = columns(rows)
         shown = tuple(c for c in TABLE1_REPORT_COLUMNS if c in cols) or cols  # the full table is in table1.csv
         tables["table1"] = ReportTable("table1", shown, tuple({c: r.get(c) for c in shown} for r in rows))
     if inputs.amp_comparison is not None:
         rows = amp_comparison_rows(inputs.amp_comparison)
         if not rows:
             raise ValueError("build_report: amp_comparison has no rows")
-        tables["amp_comparison"] = ReportTable("amp_comparison", _columns(rows), tuple(rows))
+        tables["amp_comparison"] = ReportTable("amp_comparison", columns(rows), tuple(rows))
     reserved = {"table1", "amp_comparison", "manifest", "provenance"}
     for section in inputs.sections:
         if section.name in reserved or section.name in tables or not section.name.isidentifier():
             raise ValueError(f"build_report: section name {section.name!r} is taken or not a plain name")
         if not section.rows:
             raise ValueError(f"build_report: section {section.name!r} has no rows")
-        tables[section.name] = ReportTable(section.name, _columns(section.rows), tuple(section.rows))
+        tables[section.name] = ReportTable(section.name, columns(section.rows), tuple(section.rows))
     if inputs.manifest is not None:
         rows = manifest_rows(inputs.manifest)
-        tables["manifest"] = ReportTable("manifest", _columns(rows), tuple(rows))
+        tables["manifest"] = ReportTable("manifest", columns(rows), tuple(rows))
     provenance = dict(inputs.provenance or {})
     if table1_meta and table1_meta.get("provenance"):  # what build_table1 was told (run ids of its inputs)
         provenance.setdefault("table1", table1_meta["provenance"])
     rows = provenance_rows(provenance, inputs.profile)
     tables["provenance"] = ReportTable("provenance", ("key", "value"), tuple(rows))
+    return tables, table1_meta
 
+
+def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping[str, Path] | None = None
+                 ) -> ReportResult:
+    """Write ``report.md``, ``report.html``, ``report.json``, ``<table>.csv`` and ``figures/`` into ``out_dir``
+    (replaced as a whole, atomically); returns what was written. See the module docstring.
+
+    ``extra_files``: name -> file copied into the report folder as well (e.g. Table I's ``.tex``); such
+    files may already live in ``out_dir`` (a folder holding only them counts as the report's own).
+    """
+    out_dir = Path(out_dir)
+    extra = _checked_extras(out_dir, extra_files)
+    figures = _checked_figures(inputs)
+    tables, table1_meta = _tables(inputs)
     names = _figure_names(figures)
     fig_list = [(rel, f.caption) for rel, f in zip(names, figures)]
     doc = _document(inputs, tables, fig_list, table1_meta)
@@ -652,31 +297,13 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
         for f, rel in zip(figures, names):
             shutil.copyfile(f.path, tmp / rel)
         for t in tables.values():
-            (tmp / f"{t.name}.csv").write_text(_csv_text(t), encoding="utf-8")
-        (tmp / "report.md").write_text(_render_markdown(doc, inputs.mlflow_ui_url), encoding="utf-8")
-        (tmp / "report.html").write_text(_render_html(doc, tmp, inputs.mlflow_ui_url), encoding="utf-8")
-        (tmp / "report.json").write_text(json.dumps(_json_ready(summary), indent=2, allow_nan=False) + "\n",
+            (tmp / f"{t.name}.csv").write_text(csv_text(t), encoding="utf-8")
+        (tmp / "report.md").write_text(render_markdown(doc, inputs.mlflow_ui_url), encoding="utf-8")
+        (tmp / "report.html").write_text(render_html(doc, tmp, inputs.mlflow_ui_url), encoding="utf-8")
+        (tmp / "report.json").write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n",
                                          encoding="utf-8")
     return ReportResult(
         out_dir=out_dir, markdown=out_dir / "report.md", html=out_dir / "report.html", json=out_dir / "report.json",
         tables={n: [dict(r) for r in t.rows] for n, t in tables.items()},
         csv={n: out_dir / f"{n}.csv" for n in tables}, figures=dict(fig_list),
     )
-
-
-def _json_ready(v: Any) -> Any:
-    """Plain JSON values: NaN -> None (JSON has no NaN), numpy scalars -> Python, paths and others -> str."""
-    if isinstance(v, Mapping):
-        return {str(k): _json_ready(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json_ready(x) for x in v]
-    if hasattr(v, "item") and not isinstance(v, (str, bytes)):
-        try:
-            v = v.item()
-        except (TypeError, ValueError):
-            pass
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if v is None or isinstance(v, (bool, int, float, str)):
-        return v
-    return str(v)

@@ -203,7 +203,7 @@ def test_failure_while_writing_keeps_the_last_report(inputs, tmp_path, monkeypat
     def boom(*args, **kwargs):
         raise RuntimeError("disk full (simulated)")
 
-    monkeypatch.setattr(R, "_render_html", boom)
+    monkeypatch.setattr(R, "render_html", boom)  # the HTML renderer build_report calls
     changed = R.ReportInputs(**{**inputs.__dict__, "profile": "paper"})
     with pytest.raises(RuntimeError, match="simulated"):
         R.build_report(changed, out)
