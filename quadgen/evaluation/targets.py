@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from quadgen.metrics.verdict import compare
 from quadgen.vocabulary import ARMS
 
 __all__ = ["AmpTargets", "per_command_rows", "stability_rows", "target_rows", "arm_verdicts"]
@@ -164,11 +165,9 @@ def arm_verdicts(results: Sequence[Mapping[str, Any]], targets: AmpTargets = Amp
         row["better_arm"] = min(ranking)[2] if ranking else None
         for control in ("mocap", "timescaled"):
             if "generated" in arms and control in arms:
-                row[f"generated_tracks_better_than_{control}"] = _less(rmse["generated"], rmse[control])
-                row[f"generated_more_stable_than_{control}"] = _less(stable[control], stable["generated"])
+                row[f"generated_tracks_better_than_{control}"] = compare(rmse["generated"], rmse[control],
+                                                                         higher_is_better=False).better
+                row[f"generated_more_stable_than_{control}"] = compare(stable["generated"], stable[control],
+                                                                       higher_is_better=True).better
         out.append(row)
     return out
-
-
-def _less(a: float | None, b: float | None) -> bool | None:
-    return None if a is None or b is None else a < b
