@@ -29,6 +29,8 @@ LEG_NAMES: tuple[str, ...] = ("FR", "FL", "RR", "RL")
 FOOT_NAMES: tuple[str, ...] = LEG_NAMES
 #: the three joints of a leg, hip to foot.
 PART_NAMES: tuple[str, ...] = ("hip", "thigh", "calf")
+#: robot parts a simulator backend can report as touching the ground (``RobotState.body_contact``).
+BODY_PARTS: tuple[str, ...] = ("trunk", *PART_NAMES)
 
 # ------------------------------------------------------------- simulators
 #: simulators a trained policy is evaluated in (the sim-to-sim check).

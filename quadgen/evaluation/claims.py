@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from quadgen.evaluation.policy import FALL_PARTS, Policy, evaluation_env_config, make_backend, rollout_policy
+from quadgen.evaluation.policy import FALL_PARTS, Policy, evaluation_env_config, rollout_policy
 from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.metrics.locomotion import (
     GaitPattern,
@@ -40,6 +40,7 @@ from quadgen.metrics.locomotion import (
     push_recovery,
 )
 from quadgen.sim.env import LocomotionEnv
+from quadgen.sim.registry import make_backend
 
 
 @dataclass

@@ -33,6 +33,7 @@ from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands
 from quadgen.metrics.locomotion import GaitPattern, LocomotionMetricsConfig, locomotion_metrics
 from quadgen.sim.env import LocomotionEnv
+from quadgen.sim.registry import make_backend
 from quadgen.vocabulary import SIMULATORS
 
 Policy = Callable[[Tensor], Tensor]
@@ -125,21 +126,6 @@ def evaluation_env_config(env_cfg, num_envs: int, seconds: float, fall_parts: tu
         init=replace(env_cfg.init, reference_fraction=0.0, joint_pos_noise=0.0, random_yaw=False),
         terminations=replace(env_cfg.terminations, body_contact=True, body_contact_parts=tuple(fall_parts)),
     )
-
-
-def make_backend(sim: str, env_cfg):
-    """The physics backend ``sim`` ('mujoco' or 'pybullet') for ``env_cfg``."""
-    if sim == "mujoco":
-        from quadgen.sim.mujoco_backend import MujocoBackend
-
-        return MujocoBackend(env_cfg.robot, env_cfg.num_envs, env_cfg.physics_dt, env_cfg.num_threads,
-                             body_contact_parts=tuple(env_cfg.terminations.body_contact_parts))
-    if sim == "pybullet":
-        from quadgen.sim.pybullet_backend import PybulletBackend
-
-        return PybulletBackend(env_cfg.robot, env_cfg.num_envs, env_cfg.physics_dt,
-                               body_contact_parts=tuple(env_cfg.terminations.body_contact_parts))
-    raise ValueError(f"evaluate_policy: unknown simulator {sim!r}; choose from {SIMULATORS}")
 
 
 def concat_rollouts(parts: list[Rollout]) -> Rollout:

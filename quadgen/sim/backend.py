@@ -20,9 +20,9 @@ from typing import Protocol, runtime_checkable
 from torch import Tensor
 
 from quadgen.sim.state import ReferenceState, RobotState
+from quadgen.vocabulary import BODY_PARTS
 
-#: Robot parts a backend can report as touching the ground (``RobotState.body_contact``).
-BODY_PARTS = ("trunk", "hip", "thigh", "calf")
+__all__ = ["BODY_PARTS", "ReferenceSampler", "SimBackend"]
 
 
 @runtime_checkable

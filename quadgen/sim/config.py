@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from quadgen.sim.backend import BODY_PARTS
+from quadgen.vocabulary import BODY_PARTS
 
 
 def _check_range(name: str, lo_hi: tuple[float, float]) -> None:

@@ -41,6 +41,7 @@ from quadgen.sim.commands import VelocityCommand
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.observations import NUM_ACTIONS, amp_observation, critic_observation, policy_observation
 from quadgen.sim.randomization import Randomizer
+from quadgen.sim.registry import make_backend
 from quadgen.sim.rewards import RewardManager, track_lin_vel_xy_exp
 from quadgen.sim.state import ReferenceState, RobotState
 from quadgen.sim import terminations as term
@@ -61,11 +62,7 @@ class LocomotionEnv(VecEnv):
     def __init__(self, cfg: EnvConfig, backend: SimBackend | None = None, reference: ReferenceSampler | None = None,
                  device: str | torch.device = "cpu", seed: int = 0) -> None:
         if backend is None:
-            from quadgen.sim.mujoco_backend import MujocoBackend
-
-            backend = MujocoBackend(cfg.robot, cfg.num_envs, cfg.physics_dt, cfg.num_threads,
-                                    randomize_per_env=cfg.randomization.enabled,
-                                    body_contact_parts=tuple(cfg.terminations.body_contact_parts))
+            backend = make_backend("mujoco", cfg)
         if backend.num_envs != cfg.num_envs:
             raise ValueError(f"LocomotionEnv: backend has {backend.num_envs} robots, env.num_envs is {cfg.num_envs}")
         if abs(backend.physics_dt - cfg.physics_dt) > 1e-12:
