@@ -100,6 +100,17 @@ REWARD_PRESETS: dict[str, dict] = {
 }
 
 
+#: Each reward term's parameters (``quadgen.sim.rewards``: ``term(env, **params)``) and the
+#: :class:`RewardConfig` field each one is read from. The profile keys stay flat
+#: (``amp.env.rewards.tracking_sigma``, ...); a term not listed takes no parameter.
+REWARD_TERM_PARAMS: dict[str, dict[str, str]] = {
+    "track_lin_vel_xy_exp": {"sigma": "tracking_sigma"},
+    "track_ang_vel_z_exp": {"sigma": "tracking_sigma"},
+    "torque_limits": {"soft_limit": "soft_torque_limit"},
+    "feet_air_time": {"target_s": "feet_air_time_target", "min_command": "feet_air_time_min_command"},
+}
+
+
 @dataclass
 class RewardConfig:
     """How task, style and regularisation rewards combine, and the term scales.
@@ -160,6 +171,10 @@ class RewardConfig:
             raise ValueError(f"rewards.tracking_sigma must be positive, got {self.tracking_sigma}")
         if not self.feet_air_time_target > 0:
             raise ValueError(f"rewards.feet_air_time_target must be positive, got {self.feet_air_time_target}")
+
+    def term_params(self, term: str) -> dict[str, float]:
+        """The keyword parameters of reward term ``term`` (:data:`REWARD_TERM_PARAMS`)."""
+        return {param: getattr(self, key) for param, key in REWARD_TERM_PARAMS.get(term, {}).items()}
 
     @property
     def task_coefficient(self) -> float:

@@ -153,7 +153,7 @@ class LocomotionEnv(VecEnv):
         reward, reward_log = self.rewards.compute(self)
         log.update(reward_log)
         amp_obs_next = amp_observation(state)
-        self._episode_vx_tracking += track_lin_vel_xy_exp(self)
+        self._episode_vx_tracking += track_lin_vel_xy_exp(self, **self.cfg.rewards.term_params("track_lin_vel_xy_exp"))
 
         self.commands.step()
         log["randomization/pushes"] = float(pushes)

@@ -47,8 +47,8 @@ def test_tracking_terms():
     s = _state(quat=yaw90, lin_vel_b=torch.tensor([[0.5, 0.1, 0.3], [1.0, 0.0, 0.0]]),
                ang_vel_b=torch.tensor([[0.0, 0.0, 0.5], [0.2, 0.0, 1.0]]))
     env = _env(s, torch.tensor([[1.0, 0.0, 1.0], [1.0, 0.0, 1.0]]))
-    lin = R.track_lin_vel_xy_exp(env)
-    ang = R.track_ang_vel_z_exp(env)
+    lin = R.track_lin_vel_xy_exp(env, sigma=0.25)
+    ang = R.track_ang_vel_z_exp(env, sigma=0.25)
     # trunk-frame velocities: the second robot faces +y, moves at 1 m/s along its own x
     assert torch.allclose(lin, torch.tensor([math.exp(-4 * (0.25 + 0.01)), 1.0]), atol=1e-6)
     assert torch.allclose(ang, torch.tensor([math.exp(-4 * 0.25), 1.0]), atol=1e-6)
@@ -67,7 +67,7 @@ def test_regularization_terms():
     assert torch.allclose(R.action_rate(env), torch.tensor([1.0, 0.0]))
     assert torch.allclose(R.dof_acc(env), torch.tensor([0.0, 1e4]))
     soft = 0.9 * 44.4  # 39.96
-    assert torch.allclose(R.torque_limits(env), torch.tensor([0.0, (44.0 - soft) ** 2 + (41.0 - soft) ** 2]), atol=1e-4)
+    assert torch.allclose(R.torque_limits(env, soft_limit=0.9), torch.tensor([0.0, (44.0 - soft) ** 2 + (41.0 - soft) ** 2]), atol=1e-4)
 
 
 def _run_feet(contacts):
@@ -93,16 +93,16 @@ def test_feet_air_time_counts_at_touchdown():
     assert fake.feet_touchdown_air_time[0, 0].item() == pytest.approx(10 * DT)
     env = _env(_state(n=1), torch.tensor([[1.0, 0.0, 0.0]]), feet_first_contact=fake.feet_first_contact,
                feet_touchdown_air_time=fake.feet_touchdown_air_time)
-    assert R.feet_air_time(env).item() == pytest.approx(10 * DT - 0.5)
+    assert R.feet_air_time(env, target_s=0.5, min_command=0.1).item() == pytest.approx(10 * DT - 0.5)
     env.command = torch.tensor([[0.05, 0.0, 1.0]])  # standing command: no reward
-    assert R.feet_air_time(env).item() == 0.0
+    assert R.feet_air_time(env, target_s=0.5, min_command=0.1).item() == 0.0
     # foot 1 lands at step 31 after 31 steps in the air (never in contact before)
     fake = _run_feet(c)
     assert fake.feet_first_contact[0].tolist() == [False, True, False, False]
     assert fake.feet_touchdown_air_time[0, 1].item() == pytest.approx(32 * DT)
     env = _env(_state(n=1), torch.tensor([[1.0, 0.0, 0.0]]), feet_first_contact=fake.feet_first_contact,
                feet_touchdown_air_time=fake.feet_touchdown_air_time)
-    assert R.feet_air_time(env).item() == pytest.approx(32 * DT - 0.5)
+    assert R.feet_air_time(env, target_s=0.5, min_command=0.1).item() == pytest.approx(32 * DT - 0.5)
 
 
 def test_reward_manager_weights_and_logs():
@@ -122,6 +122,39 @@ def test_reward_manager_weights_and_logs():
     assert cfg.style_coefficient == pytest.approx(0.8 * 1.0)  # the paper's table: style scale 1
     with pytest.raises(ValueError, match="unknown reward terms"):
         R.RewardManager(RewardConfig(task_terms={"track_speed": 1.0}), DT)
+
+
+def test_term_parameters_come_from_the_config_keys():
+    """Each term's keyword parameters are read from the profile's flat RewardConfig keys, and every
+    parameter a term takes is configured (no default hides in a signature)."""
+    import inspect
+
+    from quadgen.sim.config import REWARD_TERM_PARAMS
+
+    for name, fn in {**R.TASK_TERMS, **R.REGULARIZATION_TERMS}.items():
+        taken = [p for p in inspect.signature(fn).parameters if p != "env"]
+        assert sorted(taken) == sorted(REWARD_TERM_PARAMS.get(name, {})), name
+    cfg = RewardConfig(tracking_sigma=0.4, soft_torque_limit=0.8, feet_air_time_target=0.25,
+                       feet_air_time_min_command=0.3, task_terms={"track_lin_vel_xy_exp": 1.0},
+                       regularization_terms={"torque_limits": -1.0, "feet_air_time": 2.0, "torques": 0.0})
+    manager = R.RewardManager(cfg, DT)
+    terms = {t.name: t for t in manager.task + manager.regularization}
+    assert set(terms) == {"track_lin_vel_xy_exp", "torque_limits", "feet_air_time"}  # a zero scale is off
+    assert terms["track_lin_vel_xy_exp"].params == {"sigma": 0.4}
+    assert terms["torque_limits"].params == {"soft_limit": 0.8} and terms["torque_limits"].weight == -1.0 * DT
+    assert terms["feet_air_time"].params == {"target_s": 0.25, "min_command": 0.3}
+    tau = torch.zeros(2, 12)
+    tau[1, 0] = 44.0
+    state = _state(torque=tau, lin_vel_b=torch.tensor([[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    env = _env(state, torch.tensor([[1.0, 0.0, 0.0], [0.2, 0.0, 0.0]]),
+               feet_first_contact=torch.tensor([[True, False, False, False]] * 2),
+               feet_touchdown_air_time=torch.tensor([[0.4, 0.0, 0.0, 0.0]] * 2))
+    _, log = manager.compute(env)
+    assert log["reward/track_lin_vel_xy_exp"].item() == pytest.approx(
+        (math.exp(-0.25 / 0.4) + math.exp(-0.64 / 0.4)) / 2, rel=1e-6)
+    assert log["reward/torque_limits"].item() == pytest.approx(-DT * (44.0 - 0.8 * 44.4) ** 2 / 2, rel=1e-5)
+    # only the first robot is asked to move faster than 0.3 m/s: (0.4 - 0.25) s of extra air time
+    assert log["reward/feet_air_time"].item() == pytest.approx(2.0 * DT * 0.15 / 2, rel=1e-5)
 
 
 def test_terminations():
