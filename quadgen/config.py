@@ -49,6 +49,7 @@ from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
 from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.training.generator import GeneratorConfig
+from quadgen.utils.mapping import deep_merge
 from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
 
 __all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile", "load_config", "rsmt_profile"]
@@ -281,16 +282,6 @@ def config_dir() -> Path:
     return Path(os.environ.get("QUADGEN_CONFIG_DIR", REPO_ROOT / "configs"))
 
 
-def _deep_merge(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _deep_merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def parse_override(text: str) -> dict[str, Any]:
     """``data.fps=60`` -> ``{"data": {"fps": 60}}`` (the value parsed as YAML)."""
     if "=" not in text:
@@ -347,7 +338,7 @@ def load_config(
     origins: dict[tuple[str, ...], str] = {}
     for text in overrides or []:
         parsed = parse_override(text)
-        merged = _deep_merge(merged, parsed)
+        merged = deep_merge(merged, parsed)
         key = text.split("=", 1)[0].strip()
         origins[tuple(key.split("."))] = f"--set {key}"
     try:
@@ -413,7 +404,7 @@ def generator_profile(name: str, seed: int = 0, overrides: dict[str, Any] | None
     """The ``generator:`` section of ``configs/<name>.yaml`` (``tiny``: the test suite's, ``smoke``,
     ``cpu``, ``paper``) with ``overrides`` (a nested mapping) merged on, at ``seed``."""
     path = config_dir() / f"{name}.yaml"
-    values = _deep_merge(_training_sections(name).get("generator", {}), dict(overrides or {}))
+    values = deep_merge(_training_sections(name).get("generator", {}), dict(overrides or {}))
     return seeded_generator(build_component(GeneratorConfig, values, "generator", str(path)), seed)
 
 
@@ -422,7 +413,7 @@ def rsmt_profile(name: str, seed: int = 0, overrides: dict[str, Any] | None = No
     """RSMT of ``configs/<name>.yaml``: the budget of :func:`generator_profile` (with
     ``generator_overrides``) and the file's ``rsmt:`` recipe with ``overrides`` merged on."""
     path = config_dir() / f"{name}.yaml"
-    recipe = _deep_merge(_training_sections(name, "RSMT").get("rsmt", {}), dict(overrides or {}))
+    recipe = deep_merge(_training_sections(name, "RSMT").get("rsmt", {}), dict(overrides or {}))
     model = overlay_model(RSMTConfig)
     try:
         recipe = model.model_validate(recipe).model_dump()

@@ -41,6 +41,7 @@ from quadgen.training.pipeline import TrainedInbetweenModel
 from quadgen.training.sequences import predictor_features
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json
+from quadgen.utils.progress import ProgressLine  # noqa: F401 (the CLI's progress callback, re-exported)
 
 log = logging.getLogger(__name__)
 
@@ -191,31 +192,6 @@ class Generator(TrainedInbetweenModel):
         return model
 
 
-class ProgressLine:
-    """A ``progress(done, total)`` callback that logs rate and ETA lines, one every ``every_s`` seconds.
-
-    One line each, never a redrawn bar, so a log file reads as well as a terminal."""
-
-    def __init__(self, what: str, every_s: float, say: Callable[[str], None] | None = None) -> None:
-        import time
-
-        self.what, self.every_s, self.say = what, every_s, say or (lambda m: log.info("%s", m))
-        self.clock = time.monotonic
-        self.started = self.last = self.clock()
-
-    def __call__(self, done: int, total: int) -> None:
-        now = self.clock()
-        if now - self.last < self.every_s and done < total:
-            return
-        if done == total and now - self.started < self.every_s:
-            return  # a short run: no line at all
-        self.last = now
-        rate = done / max(now - self.started, 1e-9)
-        eta = (total - done) / rate if rate > 0 else float("inf")
-        self.say(f"{self.what}: {done}/{total} frames ({100 * done / total:.0f} %), {rate:.1f} frames/s, "
-                 f"{'done' if done == total else f'ETA {eta:.0f} s'}")
-
-
 # ============================================================================ loading
 def load_generator(path_or_dir: str | Path, device: str | torch.device = "cpu") -> Generator:
     """Load the four networks listed in ``generator.json`` (a directory holding it, or the file itself)."""
@@ -322,7 +298,7 @@ def inbetween(start, target, style, n_frames: int, generator: Generator | str | 
     counts the generated values outside the robot's limits;
     ``clamp_joint_limits=True`` clamps them and says so there
     (``clamped: true``, counts are those before clamping). ``progress(done, total)``:
-    called after every generated frame (see :class:`ProgressLine`).
+    called after every generated frame (see :class:`quadgen.utils.progress.ProgressLine`).
     """
     gen = generator if isinstance(generator, Generator) else load_generator(generator)
     s0, prov_s, pairs = _parse(start, "start")

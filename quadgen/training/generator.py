@@ -152,15 +152,6 @@ class GeneratorConfig:
         return config_from_dict(cls, d, sub)
 
 
-def _deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for k, v in over.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), dict) else v
-    return out
-
-
-
-
 # ============================================================================ losses (one callable per network)
 class CMoELoss:
     """Autoregressive CVAE loss on crops ``s`` (B, L, 21), ``v`` (B, L, 3), ``p`` (B, L, 2I).
