@@ -17,14 +17,28 @@ def deep_merge(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, An
     return out
 
 
-def dataclass_from_mapping(cls, values: Mapping[str, Any] | None, section: str):
-    """``cls(**values)`` for a config dataclass; a key that is not a field raises ``ValueError`` naming
-    ``section`` and the known keys (``None`` means every default)."""
+def dataclass_from_mapping(cls: type[T], values: Mapping[str, Any] | None, section: str, *,
+                           nested: Mapping[str, type] | None = None, tuples: bool = False,
+                           error: type[Exception] = ValueError) -> T:
+    """``cls(**values)`` for a config dataclass (``None`` means every default): the project's one
+    dict-to-dataclass builder for values read back from files (profiles go through the validating
+    :func:`quadgen.utils.schema.build_component`).
+
+    A key that is not a field raises ``error`` naming ``section`` and the known keys. ``nested``: key ->
+    dataclass of the fields that are dataclasses themselves; a mapping given there is built the same way
+    (its section ``<section>.<key>``). ``tuples``: a list becomes a tuple where the field's default is a
+    tuple (JSON and YAML have no tuples, and ``(1, 2) != [1, 2]``).
+    """
     d = dict(values or {})
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(d) - known)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(d) - set(fields))
     if unknown:
-        raise ValueError(f"{section}: unknown key(s) {unknown}; known keys: {sorted(known)}")
+        raise error(f"{section}: unknown key(s) {unknown}; known keys: {sorted(fields)}")
+    for key, klass in (nested or {}).items():
+        if isinstance(d.get(key), Mapping):
+            d[key] = dataclass_from_mapping(klass, d[key], f"{section}.{key}", tuples=tuples, error=error)
+    if tuples:
+        d = {k: tuple(v) if isinstance(v, list) and isinstance(fields[k].default, tuple) else v for k, v in d.items()}
     return cls(**d)
 
 
