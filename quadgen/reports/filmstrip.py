@@ -81,13 +81,8 @@ def frame_indices(num_frames: int, num_panels: int) -> np.ndarray:
 
 
 def _as_np(x: Any, name: str, width: int) -> np.ndarray:
-    try:
-        import torch
-
-        if isinstance(x, torch.Tensor):
-            x = x.detach().cpu().numpy()
-    except ImportError:
-        pass
+    if isinstance(x, torch.Tensor):
+        x = x.detach().cpu().numpy()
     a = np.asarray(x, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != width:
         raise ValueError(f"filmstrip: {name} must be (T, {width}), got {a.shape}")

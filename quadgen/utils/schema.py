@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -39,8 +40,6 @@ OpenFraction = typing.Annotated[float, Field(gt=0, lt=1)]
 
 
 def _device(value: str) -> str:
-    import re
-
     if not re.fullmatch(r"cpu|auto|cuda(:\d+)?", value):
         raise ValueError("expected cpu, cuda, cuda:N or auto")
     return value
