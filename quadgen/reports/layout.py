@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
 from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL, TABLE_GAITS
+from quadgen.vocabulary import ARMS
 
 #: A 32-hex-digit MLflow run id.
 RUN_ID = re.compile(r"^[0-9a-f]{32}$")
@@ -37,8 +38,6 @@ AMP_MAIN_METRICS = (
     ("claims_push_survival", "push survival"),
     ("footfall_similarity", "footfall similarity"),
 )
-ARM_ORDER = ("mocap", "generated", "timescaled", "lerp")
-
 
 @dataclass(frozen=True)
 class Cell:
@@ -195,7 +194,7 @@ def amp_grid(rows: Sequence[Mapping[str, Any]], evaluations: Sequence[Mapping[st
     seen = list(dict.fromkeys(r["gait"] for r in rows))  # the paper's gait order, others after
     gaits = [g for g in TABLE_GAITS if g in seen] + [g for g in seen if g not in TABLE_GAITS]
     sims = list(dict.fromkeys(r["simulator"] for r in rows))
-    arms = [a for a in ARM_ORDER if any(r.get(a) is not None for r in rows)]
+    arms = [a for a in ARMS if any(r.get(a) is not None for r in rows)]
     metrics = [(m, head) for m, head in AMP_MAIN_METRICS if any(k[2] == m for k in by_key)]
     if not metrics:  # rows of other metrics (not the evaluation stage's): show them all
         metrics = [(m, m) for m in dict.fromkeys(r["metric"] for r in rows)]
