@@ -23,6 +23,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from quadgen.metrics.spec import METRIC_SPECS
 from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL, TABLE_GAITS
 from quadgen.vocabulary import ARMS
 
@@ -128,7 +129,8 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
         sections[len(rows)] = b["label"]
         c = b["cells"]
         means = {m: [c[g][m]["mean"] for g in gaits] for m in methods}
-        higher = b.get("metric") == "style_accuracy"
+        spec = METRIC_SPECS.get(b.get("metric"))
+        higher = spec is not None and spec.higher_is_better
         best = []
         for i, _ in enumerate(gaits):
             vals = [means[m][i] for m in methods if means[m][i] is not None]
