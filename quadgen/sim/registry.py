@@ -1,5 +1,7 @@
 """Simulator backends by name: ``make_backend(name, env_cfg, device)`` -> a :class:`~quadgen.sim.backend.SimBackend`.
 
+Every backend of the project is built here (training, evaluation, the environment's default).
+
 * ``mujoco``   :class:`~quadgen.sim.mujoco_backend.MujocoBackend`, MuJoCo on the CPU cores (``mujoco.batch``);
 * ``mjwarp``   :class:`~quadgen.sim.mjwarp_backend.MjwarpBackend`, MuJoCo Warp on a CUDA GPU or the Warp
   CPU device (the optional ``gpu`` extra: ``pip install -e '.[gpu]'``);
@@ -16,11 +18,11 @@ from typing import Any, Callable, Mapping
 
 import torch
 
-from quadgen.utils.schema import build_component
 from quadgen.errors import QuadgenError
 from quadgen.sim.backend import SimBackend
 from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.sim.mujoco_backend import MujocoBackend
+from quadgen.utils.schema import build_component
 
 GPU_EXTRA_HINT = "pip install -c constraints.txt -e '.[gpu]'"
 
@@ -36,7 +38,6 @@ def _mujoco(cfg: EnvConfig, device: str, options: Mapping[str, Any]) -> SimBacke
 
 
 def _mjwarp(cfg: EnvConfig, device: str, options: Mapping[str, Any]) -> SimBackend:
-
     missing = mjwarp_missing_reason()
     if missing:
         raise BackendUnavailable(f"simulator backend mjwarp: {missing}")
