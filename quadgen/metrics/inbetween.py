@@ -64,15 +64,16 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames, source_group
-from quadgen.models import state as st
-from quadgen.utils.schema import NonNegativeInt, PositiveInt
 from quadgen.metrics.spec import CI_METRICS, MARKDOWN_METRICS, METRIC_NAMES, POOLED
+from quadgen.models import state as st
 from quadgen.robots import get_kinematics, get_robot
 from quadgen.utils.io import atomic_write_text
+from quadgen.utils.schema import NonNegativeInt, PositiveInt
 
 Model = Callable[[Tensor, Tensor, int, str], Tensor]
 
-#: the benchmark's metric columns and those with a bootstrap interval (both from :mod:`quadgen.metrics.spec`)
+#: the benchmark's metric columns, in order (:mod:`quadgen.metrics.spec` describes each; ``CI_METRICS``, those
+#: with a bootstrap interval, comes from there too)
 METRICS = METRIC_NAMES
 
 #: pass as the model to score the ground-truth windows themselves
@@ -261,7 +262,8 @@ def sequence_metrics(pred: Tensor, gt: Tensor, start: Tensor, robot: str, foot_h
 
 # ----------------------------------------------------------------------------- aggregation
 def _summarise(per: dict[str, Tensor], bootstrap: int, seed: int = 0) -> dict[str, Any]:
-    """Means (pooled ratios where :data:`quadgen.metrics.spec.POOLED` says) and bootstrap 95 % intervals over sequences."""
+    """Means (pooled ratios where :data:`quadgen.metrics.spec.POOLED` says) and bootstrap 95 % intervals
+    over sequences."""
     n = int(next(iter(per.values())).shape[0])
     out: dict[str, Any] = {}
 
