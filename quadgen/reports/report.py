@@ -38,6 +38,7 @@ from quadgen.reports.report_rows import (TABLE1_REPORT_COLUMNS, columns, json_re
                                          provenance_rows, table1_rows)
 from quadgen.utils.io import atomic_dir
 
+#: what callers import from here (the rows, verdicts and formatting live in the rooms imported above)
 __all__ = [
     "ReportFigure",
     "ReportInputs",
