@@ -68,6 +68,7 @@ from quadgen.metrics.spec import CI_METRICS, MARKDOWN_METRICS, METRIC_NAMES, POO
 from quadgen.models import state as st
 from quadgen.robots import get_kinematics, get_robot
 from quadgen.utils.io import atomic_write_text
+from quadgen.utils.markdown import pipe_table
 from quadgen.utils.schema import NonNegativeInt, PositiveInt
 
 Model = Callable[[Tensor, Tensor, int, str], Tensor]
@@ -363,10 +364,7 @@ def _fmt(v: Any) -> str:
 
 def markdown_table(rows: list[dict[str, Any]], columns: Sequence[str] | None = None) -> str:
     columns = list(columns or rows[0].keys())
-    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in columns) + " |")
-    return "\n".join(lines)
+    return "\n".join(pipe_table(columns, ([_fmt(r.get(c, "")) for c in columns] for r in rows)))
 
 
 def table_one(rows: list[dict[str, Any]], model_name: str = "ours") -> str:

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from quadgen.reports.layout import Cell, GridTable, run_url
+from quadgen.utils.markdown import pipe_table
 
 __all__ = ["ReportTable", "csv_text", "format_value", "render_html", "render_markdown"]
 
@@ -81,12 +82,12 @@ def _md_grid_cell(c: Cell) -> str:
 
 
 def _md_grid(g: GridTable) -> list[str]:
-    out = ["| " + " | ".join(g.columns) + " |", "|" + "|".join("---" for _ in g.columns) + "|"]
+    rows: list[list[str]] = []
     for i, row in enumerate(g.rows):
         if i in g.sections:
-            out.append("| " + " | ".join([f"**{g.sections[i]}**"] + [""] * (len(g.columns) - 1)) + " |")
-        out.append("| " + " | ".join(_md_grid_cell(c) for c in row) + " |")
-    out.append("")
+            rows.append([f"**{g.sections[i]}**"] + [""] * (len(g.columns) - 1))
+        rows.append([_md_grid_cell(c) for c in row])
+    out = pipe_table(g.columns, rows) + [""]
     out += [f"- {n}" for n in g.notes]
     if g.csv:
         out.append(f"- Every number: [{g.csv}.csv]({g.csv}.csv).")
@@ -133,9 +134,7 @@ def render_markdown(doc: list[tuple], ui_url: str | None = None) -> str:
             out += [f"- {str(item)}" for item in block[1]] + [""]
         elif kind == "table":
             t: ReportTable = block[1]
-            out.append("| " + " | ".join(t.columns) + " |")
-            out.append("|" + "|".join("---" for _ in t.columns) + "|")
-            out += ["| " + " | ".join(_md_cell(r.get(c), ui_url) for c in t.columns) + " |" for r in t.rows]
+            out += pipe_table(t.columns, ([_md_cell(r.get(c), ui_url) for c in t.columns] for r in t.rows))
             out += ["", f"(CSV: [{t.name}.csv]({t.name}.csv))", ""]
         elif kind == "grid":
             out += _md_grid(block[1])

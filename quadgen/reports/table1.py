@@ -38,6 +38,7 @@ from typing import Any, Mapping, Sequence
 from quadgen.metrics.spec import METRIC_SPECS, PLAUSIBILITY_BLOCKS, TABLE1_BLOCKS
 from quadgen.metrics.verdict import compare
 from quadgen.utils.io import atomic_write_text
+from quadgen.utils.markdown import pipe_table
 from quadgen.vocabulary import GAITS, METHOD_REGISTRY, REQUIRED_METHODS, TABLE_METHODS
 
 TABLE_GAITS = GAITS
@@ -304,9 +305,7 @@ def _yes_no(v: bool | None) -> str:
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
+    return "\n".join(pipe_table(header, rows))
 
 
 def _seed_text(table: dict[str, Any]) -> str:
