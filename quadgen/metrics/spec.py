@@ -14,6 +14,10 @@ a bootstrap interval), :data:`POOLED` (ratios of sums), :data:`MARKDOWN_METRICS`
 blocks of Table I) and :data:`PLAUSIBILITY_BLOCKS` (the blocks below them).
 To add a metric: compute it in :func:`quadgen.metrics.inbetween.per_sequence_metrics`
 and give it one :class:`MetricSpec` here.
+
+:data:`LOCOMOTION_METRICS` does the same for the AMP comparison of the data arms
+(the policy metrics of :mod:`quadgen.metrics.locomotion` and the claims
+experiments of :mod:`quadgen.evaluation.claims`): label, unit, direction.
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
 __all__ = ["MetricSpec", "INBETWEEN_METRICS", "METRIC_SPECS", "METRIC_NAMES", "CI_METRICS", "POOLED",
-           "MARKDOWN_METRICS", "HIGHER_IS_BETTER", "TABLE1_BLOCKS", "PLAUSIBILITY_BLOCKS", "TableBlock"]
+           "MARKDOWN_METRICS", "HIGHER_IS_BETTER", "TABLE1_BLOCKS", "PLAUSIBILITY_BLOCKS", "TableBlock",
+           "LOCOMOTION_METRICS", "LOCOMOTION_SPECS"]
 
 #: the methods whose last generated frame is the target itself: linear interpolation ends on it, ours
 #: spreads its miss back over the transition (``sampler.target_correction: linear``, the setting of every
@@ -122,3 +127,32 @@ def _blocks(where: str) -> tuple[TableBlock, ...]:
 TABLE1_BLOCKS: tuple[TableBlock, ...] = _blocks("main")
 #: what the paper claims beyond L2 (physically plausible, of the asked style), same layout
 PLAUSIBILITY_BLOCKS: tuple[TableBlock, ...] = _blocks("plausibility")
+
+
+#: The AMP comparison's metrics (mocap vs generated vs control arms), in its row order: the claims experiments
+#: (``claims_*``, :mod:`quadgen.evaluation.claims`) first, then the command sweep's locomotion metrics.
+LOCOMOTION_METRICS: tuple[MetricSpec, ...] = (
+    MetricSpec("claims_track_rmse_vx_all", "vx RMSE over all tracking steps, m/s", "m/s"),
+    MetricSpec("claims_track_vx_slope", "slope of mean vx over the command", "-", higher_is_better=True),
+    MetricSpec("claims_track_vx_slope_error", "|slope - 1|", "-"),
+    MetricSpec("claims_track_vx_max_gap", "worst |mean vx - command|, m/s", "m/s"),
+    MetricSpec("claims_fall_rate", "tracking episodes with a fall", "fraction"),
+    MetricSpec("claims_push_survival", "push survival", "fraction", higher_is_better=True),
+    MetricSpec("claims_push_recovery_rate", "push recovery", "fraction", higher_is_better=True),
+    MetricSpec("claims_friction_survival", "low-friction survival", "fraction", higher_is_better=True),
+    MetricSpec("claims_payload_survival", "payload survival", "fraction", higher_is_better=True),
+    MetricSpec("claims_footfall_similarity", "footfall similarity, tracking runs", "0-1", higher_is_better=True),
+    MetricSpec("claims_raised_foot_contact_fraction", "raised foot contact fraction", "fraction"),
+    MetricSpec("track_rmse_vx", "vx RMSE, m/s", "m/s"),
+    MetricSpec("track_rmse_vy", "vy RMSE, m/s", "m/s"),
+    MetricSpec("track_rmse_yaw_rate", "yaw-rate RMSE, rad/s", "rad/s"),
+    MetricSpec("survival_time_s", "survival, s", "s", higher_is_better=True),
+    MetricSpec("fall_rate", "fall rate", "fraction"),
+    MetricSpec("footfall_similarity", "footfall similarity", "0-1", higher_is_better=True),
+    MetricSpec("torque_mean_abs", "mean |torque|, N m", "N m"),
+    MetricSpec("power_mean_W", "mean mechanical power, W", "W"),
+    MetricSpec("joint_limit_violation_rate", "joint-limit violations", "fraction of steps"),
+    MetricSpec("torque_limit_violation_rate", "torque-limit violations", "fraction of steps"),
+)
+#: name -> spec of the AMP comparison's metrics
+LOCOMOTION_SPECS: dict[str, MetricSpec] = {s.name: s for s in LOCOMOTION_METRICS}

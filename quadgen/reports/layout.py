@@ -23,22 +23,17 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
-from quadgen.metrics.spec import METRIC_SPECS
+from quadgen.metrics.spec import LOCOMOTION_SPECS, METRIC_SPECS
 from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL, TABLE_GAITS
 from quadgen.vocabulary import ARMS
 
 #: A 32-hex-digit MLflow run id.
 RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
-#: The AMP table's columns: (metric of quadgen.evaluation.stage.COMPARISON_METRICS, heading).
-AMP_MAIN_METRICS = (
-    ("track_rmse_vx", "vx RMSE, m/s"),
-    ("track_rmse_yaw_rate", "yaw-rate RMSE, rad/s"),
-    ("survival_time_s", "survival, s"),
-    ("fall_rate", "fall rate"),
-    ("claims_push_survival", "push survival"),
-    ("footfall_similarity", "footfall similarity"),
-)
+#: The AMP table's columns: (metric of the AMP comparison, heading: its label in quadgen.metrics.spec).
+AMP_MAIN_METRICS = tuple((m, LOCOMOTION_SPECS[m].label) for m in (
+    "track_rmse_vx", "track_rmse_yaw_rate", "survival_time_s", "fall_rate", "claims_push_survival",
+    "footfall_similarity"))
 
 @dataclass(frozen=True)
 class Cell:

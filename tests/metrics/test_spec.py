@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from quadgen.baselines.interpolation import hold_last_frame, linear_interpolation
+from quadgen.evaluation.stage import COMPARISON_METRICS, UNITS
 from quadgen.metrics import spec
 from quadgen.metrics.inbetween import _summarise, per_sequence_metrics
 from quadgen.models import state as st
@@ -82,3 +83,10 @@ def test_methods_marked_by_construction_score_zero_there_and_hold_does_not(metho
     held = scores(hold_last_frame(context, target, 12), windows)
     for name in marked:
         assert held[name] > 1e-3 and not math.isnan(held[name]), name
+
+
+def test_locomotion_specs_say_what_the_amp_comparison_uses():
+    """Direction and unit of every AMP comparison metric, as evaluation.stage builds the rows with them."""
+    assert list(spec.LOCOMOTION_SPECS) == list(COMPARISON_METRICS)
+    for name, s in spec.LOCOMOTION_SPECS.items():
+        assert (s.higher_is_better, s.unit) == (COMPARISON_METRICS[name], UNITS[name]), name
