@@ -81,13 +81,8 @@ def frame_indices(num_frames: int, num_panels: int) -> np.ndarray:
 
 
 def _as_np(x: Any, name: str, width: int) -> np.ndarray:
-    try:
-        import torch
-
-        if isinstance(x, torch.Tensor):
-            x = x.detach().cpu().numpy()
-    except ImportError:
-        pass
+    if isinstance(x, torch.Tensor):
+        x = x.detach().cpu().numpy()
     a = np.asarray(x, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != width:
         raise ValueError(f"filmstrip: {name} must be (T, {width}), got {a.shape}")
@@ -183,6 +178,7 @@ def _worker_main(request_path: str, out_path: str) -> None:
             with open(tmp, "wb") as fh:
                 np.savez(fh, images=images)
         return
+    # imported here, in the child, after MUJOCO_GL chose the GL backend: mujoco reads it once, at import
     from quadgen.robots.mujoco_model import MujocoJointMap, build_mujoco_spec
 
     robot = str(req["robot"])

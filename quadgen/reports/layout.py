@@ -23,20 +23,17 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
 
+from quadgen.metrics.spec import LOCOMOTION_SPECS, METRIC_SPECS
+from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL, TABLE_GAITS
+from quadgen.vocabulary import ARMS
+
 #: A 32-hex-digit MLflow run id.
 RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
-#: The AMP table's columns: (metric of quadgen.evaluation.stage.COMPARISON_METRICS, heading).
-AMP_MAIN_METRICS = (
-    ("track_rmse_vx", "vx RMSE, m/s"),
-    ("track_rmse_yaw_rate", "yaw-rate RMSE, rad/s"),
-    ("survival_time_s", "survival, s"),
-    ("fall_rate", "fall rate"),
-    ("claims_push_survival", "push survival"),
-    ("footfall_similarity", "footfall similarity"),
-)
-ARM_ORDER = ("mocap", "generated", "timescaled", "lerp")
-
+#: The AMP table's columns: (metric of the AMP comparison, heading: its label in quadgen.metrics.spec).
+AMP_MAIN_METRICS = tuple((m, LOCOMOTION_SPECS[m].label) for m in (
+    "track_rmse_vx", "track_rmse_yaw_rate", "survival_time_s", "fall_rate", "claims_push_survival",
+    "footfall_similarity"))
 
 @dataclass(frozen=True)
 class Cell:
@@ -118,8 +115,6 @@ def _short_verdict(text: str) -> str:
 
 def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], name: str, ui_url: str | None,
                 with_paper: bool) -> GridTable:
-    from quadgen.reports.table1 import METHOD_LABELS, METHODS, PAPER_LABEL
-
     gaits = list(table["gaits"])
     methods = [m for m in METHODS if m in table["methods"]]
     runs = _method_runs(table)
@@ -129,7 +124,8 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
         sections[len(rows)] = b["label"]
         c = b["cells"]
         means = {m: [c[g][m]["mean"] for g in gaits] for m in methods}
-        higher = b.get("metric") == "style_accuracy"
+        spec = METRIC_SPECS.get(b.get("metric"))
+        higher = spec is not None and spec.higher_is_better
         best = []
         for i, _ in enumerate(gaits):
             vals = [means[m][i] for m in methods if means[m][i] is not None]
@@ -192,12 +188,10 @@ def amp_grid(rows: Sequence[Mapping[str, Any]], evaluations: Sequence[Mapping[st
              ui_url: str | None = None) -> GridTable:
     """Gait x arm x simulator rows, main metrics as columns (mean ± std over seeds), best arm in bold."""
     by_key = {(r["gait"], r["simulator"], r["metric"]): r for r in rows}
-    from quadgen.reports.table1 import TABLE_GAITS
-
     seen = list(dict.fromkeys(r["gait"] for r in rows))  # the paper's gait order, others after
     gaits = [g for g in TABLE_GAITS if g in seen] + [g for g in seen if g not in TABLE_GAITS]
     sims = list(dict.fromkeys(r["simulator"] for r in rows))
-    arms = [a for a in ARM_ORDER if any(r.get(a) is not None for r in rows)]
+    arms = [a for a in ARMS if any(r.get(a) is not None for r in rows)]
     metrics = [(m, head) for m, head in AMP_MAIN_METRICS if any(k[2] == m for k in by_key)]
     if not metrics:  # rows of other metrics (not the evaluation stage's): show them all
         metrics = [(m, m) for m in dict.fromkeys(r["metric"] for r in rows)]
