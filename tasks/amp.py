@@ -12,6 +12,7 @@ ONNX policies, registered as ``<prefix>-policy-<gait>-<arm>-<profile>``.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,12 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
     return stage.stage_key(cfg, ("profile",), inputs, stage.code_fingerprint(*AMP_CODE))
 
 
+def mujoco_threads(amp) -> str:
+    """MuJoCo's stepping threads for the policy's env (``amp.env.num_threads``; unset: every CPU)."""
+    n = amp.env.model_dump().get("num_threads")
+    return str(int(n)) if n is not None else f"all ({os.cpu_count()})"
+
+
 @task(name="train_policy", cache_key_fn=stage.prefect_cache_key("amp"), persist_result=True,
       retries=1, retry_condition_fn=stage.retry_transient, task_run_name="train_policy-{job.gait}-{job.arm}-s{job.seed}")
 def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir: str, generated_dir: str | None,
@@ -50,7 +57,9 @@ def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir:
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
         with training.resumable_stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id, work,
-                                          tags={"gait": job.gait, "arm": job.arm, "seed": job.seed}) as (run_id, resumed):
+                                          tags={"gait": job.gait, "arm": job.arm, "seed": job.seed,
+                                                "quadgen.machine.mujoco_threads": mujoco_threads(cfg.amp)}
+                                          ) as (run_id, resumed):
             if not resumed:
                 tracking.log_params({"gait": job.gait, "arm": job.arm, "seed": job.seed, "dataset_dir": dataset_dir,
                                      "generated_dir": generated_dir or "",

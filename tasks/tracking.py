@@ -36,6 +36,7 @@ import mlflow
 from mlflow.tracking import MlflowClient
 
 from quadgen.config import REPO_ROOT, QuadgenConfig
+from quadgen.utils.machine import machine_fingerprint
 
 
 def configure(cfg: QuadgenConfig) -> str:
@@ -121,6 +122,8 @@ def base_tags(cfg: QuadgenConfig, flow: str) -> dict[str, str]:
         "quadgen.config_hash": cfg.section_hash(),
         "quadgen.git_commit": commit,
         "prefect.flow_run_id": prefect_flow_run_id(),
+        # what the floats depend on besides code, config and seed (a rerun elsewhere is read against these)
+        **{f"quadgen.machine.{k}": v for k, v in machine_fingerprint().items()},
     }
 
 

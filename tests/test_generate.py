@@ -68,60 +68,18 @@ def _ratios(gen, dataset, context: int, n: int = 10):
     return float(err.sum() / dist.sum()), float(err.mean()), float(dist.mean())
 
 
-def test_inbetween_reaches_the_target_on_held_out_data(gen, dataset):
-    """Context of 3 frames (PAE phases) and start-frame-only (phase predictor), 10-frame
-    transitions. The ratio is the last-frame root error over the start-target
-    distance, i.e. over hold-last's own error (hold-last scores 1 by construction).
-    Required: half of hold-last's error (a generator that learnt nothing about
-    reaching the target scores ~1); measured 0.26 for both on the tiny training."""
+def test_inbetween_ends_on_the_target_by_construction(gen, dataset):
+    """Context of 3 frames (PAE phases) and start-frame-only (phase predictor), 10-frame transitions on
+    the test split. The ratio is the last-frame root error over the start-target distance (hold-last
+    scores 1). The sampler's linear target correction spreads the last frame's miss over the transition,
+    so the last frame IS the target (measured ~1e-7, float32), trained or not: a check of the correction
+    on both phase paths, not of learning (tests/learning/test_inbetween_learning.py has that)."""
     ratio_ctx, err_ctx, dist = _ratios(gen, dataset, 3)
     ratio_pred, err_pred, _ = _ratios(gen, dataset, 1)
-    print(f"test split: last-frame root error {err_ctx:.3f} m (context) / {err_pred:.3f} m (predictor) "
+    print(f"test split: last-frame root error {err_ctx:.2e} m (context) / {err_pred:.2e} m (predictor) "
           f"for a mean start-target distance of {dist:.3f} m")
-    assert ratio_ctx < 0.5
-    assert ratio_pred < 0.5
-
-
-def _pooled(rows, metric):
-    """Sequence-weighted mean of ``metric`` over the gait rows."""
-    n = sum(r["sequences"] for r in rows)
-    return sum(r[metric] * r["sequences"] for r in rows) / n
-
-
-def test_tiny_generator_beats_hold_last_on_fixed_test_windows(gen, dataset):
-    """Learning, not plumbing: after its tiny training (seeded, deterministic) the
-    generator's transitions are closer to the held-out motion than holding the
-    last context frame, on a fixed window set (test split, 3 context + 10 frames,
-    every 2nd start; 122 windows over the four gaits).
-
-    Thresholds: per gait the generator must beat hold-last (ratio < 1) on the
-    whole transition (l2_pos_mean) and on the last frame (l2_pos_last); pooled
-    over gaits it must stay under 0.6 of hold-last (measured 0.31 whole / 0.27
-    last), so losing about half of what the tiny training learnt fails.
-
-    Linear interpolation (root and joints lerped, orientation slerped to the
-    target) is not beaten by the tiny generator on the whole transition: measured
-    pooled 0.0344 m against the generator's 0.0349 m. Before the sampler's target
-    correction the generator scored 0.073 m (2.1x the lerp), so it must stay
-    within 1.25x of the lerp: losing the correction (or its training) fails."""
-    from quadgen.baselines.interpolation import hold_last_frame as hold_last, linear_interpolation as linear
-
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween
-
-    # the A1 set has synthetic tripods only: included here, where learning is the question
-    cfg = InbetweenBenchmarkConfig(lengths=(10,), context_frames=3, stride=2, max_sequences=512, include_synthetic=True)
-    ours = evaluate_inbetween(gen.as_model(), dataset, cfg)
-    hold = evaluate_inbetween(hold_last, dataset, cfg)
-    lin = evaluate_inbetween(linear, dataset, cfg)
-    assert [r["sequences"] for r in ours] == [r["sequences"] for r in hold] and all(r["sequences"] > 0 for r in ours)
-    for metric in ("l2_pos_mean", "l2_pos_last"):
-        for o, h in zip(ours, hold):
-            assert o[metric] < h[metric], (metric, o["gait"], o[metric], h[metric])
-        assert _pooled(ours, metric) < 0.6 * _pooled(hold, metric), metric
-    assert _pooled(lin, "l2_pos_mean") < _pooled(hold, "l2_pos_mean")
-    assert _pooled(ours, "l2_pos_mean") < 1.25 * _pooled(lin, "l2_pos_mean")
-    print("l2_pos_mean pooled: generator %.4f, hold-last %.4f, linear %.4f"
-          % (_pooled(ours, "l2_pos_mean"), _pooled(hold, "l2_pos_mean"), _pooled(lin, "l2_pos_mean")))
+    assert gen.sampler.cfg.target_correction == "linear"
+    assert ratio_ctx < 1e-5 and ratio_pred < 1e-5, (ratio_ctx, ratio_pred)
 
 
 def test_fused_rollout_matches_the_modules(gen, dataset):

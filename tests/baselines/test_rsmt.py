@@ -158,27 +158,3 @@ def test_load_as_model_generates_from_context(trained, dataset):
     rows = evaluate_inbetween(fn, dataset, InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, max_sequences=8,
                                                                     include_synthetic=True))  # A1: synthetic tripods
     assert len(rows) == 4 and all(r["sequences"] > 0 and math.isfinite(r["l2_pos_last"]) for r in rows)
-
-
-def test_tiny_rsmt_beats_hold_last_on_fixed_test_windows(trained, dataset):
-    """After its tiny training (seeded) RSMT's transitions are closer to the held-out
-    motion than holding the last context frame: test split, 3 context + 7 frames,
-    every 2nd start (131 windows). Per gait it must beat hold-last (ratio < 1) on
-    the whole transition and the last frame; pooled, stay under 0.6 of hold-last
-    (measured 0.37 whole / 0.34 last), so losing about half of what it learnt fails.
-    Linear interpolation is not beaten on the whole transition (measured pooled
-    0.025 m against RSMT's 0.063 m): not asserted."""
-    from quadgen.baselines.interpolation import hold_last_frame as hold_last
-
-    out, _, _ = trained
-    # the A1 set has synthetic tripods only: included here, where learning is the question
-    cfg = InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, stride=2, max_sequences=512, include_synthetic=True)
-    ours = evaluate_inbetween(R.load_rsmt(out).as_model(), dataset, cfg)
-    hold = evaluate_inbetween(hold_last, dataset, cfg)
-    assert all(r["sequences"] > 0 for r in ours)
-    for metric in ("l2_pos_mean", "l2_pos_last"):
-        for o, h in zip(ours, hold):
-            assert o[metric] < h[metric], (metric, o["gait"], o[metric], h[metric])
-        pooled = [sum(r[metric] * r["sequences"] for r in rows) / sum(r["sequences"] for r in rows)
-                  for rows in (ours, hold)]
-        assert pooled[0] < 0.6 * pooled[1], (metric, pooled)

@@ -133,42 +133,6 @@ def test_pae_shapes_and_manifold():
     torch.testing.assert_close(seq.phase[:, 17], pae.phase_manifold(win).phase, atol=1e-5, rtol=0)
 
 
-def test_pae_learns_sine_frequency():
-    torch.manual_seed(0)
-    n, fps, f0 = 31, 15.0, 2.0
-    pae = PAE(input_channels=3, phase_channels=2, window=n, fps=fps)
-    opt = torch.optim.AdamW(pae.parameters(), lr=3e-3, weight_decay=1e-4)
-    t = (torch.arange(n) - (n - 1) / 2) / fps
-    amp = torch.tensor([1.0, 0.5, -0.8]).view(1, 3, 1)
-
-    def batch(b=16):
-        return amp * torch.sin(2 * math.pi * (f0 * t + torch.rand(b, 1, 1)))
-
-    first = None
-    for _ in range(100):
-        out = pae(batch())
-        loss = ((out.reconstruction - out.target) ** 2).mean()
-        first = first if first is not None else loss.item()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    assert loss.item() < 0.2 * first
-    pae.eval()
-    with torch.no_grad():
-        m = pae.phase_manifold(batch(32))
-    strong = m.amplitude.mean(0) > 0.1
-    assert strong.any()
-    F = m.frequency.mean(0)[strong]
-    assert torch.all((F - f0).abs() < 0.1 * f0), F
-    # the learned phase S advances at f0 cycles per second along the motion
-    shifted = amp * torch.sin(2 * math.pi * f0 * (t + torch.arange(8).view(8, 1, 1) / fps))
-    with torch.no_grad():
-        S = pae.phase_manifold(shifted).shift
-    dS = torch.remainder(S[1:] - S[:-1] + 0.5, 1.0) - 0.5
-    speed = (dS.mean(0) * fps).abs()[strong]
-    assert torch.all((speed - f0).abs() < 0.1 * f0), speed
-
-
 # ----------------------------------------------------------------------------- CMoE
 def test_cmoe_shapes_gate_and_decode():
     torch.manual_seed(0)

@@ -127,9 +127,7 @@ def test_end_to_end_training(trained):
         losses = torch.tensor([l for _, l in hist])
         assert len(hist) >= 5 and bool(torch.isfinite(losses).all()), net
         assert hist[-1][0] == doc["networks"][net]["steps"]
-        if net in ("pae", "cmoe"):  # decreasing: last quarter well below the first quarter
-            q = max(1, len(losses) // 4)
-            assert losses[-q:].mean() < 0.8 * losses[:q].mean(), (net, losses.tolist())
+        # that the losses fall is a learning claim, measured over seeds in tests/learning/
     # the session fixture always trains, so the logged metrics are always there
     assert records
     terms = next(rec for _, rec in records if "cmoe/kl" in rec)
