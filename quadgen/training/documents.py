@@ -138,6 +138,8 @@ def network_entries(paths: Mapping[str, Path], out_dir: Path) -> dict[str, dict[
             "final": info.get("final", {}),
             "first": info.get("first", {}),
             "wall_s_last_session": info.get("wall_s_this_session"),
+            # the processor, kernels and threads of the session that last trained it (quadgen.utils.machine)
+            "machine": info.get("machine", {}),
         }
     return networks
 

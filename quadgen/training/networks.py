@@ -31,6 +31,7 @@ from quadgen.training.runtime import build_seeded, draw_seed, to_device, torch_t
 from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, transition_length
 from quadgen.training.trainer import Trainer, TrainerConfig, load_checkpoint
 from quadgen.utils.io import atomic_path, file_sha256
+from quadgen.utils.machine import machine_fingerprint
 
 
 def train_network(ctx: TrainingContext, name: str, model: nn.Module, tcfg: TrainerConfig, spec: dict[str, Any],
@@ -45,6 +46,7 @@ def train_network(ctx: TrainingContext, name: str, model: nn.Module, tcfg: Train
         resumed_from = int(load_checkpoint(trainer.checkpoint_path)["step"])
     with torch_threads(ctx.cfg.threads):
         history = trainer.fit()
+        machine = machine_fingerprint()  # inside: the thread count the training ran with
     wall = time.perf_counter() - t0
     model.eval()
     last = history[-1] if history else {}
@@ -62,6 +64,8 @@ def train_network(ctx: TrainingContext, name: str, model: nn.Module, tcfg: Train
         "parameters": n_parameters(model),
         "loss_history": [[int(h["step"]), float(h["loss"])] for h in history],
         "spec_sha256": hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest(),
+        # the processor, kernels and threads this session's floats came from (a rerun elsewhere differs)
+        "machine": machine,
     }
     with atomic_path(final) as tmp:
         torch.save(ckpt, tmp)

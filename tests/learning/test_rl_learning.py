@@ -50,8 +50,9 @@ def test_short_amp_run_moves_the_policy_toward_the_expert(expert):
     pairs under deterministic actions and 2000 expert pairs, trained policy over initial policy
     (:func:`~tests.learning.stats.style_gain`, :func:`~tests.learning.stats.mmd_to_expert`).
 
-    Measured over seeds 0-6: MMD ratio 0.54-0.83 natively (median 0.70); STYLE_AVX2 below. Required:
-    median below 0.85 and every seed below 0.95; a policy that learnt nothing scores 1.
+    Measured over seeds 0-6: MMD ratio 0.54-0.83 natively (median 0.70) and 0.52-0.78 on the AVX2 path
+    (median 0.71), every seed a gain. Required: median below 0.85 and every seed below 0.95; a policy
+    that learnt nothing scores 1.
 
     Not asserted: the ratio of the style reward the final discriminator gives the trained and the
     initial policy (the single-seed test this replaced asserted it above 1.5). Over seeds 0-6 it was

@@ -127,6 +127,9 @@ def test_end_to_end_training(trained):
         losses = torch.tensor([l for _, l in hist])
         assert len(hist) >= 5 and bool(torch.isfinite(losses).all()), net
         assert hist[-1][0] == doc["networks"][net]["steps"]
+        # the machine its floats came from, with the thread count the training ran with (tiny: threads 1)
+        machine = doc["networks"][net]["machine"]
+        assert machine["torch_threads"] == "1" and machine["cpu_isa"] and machine["torch_cpu_capability"]
         # that the losses fall is a learning claim, measured over seeds in tests/learning/
     # the session fixture always trains, so the logged metrics are always there
     assert records
