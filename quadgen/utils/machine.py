@@ -56,7 +56,7 @@ def _static_fingerprint() -> dict[str, str]:
         "cpu_model": model or platform.processor() or platform.machine(),
         "cpu_isa": " ".join(f for f in ISA_FLAGS if f in flags) or "unknown",
         "cpu_count": str(os.cpu_count() or 0),
-        "torch_version": torch.__version__,
+        "torch_version": str(torch.__version__),  # a TorchVersion: weights-only torch.load refuses it
         "torch_cpu_capability": str(torch.backends.cpu.get_cpu_capability()),
         "blas": _build_line("Intel(R) oneAPI Math Kernel Library") if torch.backends.mkl.is_available()
         else _build_line("BLAS_INFO"),
@@ -77,13 +77,13 @@ def machine_fingerprint(mujoco_threads: int | None = None) -> dict[str, str]:
     out = dict(_static_fingerprint())
     out["torch_threads"] = str(torch.get_num_threads())
     out["torch_interop_threads"] = str(torch.get_num_interop_threads())
-    out["mujoco_version"] = mujoco.__version__
+    out["mujoco_version"] = str(mujoco.__version__)
     if mujoco_threads is not None:
         out["mujoco_threads"] = str(int(mujoco_threads))
     for name in KERNEL_ENV:
         if os.environ.get(name):
             out[f"env.{name}"] = os.environ[name]
-    return out
+    return {str(k): str(v) for k, v in out.items()}  # exact str: checkpoints load with weights_only=True
 
 
 def machine_summary(fingerprint: dict[str, str]) -> str:

@@ -15,7 +15,7 @@ def test_cpuinfo_model_and_isa_flags_are_read(tmp_path):
     assert machine._cpuinfo(str(tmp_path / "missing")) == ("", set())
 
 
-def test_fingerprint_records_kernels_builds_threads_and_overrides(monkeypatch):
+def test_fingerprint_records_kernels_builds_threads_and_overrides(monkeypatch, tmp_path):
     monkeypatch.setenv("ONEDNN_MAX_CPU_ISA", "AVX2")
     monkeypatch.delenv("MKL_CBWR", raising=False)
     before = torch.get_num_threads()
@@ -30,7 +30,11 @@ def test_fingerprint_records_kernels_builds_threads_and_overrides(monkeypatch):
     assert f["env.ONEDNN_MAX_CPU_ISA"] == "AVX2" and "env.MKL_CBWR" not in f
     # the BLAS and oneDNN lines are torch's own build description
     assert f["blas"] in torch.__config__.show() or f["blas"].startswith("BLAS_INFO")
-    assert all(isinstance(v, str) for v in f.values())
+    # exact str (not torch's TorchVersion): the fingerprint goes into checkpoints loaded with weights_only=True
+    assert all(type(v) is str for v in f.values())
+    path = tmp_path / "ckpt.pt"
+    torch.save({"quadgen": {"machine": f}}, path)
+    assert torch.load(path, weights_only=True)["quadgen"]["machine"] == f
     assert "mujoco_threads" not in machine.machine_fingerprint()
     line = machine.machine_summary(f)
     assert f["cpu_model"] in line and "1 torch threads" in line and "3 MuJoCo threads" in line
