@@ -14,7 +14,7 @@ import argparse
 import tempfile
 import time
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 
 
 def main() -> None:
@@ -23,7 +23,7 @@ def main() -> None:
     parser.add_argument("--takes", nargs="*", default=[])
     args = parser.parse_args()
 
-    from quadgen.data import pipeline
+    from quadgen.stages import data_prep as pipeline
     from quadgen.data.formats.dog_keypoints import read_dog_keypoints
     from quadgen.data.retarget import retarget_take
 

@@ -26,8 +26,8 @@ import time
 
 import torch
 
-from quadgen.config import generator_profile
-from quadgen.generate import Generator
+from quadgen.stages.config import generator_profile
+from quadgen.stages.generate import Generator
 from quadgen.models import state as st
 from quadgen.models.cmoe import CMoEDecoder
 from quadgen.models.pae import PeriodicAutoencoder

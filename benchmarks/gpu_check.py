@@ -9,11 +9,11 @@ short still leaves what it measured):
 3. ``throughput``  the AMP env loop (actor MLP [512, 256, 128] + ``LocomotionEnv.step`` with domain
                    randomisation + the discriminator's style reward) and bare physics, at each
                    ``--robots`` count, on mjwarp; the CPU MuJoCo backend at the smallest count for scale;
-4. ``training``    trotting (mocap arm) with ``quadgen.rl.policy_stage.train_policy`` at ``--train-robots``
+4. ``training``    trotting (mocap arm) with ``quadgen.stages.policy.train_policy`` at ``--train-robots``
                    for ``--minutes`` (paper networks and PPO/AMP settings), the end-to-end rate from
                    rsl-rl's ``Perf/total_fps``;
 5. ``evaluation``  the trained policy in CPU MuJoCo and PyBullet through
-                   ``quadgen.evaluation.stage.evaluate_trained_policy`` at fixed commands (mixed
+                   ``quadgen.stages.evaluation.evaluate_trained_policy`` at fixed commands (mixed
                    placement: trained on the device, judged by the CPU simulators);
 6. figures         throughput bars, learning curves, command tracking and gait phase per simulator.
 
@@ -226,7 +226,7 @@ def _env_rate(backend: str, device: str, n: int, steps: int) -> dict:
 
 
 def _trotting_config(device: str, robots: int, iterations: int, run_root: Path):
-    from quadgen.config import load_config
+    from quadgen.stages.config import load_config
 
     # the paper profile's AMP settings (networks, PPO, AMP), one trotting policy, the mjwarp backend
     sets = [f"paths.run_root={run_root}", "amp.gaits=[trotting]", "amp.arms=[mocap]", "amp.seeds=[0]",
@@ -236,7 +236,7 @@ def _trotting_config(device: str, robots: int, iterations: int, run_root: Path):
 
 
 def _dataset(cfg, out: Path):
-    from quadgen.data.pipeline import dataset_stage, load_dataset, retarget_stage
+    from quadgen.stages.data_prep import dataset_stage, load_dataset, retarget_stage
 
     stage_dir = out / "dataset"
     if not (stage_dir / "dataset").exists():
@@ -246,7 +246,7 @@ def _dataset(cfg, out: Path):
 
 
 def training(device: str, robots: int, minutes: float, out: Path) -> dict:
-    from quadgen.rl.policy_stage import PolicyJob, train_policy
+    from quadgen.stages.policy import PolicyJob, train_policy
 
     job = PolicyJob("trotting", "mocap", 0)
     work = out / "policy"
@@ -275,8 +275,8 @@ def training(device: str, robots: int, minutes: float, out: Path) -> dict:
 
 
 def evaluation(out: Path, robots: int, seconds: float) -> dict:
-    from quadgen.config import load_config
-    from quadgen.evaluation.stage import evaluate_trained_policy
+    from quadgen.stages.config import load_config
+    from quadgen.stages.evaluation import evaluate_trained_policy
 
     cfg = load_config("paper", overrides=[f"paths.run_root={out / 'runs'}"])
     dataset = _dataset(cfg, out)

@@ -103,10 +103,10 @@ def training_vs_env_steps_per_s(profile: str = "cpu", iterations: int = 3, threa
     three synthetic trot clips (the data do not change the cost)."""
     import dataclasses
 
-    from quadgen.config import load_config
+    from quadgen.stages.config import load_config
     from quadgen.data.gait import ideal_clip
     from quadgen.rl.motion_library import MotionLibrary
-    from quadgen.rl.policy_stage import env_config, train_config
+    from quadgen.stages.policy import env_config, train_config
     from quadgen.rl.runner import make_runner
 
     cfg = load_config(profile)

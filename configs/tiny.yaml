@@ -1,5 +1,5 @@
 # tiny: the test suite's generator and RSMT (smoke sizes, fewer steps, shorter sequences; ~20-30 s
-# on 1 core). Not a run profile: `quadgen.config.generator_profile("tiny")` / `rsmt_profile("tiny")`
+# on 1 core). Not a run profile: `quadgen.stages.config.generator_profile("tiny")` / `rsmt_profile("tiny")`
 # read its two sections. Trainer seeds are offsets (10 * seed + offset).
 generator:
   profile: tiny

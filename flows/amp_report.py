@@ -16,8 +16,8 @@ from prefect import flow
 from flows.data_prep import data_prep_flow
 from flows.evaluate import evaluate_flow
 from flows.train_amp import train_amp_flow
-from quadgen.config import QuadgenConfig, load_config
-from quadgen.locate import latest_policies
+from quadgen.stages.config import QuadgenConfig, load_config
+from quadgen.stages.locate import latest_policies
 from tasks import tracking
 from tasks.report import build_amp_report_task
 

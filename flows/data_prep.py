@@ -14,7 +14,7 @@ from typing import Any
 
 from prefect import flow
 
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.stages.config import QuadgenConfig, load_config
 from quadgen.utils.io import atomic_dir
 from tasks import data_prep as t
 from tasks import tracking

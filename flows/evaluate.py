@@ -14,7 +14,7 @@ from typing import Any
 from prefect import flow
 
 from flows.train_amp import policy_task_runner, train_amp_flow
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import evaluate as e
 from tasks import tracking
 
@@ -28,7 +28,7 @@ def evaluate_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = 
 
 @flow(name="evaluate", log_prints=True, validate_parameters=False)
 def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str, Any] | None) -> dict[str, Any]:
-    from quadgen.evaluation.stage import comparison_rows
+    from quadgen.stages.evaluation import comparison_rows
     from quadgen.reports.report import format_value  # one number format for every table we write
 
     with tracking.parent_run(cfg, "evaluate", parent_run_id) as run_id:
@@ -56,7 +56,7 @@ def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str,
 
 
 def _arms(rows: list[dict[str, Any]]) -> list[str]:
-    from quadgen.config import ARMS
+    from quadgen.stages.config import ARMS
 
     return [a for a in ARMS if any(a in r for r in rows)]
 

@@ -23,7 +23,7 @@ from flows.evaluate import evaluate_flow
 from flows.table1 import table1_flow
 from flows.data_prep import data_prep_flow
 from flows.train_amp import check_gaits, train_amp_flow
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import tracking
 from tasks.report import build_report_task
 

@@ -15,7 +15,7 @@ from prefect import flow
 from flows.data_prep import data_prep_flow
 from flows.train_generator import train_generator_flow
 from flows.train_rsmt import train_rsmt_flow
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import tracking
 from tasks.baselines import evaluate_baselines_task
 

@@ -4,7 +4,7 @@
 fan out over a Prefect task runner: in this process when ``amp.max_workers``
 is 1, a local process pool otherwise, or the Dask / Ray cluster of the
 ``cluster`` config section. Outputs: ``<run_root>/<profile>/amp/<key>/`` per
-policy (see :mod:`quadgen.rl.policy_stage`).
+policy (see :mod:`quadgen.stages.policy`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from prefect import flow
 from prefect.task_runners import ThreadPoolTaskRunner
 
 from flows.data_prep import data_prep_flow
-from quadgen.config import ARMS_FROM_GENERATED, QuadgenConfig, load_config
+from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig, load_config
 from quadgen.errors import QuadgenError
-from quadgen.rl.policy_stage import policy_jobs
+from quadgen.stages.policy import policy_jobs
 from tasks import amp as a
 from tasks import generator as g
 from tasks import tracking
@@ -27,7 +27,7 @@ from tasks.generated import generated_dataset_task, generated_key
 
 def policy_task_runner(cfg: QuadgenConfig, workers: int):
     """Where the independent per-policy (or per-evaluation) tasks run."""
-    from quadgen.ops.runners import task_runner
+    from tasks.runners import task_runner
 
     if cfg.cluster.kind != "local":
         return task_runner(cfg.cluster)

@@ -12,7 +12,7 @@ from typing import Any
 
 from prefect import flow
 
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.stages.config import QuadgenConfig, load_config
 from flows.data_prep import data_prep_flow
 from tasks import generator as g
 from tasks import tracking

@@ -11,7 +11,7 @@ from typing import Any
 from prefect import flow
 
 from flows.data_prep import data_prep_flow
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import rsmt as r
 from tasks import tracking
 

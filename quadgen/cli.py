@@ -21,9 +21,9 @@ from pathlib import Path
 
 import yaml
 
-from quadgen.config import build_component, component_configs, load_config
+from quadgen.stages.config import build_component, component_configs, load_config
 from quadgen.errors import QuadgenError, report_user_errors
-from quadgen.locate import completed_outputs, resolve_output
+from quadgen.stages.locate import completed_outputs, resolve_output
 from quadgen.ops.cli import register as register_ops
 from quadgen.robots.zoo import CONTROLLED_ROBOTS
 from quadgen.utils.interrupt import request_stop
@@ -313,7 +313,7 @@ def _data(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2))
         return 0
     if args.data_command == "inspect":
-        from quadgen.data.pipeline import inspect_file
+        from quadgen.stages.data_prep import inspect_file
 
         info = inspect_file(Path(args.file), robot=args.robot)
         if args.json:
@@ -349,8 +349,8 @@ def _data(args: argparse.Namespace) -> int:
 
 def _config(args: argparse.Namespace) -> int:
 
-    from quadgen.config import generator_config, rsmt_config
-    from quadgen.rl.policy_stage import env_config, train_config
+    from quadgen.stages.config import generator_config, rsmt_config
+    from quadgen.stages.policy import env_config, train_config
 
     cfg = _load(args)
     doc = cfg.model_dump(mode="json")
@@ -423,13 +423,13 @@ def _check_generate_args(args: argparse.Namespace, cfg, generator) -> str | None
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from quadgen import generate as gen
+    from quadgen.stages import generate as gen
 
     cfg = _load(args)
     gdir = resolve_output(cfg, args.generator, "generator", "generator.json")
     generator = gen.load_generator(gdir)
     if args.generate_command == "dataset":
-        from quadgen.data.pipeline import load_dataset
+        from quadgen.stages.data_prep import load_dataset
 
         ddir = resolve_output(cfg, args.dataset, "dataset", "manifest.json")
         out = gen.generate_dataset(generator, load_dataset(ddir), args.per_gait, args.dataset_out,
@@ -479,8 +479,8 @@ def _generate(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     if args.evaluate_command == "policy":
         return _evaluate_policy(args)
-    from quadgen.data.pipeline import load_dataset
-    from quadgen.generate import load_generator
+    from quadgen.stages.data_prep import load_dataset
+    from quadgen.stages.generate import load_generator
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
 
     cfg = _load(args)
@@ -497,9 +497,9 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _evaluate_policy(args: argparse.Namespace) -> int:
-    from quadgen.data.pipeline import load_dataset
-    from quadgen.evaluation.stage import evaluate_trained_policy
-    from quadgen.rl.policy_stage import POLICY_DOC, read_policy_doc
+    from quadgen.stages.data_prep import load_dataset
+    from quadgen.stages.evaluation import evaluate_trained_policy
+    from quadgen.stages.policy import POLICY_DOC, read_policy_doc
 
     cfg = _load(args)
     policy_file = None

@@ -1,7 +1,7 @@
 """Errors caused by user input (bad config, bad data files, missing downloads).
 
 Every error whose message is meant for the user subclasses :class:`QuadgenError`
-(the component that raises it defines it: ``quadgen.config.ConfigError``,
+(the component that raises it defines it: ``quadgen.stages.config.ConfigError``,
 ``quadgen.data.clip.ClipError``, ``quadgen.data.formats.MotionFormatError``,
 ``quadgen.data.download.DownloadError``, ``quadgen.rl.export.ExportError``,
 ``quadgen.rl.motion_library.MotionLibraryError``, ...). The command line turns

@@ -17,12 +17,12 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import ARMS_FROM_GENERATED, QuadgenConfig
-from quadgen.rl.policy_stage import PolicyJob
+from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig
+from quadgen.stages.policy import PolicyJob
 from tasks import stage, tracking, training
 
-#: The stage runs quadgen.rl.policy_stage.train_policy; its key covers that module's import closure.
-AMP_CODE = ("quadgen.rl.policy_stage",)
+#: The stage runs quadgen.stages.policy.train_policy; its key covers that module's import closure.
+AMP_CODE = ("quadgen.stages.policy",)
 
 
 def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_dir: str | None) -> str:
@@ -43,9 +43,9 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
       retries=1, retry_condition_fn=stage.retry_transient, task_run_name="train_policy-{job.gait}-{job.arm}-s{job.seed}")
 def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir: str, generated_dir: str | None,
                       parent_run_id: str) -> str:
-    from quadgen.data.pipeline import load_dataset
+    from quadgen.stages.data_prep import load_dataset
     from quadgen.rl.mlflow_writer import MlflowLogWriter
-    from quadgen.rl.policy_stage import train_policy
+    from quadgen.stages.policy import train_policy
 
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)

@@ -14,12 +14,12 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig
-from quadgen.data import pipeline
+from quadgen.stages.config import QuadgenConfig
+from quadgen.stages import data_prep as pipeline
 from tasks import stage, tracking
 
 #: Entry modules of the data stages (their import closure is the code in the key).
-DATA_CODE = ("quadgen.data.pipeline",)
+DATA_CODE = ("quadgen.stages.data_prep",)
 
 
 def retarget_key(cfg: QuadgenConfig) -> str:

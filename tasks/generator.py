@@ -18,11 +18,11 @@ import mlflow
 import torch
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component, generator_config
+from quadgen.stages.config import QuadgenConfig, build_component, generator_config
 from tasks import stage, training, tracking
 
 #: Entry modules of the generator stage: the training, and the export logged with it.
-GENERATOR_CODE = ("quadgen.training.generator", "quadgen.generate", "quadgen.models.export")
+GENERATOR_CODE = ("quadgen.training.generator", "quadgen.stages.generate", "quadgen.models.export")
 #: The MLflow models-from-code files (loading them runs their code; nothing is unpickled).
 MODEL_CODE = Path(__file__).resolve().parent / "mlflow_code"
 
@@ -50,7 +50,7 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
     import shutil
     import tempfile
 
-    from quadgen.generate import clip_state, load_generator
+    from quadgen.stages.generate import clip_state, load_generator
     from quadgen.models.export import InbetweenExport
 
     tracking.log_artifact(run_id, generator_dir / "generator.json")
@@ -84,9 +84,9 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
 
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
-    from quadgen.generate import load_generator
+    from quadgen.stages.generate import load_generator
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-    from quadgen.data.pipeline import load_dataset
+    from quadgen.stages.data_prep import load_dataset
 
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     dataset = load_dataset(dataset_dir)

@@ -13,7 +13,7 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig
+from quadgen.stages.config import QuadgenConfig
 from tasks import stage, tracking
 
 

@@ -1,6 +1,6 @@
 """Prefect tasks of the RSMT baseline: retrain it on our data and evaluate it like ours.
 
-RSMT gets the training budget of our generator (``quadgen.config.rsmt_config``
+RSMT gets the training budget of our generator (``quadgen.stages.config.rsmt_config``
 copies it from the profile's ``generator:`` section, overrides included), the
 same dataset and split, and the same in-between benchmark.
 """
@@ -12,7 +12,7 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component, rsmt_config
+from quadgen.stages.config import QuadgenConfig, build_component, rsmt_config
 from tasks import stage, training, tracking
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
@@ -46,7 +46,7 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
     from quadgen.baselines.rsmt import load_rsmt
-    from quadgen.data.pipeline import load_dataset
+    from quadgen.stages.data_prep import load_dataset
     from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
     from tasks.generator import log_evaluation
 

@@ -36,7 +36,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from quadgen.config import QuadgenConfig
+from quadgen.stages.config import QuadgenConfig
 from quadgen.utils.io import TEMP_PREFIX, atomic_dir, atomic_write_json
 
 SUCCESS = "_SUCCESS"
@@ -148,7 +148,7 @@ def import_closure(*entries: str, root: Path | None = None) -> dict[str, Path]:
 
 def code_fingerprint(*entries: str, root: Path | None = None) -> str:
     """Hash of the source a stage runs: the import closure of its entry modules (e.g.
-    ``quadgen.rl.policy_stage``) and the data files (``*.json``) beside those modules."""
+    ``quadgen.stages.policy``) and the data files (``*.json``) beside those modules."""
     root = root or PROJECT_ROOT
     files = set(import_closure(*entries, root=root).values())
     files |= {data for path in list(files) for data in path.parent.glob("*.json")}

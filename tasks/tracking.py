@@ -35,7 +35,7 @@ from typing import Any, Iterator
 import mlflow
 from mlflow.tracking import MlflowClient
 
-from quadgen.config import REPO_ROOT, QuadgenConfig
+from quadgen.stages.config import REPO_ROOT, QuadgenConfig
 
 
 def configure(cfg: QuadgenConfig) -> str:

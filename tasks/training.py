@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from quadgen.config import QuadgenConfig
+from quadgen.stages.config import QuadgenConfig
 from tasks import stage, tracking
 
 
@@ -87,7 +87,7 @@ def tracked_training(
     Per-step records go to MLflow as they come, grouped by network (``cmoe/pos``);
     ``log_outputs(run_id, work_dir, dataset)`` logs the finished models.
     """
-    from quadgen.data.pipeline import load_dataset
+    from quadgen.stages.data_prep import load_dataset
 
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)

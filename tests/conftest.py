@@ -51,7 +51,7 @@ def tiny_generator(tmp_path_factory, a1_dataset):
     """The tiny generator, trained once per session in its own directory, with
     the metrics that training logged: whichever test asks first, the training
     (and its records) happen here, so no test depends on the order."""
-    from quadgen.config import generator_profile
+    from quadgen.stages.config import generator_profile
     from quadgen.training import generator as G
 
     out = tmp_path_factory.mktemp("tiny_generator")

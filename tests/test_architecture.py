@@ -38,7 +38,7 @@ NOT_USER_ERRORS = {
     "quadgen.data.download._Overdue",
 }
 #: no module may be part of an import cycle (issue 11's config move removed the last one, which ran
-#: through quadgen.config and the components that built their config with it)
+#: through quadgen.stages.config and the components that built their config with it)
 CONFIG_CYCLE: set[str] = set()
 
 
@@ -203,7 +203,7 @@ def test_the_cycle_check_sees_one():
 
 
 def test_quadgen_is_importable_without_the_orchestration_layers():
-    code = "import sys, quadgen.generate, quadgen.baselines.rsmt; print(sorted(m for m in ('tasks', 'flows') if m in sys.modules))"
+    code = "import sys, quadgen.stages.generate, quadgen.baselines.rsmt; print(sorted(m for m in ('tasks', 'flows') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300,
                          env={**os.environ, "PYTHONPATH": str(REPO)}).stdout
     assert out.strip() == "[]"

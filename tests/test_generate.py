@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from quadgen.data.formats import read_clip
-from quadgen.generate import (
+from quadgen.stages.generate import (
     clip_state,
     displaced_targets,
     generate_dataset,

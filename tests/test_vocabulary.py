@@ -6,7 +6,7 @@ import typing
 
 from quadgen import vocabulary as V
 from quadgen.baselines import interpolation
-from quadgen.config import Arm, PolicyEvalConfig
+from quadgen.stages.config import Arm, PolicyEvalConfig
 from quadgen.data.gait import IDEAL_PATTERNS
 from quadgen.reports import table1
 from quadgen.sim.registry import BACKENDS

@@ -42,7 +42,7 @@ RSMT does differently (``docs/RSMT_DIFFERENCES.md`` lists every difference):
 
 The training budget (steps and batch of the PAE, CMoE and sampler, learning
 rates, schedules and seeds) of :func:`rsmt_from_generator` is copied from
-the generator config of the same profile (``quadgen.config.rsmt_profile``), so
+the generator config of the same profile (``quadgen.stages.config.rsmt_profile``), so
 Table I compares methods, not budgets. Our generator additionally trains
 its first-frame phase predictor (RSMT has none).
 

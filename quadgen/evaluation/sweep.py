@@ -5,7 +5,7 @@ A sweep varies the axes named in :attr:`SweepConfig.axes` (``vx``, ``vy``,
 axis at a time (the others at their neutral value: 0 clipped into the range)
 or as the full grid, and runs ``episodes_per_command`` episodes of each
 command. Build from a config mapping with
-``quadgen.config.build_component(SweepConfig, values, "evaluation.sweep")``.
+``quadgen.stages.config.build_component(SweepConfig, values, "evaluation.sweep")``.
 """
 
 from __future__ import annotations

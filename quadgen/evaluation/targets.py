@@ -1,6 +1,6 @@
 """Issue 13's acceptance targets, read from evaluation results: per policy, did it meet them?
 
-The evaluation (:func:`quadgen.evaluation.stage.evaluate_trained_policy`) runs the claims
+The evaluation (:func:`quadgen.stages.evaluation.evaluate_trained_policy`) runs the claims
 experiments: ``tracking_commands`` forward speeds across the gait's range for
 ``seconds`` each, then pushes, frictions and a payload at the middle speed. This
 module turns one result per (gait, arm, seed, simulator) into rows a reader can check:

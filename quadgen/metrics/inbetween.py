@@ -10,7 +10,7 @@ Any model can be evaluated: it is a callable
 ``model(context_states (B, C, 21), target_state (B, 21), n_frames, gait) ->
 states (B, n_frames, 21)`` returning the generated frames 1..n_frames after
 the last context frame (frame n_frames is at the target's time). The
-trained generator gives one with :meth:`quadgen.generate.Generator.as_model`;
+trained generator gives one with :meth:`quadgen.stages.generate.Generator.as_model`;
 an RSMT baseline only needs to be wrapped the same way. With
 ``context_frames = 1`` the model gets the start frame alone (the
 generator then predicts the first phase with its phase predictor).

@@ -1,6 +1,6 @@
 """Fused inference of the in-between sampler and the CMoE decoder (one transition, no autograd).
 
-:class:`FusedRollout` is the fast path of :class:`quadgen.generate.Generator` and of the RSMT
+:class:`FusedRollout` is the fast path of :class:`quadgen.stages.generate.Generator` and of the RSMT
 baseline (:class:`quadgen.baselines.rsmt.RSMTModel`): the autoregressive loop of
 :meth:`quadgen.models.sampler.InBetweenSampler.rollout` (RSMT, Song et al. 2023, with the
 paper's CMoE decoder) with the same mathematics in fewer, larger operations.
@@ -35,7 +35,7 @@ class FusedRollout:
     """Inference-only form of ``Sampler.step`` + ``CMoEDecoder.decode`` with fewer, larger operations.
 
     Same mathematics as the modules (checked against
-    :meth:`quadgen.generate.Generator.reference_rollout` by the tests), rearranged:
+    :meth:`quadgen.stages.generate.Generator.reference_rollout` by the tests), rearranged:
 
     * the heading frame of s^t is computed once per frame and shared by
       the sampler's relative states and the decoder's ``apply_delta``;

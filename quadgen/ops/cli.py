@@ -17,7 +17,7 @@ import json
 import sys
 from typing import Callable
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from quadgen.errors import QuadgenError, report_user_errors
 from quadgen.utils.io import atomic_write_text
 

@@ -20,9 +20,9 @@ from typing import Any, Callable, Sequence
 
 from prefect import flow
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from quadgen.errors import QuadgenError
-from quadgen.ops.config import FLOW_NAMES, ScheduleConfig, ServicesConfig
+from quadgen.stages.ops_config import FLOW_NAMES, ScheduleConfig, ServicesConfig
 from quadgen.ops.services import is_healthy
 
 #: Wrapper flow name; deployments are ``<WRAPPER_FLOW>/<schedule name>``.

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from quadgen.errors import QuadgenError
-from quadgen.ops.config import ServicesConfig
+from quadgen.stages.ops_config import ServicesConfig
 from quadgen.utils.io import atomic_write_json
 
 SERVICES = ("prefect", "mlflow")

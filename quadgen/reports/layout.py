@@ -26,7 +26,7 @@ from typing import Any, Mapping, Sequence
 #: A 32-hex-digit MLflow run id.
 RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
-#: The AMP table's columns: (metric of quadgen.evaluation.stage.COMPARISON_METRICS, heading).
+#: The AMP table's columns: (metric of quadgen.stages.evaluation.COMPARISON_METRICS, heading).
 AMP_MAIN_METRICS = (
     ("track_rmse_vx", "vx RMSE, m/s"),
     ("track_rmse_yaw_rate", "yaw-rate RMSE, rad/s"),

@@ -1,7 +1,7 @@
 """Configuration of the locomotion environment (every number a user may change).
 
 Build from a config mapping with
-``quadgen.config.build_component(EnvConfig, values, "rl.env")``; nested
+``quadgen.stages.config.build_component(EnvConfig, values, "rl.env")``; nested
 sections are mappings of their own. Defaults follow the AMP setups for the
 AlienGo (REFERENCE.md section 3) and the paper's reward (section 1.4).
 """

@@ -243,7 +243,7 @@ class TrainedInbetweenModel:
     """What every trained in-between method holds at inference: its networks and what they were trained on.
 
     The PAE, CMoE and sampler of :mod:`quadgen.models` (the paper's generator adds its phase
-    predictor, :class:`quadgen.generate.Generator`; RSMT, Song et al. 2023, has none,
+    predictor, :class:`quadgen.stages.generate.Generator`; RSMT, Song et al. 2023, has none,
     :class:`quadgen.baselines.rsmt.RSMTModel`), frozen in eval mode; the robot, frame rate and
     gaits of the data; the run document (``info``) and its directory (``path``). A subclass
     names its networks in :attr:`NETWORKS` (the order of its run document) and writes its own

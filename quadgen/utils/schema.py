@@ -6,7 +6,7 @@ settings as plain dataclasses; value ranges are part of the field type
 :func:`build_component` validates a mapping against such a dataclass: unknown
 keys, wrong types, values out of range and ``__post_init__`` errors all become a
 :class:`~quadgen.errors.ConfigError` naming where the value came from and its key.
-The profile schema (:mod:`quadgen.config`) embeds the same dataclasses, so a
+The profile schema (:mod:`quadgen.stages.config`) embeds the same dataclasses, so a
 profile is checked by the same rules.
 """
 

@@ -16,7 +16,7 @@ from mlflow.pyfunc import PythonModel
 
 class InbetweenGenerator(PythonModel):
     def load_context(self, context):
-        from quadgen.generate import load_generator
+        from quadgen.stages.generate import load_generator
         from quadgen.models.export import InbetweenExport
 
         n_frames = int((context.model_config or {}).get("n_frames", 40))

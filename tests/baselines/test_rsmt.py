@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from quadgen.config import TRAINING_PROFILES, generator_profile, rsmt_profile
+from quadgen.stages.config import TRAINING_PROFILES, generator_profile, rsmt_profile
 from quadgen.baselines import rsmt as R
 from quadgen.data.dataset import build_dataset
 from quadgen.data.formats import read_clip

@@ -1,7 +1,7 @@
 
 import pytest
 
-from quadgen.config import PROFILES, ConfigError, load_config, parse_override
+from quadgen.stages.config import PROFILES, ConfigError, load_config, parse_override
 
 
 @pytest.mark.parametrize("profile", PROFILES)
@@ -129,7 +129,7 @@ def test_profile_numbers_live_in_the_yaml(tmp_path, monkeypatch):
     """The generator and RSMT of a profile come from its YAML file: change the file, the config changes."""
     import shutil
 
-    from quadgen.config import REPO_ROOT, generator_profile, rsmt_profile
+    from quadgen.stages.config import REPO_ROOT, generator_profile, rsmt_profile
 
     for name in ("smoke", "tiny"):
         shutil.copy(REPO_ROOT / "configs" / f"{name}.yaml", tmp_path / f"{name}.yaml")
@@ -144,7 +144,7 @@ def test_profile_numbers_live_in_the_yaml(tmp_path, monkeypatch):
 
 
 def test_generator_seeds_are_offsets_of_the_run_seed():
-    from quadgen.config import generator_config, rsmt_config
+    from quadgen.stages.config import generator_config, rsmt_config
 
     base, other = load_config("smoke"), load_config("smoke", overrides=["seed=2"])
     seeds = [getattr(generator_config(base), f"{n}_train").seed for n in ("pae", "cmoe", "sampler", "phase_predictor")]
@@ -167,7 +167,7 @@ def test_no_section_is_a_free_form_mapping():
 
     from pydantic import BaseModel
 
-    from quadgen.config import QuadgenConfig
+    from quadgen.stages.config import QuadgenConfig
 
     def walk(model: type[BaseModel], where: str):
         for name, field in model.model_fields.items():
@@ -184,17 +184,17 @@ def test_no_section_is_a_free_form_mapping():
 
 def test_config_does_not_import_back_from_its_components():
     """quadgen/config.py composes the components' configs at import time; no component imports
-    quadgen.config back (no cycle), and config.py imports nothing inside its functions."""
+    quadgen.stages.config back (no cycle), and config.py imports nothing inside its functions."""
     import ast
 
-    from quadgen.config import REPO_ROOT
+    from quadgen.stages.config import REPO_ROOT
     from tasks import stage
 
-    closure = stage.import_closure("quadgen.config")
-    importers = [name for name, path in closure.items() if name != "quadgen.config"
-                 and "quadgen.config" in stage.imported_names(path, name)]
+    closure = stage.import_closure("quadgen.stages.config")
+    importers = [name for name, path in closure.items() if name != "quadgen.stages.config"
+                 and "quadgen.stages.config" in stage.imported_names(path, name)]
     assert importers == []
-    tree = ast.parse((REPO_ROOT / "quadgen" / "config.py").read_text())
+    tree = ast.parse((REPO_ROOT / "quadgen" / "stages" / "config.py").read_text())
     nested = [n.lineno for f in ast.walk(tree) if isinstance(f, ast.FunctionDef)
               for n in ast.walk(f) if isinstance(n, (ast.Import, ast.ImportFrom))]
     assert nested == []

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from quadgen.errors import ConfigError
 from tasks.generator import generator_key
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from quadgen.config import build_component
+from quadgen.stages.config import build_component
 from quadgen.evaluation.claims import ClaimsConfig, evaluate_claims, push_schedule, tracking_commands
 from quadgen.evaluation.policy import evaluation_env_config
 from quadgen.sim.config import EnvConfig

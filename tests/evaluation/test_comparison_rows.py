@@ -4,7 +4,7 @@ import statistics
 
 import pytest
 
-from quadgen.evaluation.stage import COMPARISON_METRICS, comparison_rows
+from quadgen.stages.evaluation import COMPARISON_METRICS, comparison_rows
 
 
 def result(gait, sim, arm, seed, **metrics):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from quadgen.config import ConfigError, build_component
+from quadgen.stages.config import ConfigError, build_component
 from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
 from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands, sweep_commands

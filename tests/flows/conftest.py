@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 
 FAST = ["generator.pae_train.steps=40", "generator.cmoe_train.steps=50", "generator.sampler_train.steps=50",
         "generator.phase_predictor_train.steps=20", "generator.progress=false", "rsmt.progress=false",

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from quadgen.locate import NotFound, latest_policies
+from quadgen.stages.locate import NotFound, latest_policies
 
 pytestmark = pytest.mark.e2e
 

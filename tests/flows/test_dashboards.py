@@ -17,7 +17,7 @@ import pytest
 from mlflow.tracking import MlflowClient
 from prefect import flow
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from tasks import tracking
 
 pytestmark = pytest.mark.e2e
@@ -81,7 +81,7 @@ def _free_port() -> int:
 
 def test_cli_run_reports_to_the_services_dashboards(tmp_path, mocap_dir):
     """With `services up` running, `quadgen run` shows in its Prefect dashboard and prints both links."""
-    from quadgen.ops.config import ServicesConfig
+    from quadgen.stages.ops_config import ServicesConfig
     from quadgen.ops.services import services_down, services_up
 
     prefect_port, mlflow_port = _free_port(), _free_port()

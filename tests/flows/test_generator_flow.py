@@ -10,7 +10,7 @@ import pytest
 import torch
 from mlflow.tracking import MlflowClient
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 
 pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
 

@@ -13,7 +13,7 @@ import pytest
 import torch
 from mlflow.tracking import MlflowClient
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from tasks import tracking
 
 pytestmark = pytest.mark.e2e
@@ -33,7 +33,7 @@ def test_policy_model_from_code(tmp_path):
     from tensordict import TensorDict
 
     from quadgen.rl.export import export_policy
-    from quadgen.rl.policy_stage import PolicyJob
+    from quadgen.stages.policy import PolicyJob
     from tasks.amp import log_policy
 
     cfg = load_config("smoke", overrides=[f"paths.run_root={tmp_path}"])
@@ -61,7 +61,7 @@ def test_policy_model_from_code(tmp_path):
 
 
 def test_generator_model_from_code(tmp_path, tiny_generator, a1_dataset):
-    from quadgen.generate import clip_state, load_generator
+    from quadgen.stages.generate import clip_state, load_generator
     from quadgen.models.export import InbetweenExport
     from tasks.generator import log_generator_models
 

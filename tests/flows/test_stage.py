@@ -2,7 +2,7 @@
 
 import pytest
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from tasks import stage
 
 
@@ -58,7 +58,7 @@ def test_keys_follow_config_inputs_and_code(cfg):
     assert base != stage.stage_key(other, ("data",), {"takes": "a"}, "code1")
     assert base != stage.stage_key(cfg, ("data",), {"takes": "b"}, "code1")
     assert base != stage.stage_key(cfg, ("data",), {"takes": "a"}, "code2")
-    assert stage.code_fingerprint("quadgen.data.pipeline") != stage.code_fingerprint("quadgen.robots.spec")
+    assert stage.code_fingerprint("quadgen.stages.data_prep") != stage.code_fingerprint("quadgen.robots.spec")
 
 
 def _project_copy(tmp_path):
@@ -72,16 +72,16 @@ def _project_copy(tmp_path):
 
 
 def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
-    """AMP's commands come from quadgen.generate.gait_velocity_ranges (through rl.policy_stage):
+    """AMP's commands come from quadgen.stages.generate.gait_velocity_ranges (through rl.policy_stage):
     editing that function must change the AMP stage's code fingerprint, and so its cache key."""
     from tasks.amp import AMP_CODE
 
     root = _project_copy(tmp_path)
     closure = stage.import_closure(*AMP_CODE, root=root)
-    assert "quadgen.generate" in closure and "quadgen.reports.report" not in closure
+    assert "quadgen.stages.generate" in closure and "quadgen.reports.report" not in closure
     before = stage.code_fingerprint(*AMP_CODE, root=root)
     assert before == stage.code_fingerprint(*AMP_CODE)  # the copy hashes like the repo
-    source = root / "quadgen" / "generate.py"
+    source = root / "quadgen" / "stages" / "generate.py"
     text = source.read_text()
     assert "def gait_velocity_ranges(" in text
     source.write_text(text.replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
@@ -94,10 +94,10 @@ def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
 
 def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeypatch, cfg):
     """The AMP stage's cache key itself (not only the fingerprint) changes when
-    quadgen.generate.gait_velocity_ranges changes; the repo is not touched (a copy is hashed)."""
+    quadgen.stages.generate.gait_velocity_ranges changes; the repo is not touched (a copy is hashed)."""
     import json
 
-    from quadgen.rl.policy_stage import PolicyJob
+    from quadgen.stages.policy import PolicyJob
     from tasks.amp import policy_key
 
     dataset = tmp_path / "dataset"
@@ -108,7 +108,7 @@ def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeyp
     job = PolicyJob("trotting", "mocap", 0)
     before = policy_key(cfg, job, str(dataset), None)
     assert before == policy_key(cfg, job, str(dataset), None)
-    source = root / "quadgen" / "generate.py"
+    source = root / "quadgen" / "stages" / "generate.py"
     source.write_text(source.read_text().replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
     assert policy_key(cfg, job, str(dataset), None) != before
 
@@ -145,10 +145,10 @@ def test_imports_for_annotations_only_do_not_count(tmp_path):
     closure = stage.import_closure(*DATA_CODE)
     assert "quadgen.data.retarget" in closure and "quadgen.robots.kinematics" in closure
     assert not [m for m in closure if m.startswith(("quadgen.rl", "quadgen.training", "quadgen.sim"))]
-    assert "quadgen.config" not in closure
+    assert "quadgen.stages.config" not in closure
     root = _project_copy(tmp_path)
     before = stage.code_fingerprint(*DATA_CODE, root=root)
-    policy = root / "quadgen" / "rl" / "policy_stage.py"
+    policy = root / "quadgen" / "stages" / "policy.py"
     policy.write_text(policy.read_text() + "\n# edited\n")
     assert stage.code_fingerprint(*DATA_CODE, root=root) == before
     retarget = root / "quadgen" / "data" / "retarget.py"
@@ -162,7 +162,7 @@ def test_stage_keys_from_many_threads_at_once():
     from concurrent.futures import ThreadPoolExecutor
 
     stage._IMPORTS.clear()  # parse again, from every thread at once
-    entries = ("quadgen.rl.policy_stage", "quadgen.evaluation.stage", "quadgen.training.generator")
+    entries = ("quadgen.stages.policy", "quadgen.stages.evaluation", "quadgen.training.generator")
     with ThreadPoolExecutor(max_workers=8) as pool:
         prints = list(pool.map(lambda i: stage.code_fingerprint(entries[i % 3]), range(48)))
     for i, fp in enumerate(prints):

@@ -8,7 +8,7 @@ import time
 import mlflow
 import pytest
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from quadgen.ops.compare import CompareError, compare_runs, format_comparison
 from tasks import tracking
 

@@ -9,8 +9,8 @@ import time
 import pytest
 from prefect import flow, task
 
-from quadgen.ops.config import ClusterConfig
-from quadgen.ops.runners import RunnerError, task_runner
+from quadgen.stages.ops_config import ClusterConfig
+from tasks.runners import RunnerError, task_runner
 
 pytestmark = pytest.mark.e2e  # end-to-end tier of .ci/run (flows, servers, reliability)
 

@@ -13,8 +13,8 @@ import time
 
 import pytest
 
-from quadgen.config import REPO_ROOT, load_config
-from quadgen.ops.config import ScheduleConfig, ServicesConfig
+from quadgen.stages.config import REPO_ROOT, load_config
+from quadgen.stages.ops_config import ScheduleConfig, ServicesConfig
 from quadgen.ops.serve import (
     FLOWS_ENV,
     WRAPPER_FLOW,
@@ -40,8 +40,8 @@ def tiny_flow(cfg):
 
 SERVE_SCRIPT = '''
 import sys
-from quadgen.config import load_config
-from quadgen.ops.config import ScheduleConfig, ServicesConfig
+from quadgen.stages.config import load_config
+from quadgen.stages.ops_config import ScheduleConfig, ServicesConfig
 from quadgen.ops.serve import serve_deployments
 cfg = load_config("smoke", overrides=["paths.run_root=" + sys.argv[1]])
 schedule = ScheduleConfig(name="tiny-every-5s", flow="data_prep", interval_seconds=5,

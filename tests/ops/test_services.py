@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 from pydantic import TypeAdapter, ValidationError
 
-from quadgen.config import load_config
-from quadgen.ops.config import ClusterConfig, ScheduleConfig, Schedules, ServicesConfig
+from quadgen.stages.config import load_config
+from quadgen.stages.ops_config import ClusterConfig, ScheduleConfig, Schedules, ServicesConfig
 from quadgen.ops.services import (
     ServiceError,
     _group_members,

@@ -75,7 +75,7 @@ def test_corrupt_checkpoint_is_named_with_the_way_out(tmp_path, mocap_dir):
     from quadgen.sim.config import EnvConfig
     from quadgen.sim.env import LocomotionEnv
     from quadgen.training.trainer import CheckpointError
-    from quadgen.config import build_component
+    from quadgen.stages.config import build_component
 
     clip = read_clip(mocap_dir / "arclab_aliengo" / "walk_turn.txt", robot="aliengo")
     ecfg = build_component(EnvConfig, {"num_envs": 4}, "env")

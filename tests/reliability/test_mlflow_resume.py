@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[2]
 STAGE = textwrap.dedent("""
     import json, os, signal, sys
     from pathlib import Path
-    from quadgen.config import load_config
+    from quadgen.stages.config import load_config
     from tasks import stage, tracking, training
 
     root, kill_at = sys.argv[1], int(sys.argv[2])

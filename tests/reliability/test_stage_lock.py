@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from tasks import stage
 
 REPO = Path(__file__).resolve().parents[2]
@@ -17,7 +17,7 @@ REPO = Path(__file__).resolve().parents[2]
 WORKER = textwrap.dedent("""
     import os, sys, time
     from pathlib import Path
-    from quadgen.config import load_config
+    from quadgen.stages.config import load_config
     from tasks import stage
 
     root, kind, log = sys.argv[1], sys.argv[2], Path(sys.argv[3])
@@ -145,7 +145,7 @@ def test_two_data_prep_flows_at_once_build_once(tmp_path, mocap_dir, monkeypatch
     # Data prep takes about 2 s, less than two processes take to start, so left alone the second
     # would find the first one's output done and never meet the lock. This process holds the
     # retarget stage's lock until both flows wait on it, then lets them go: one builds, one reuses.
-    from quadgen.config import load_config
+    from quadgen.stages.config import load_config
     from tasks import data_prep as data_tasks
 
     monkeypatch.setenv("QUADGEN_DATA_DIR", str(mocap_dir))

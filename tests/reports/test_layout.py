@@ -7,7 +7,7 @@ import uuid
 
 import pytest
 
-from quadgen.evaluation.stage import comparison_rows
+from quadgen.stages.evaluation import comparison_rows
 from quadgen.reports import report as R
 from quadgen.reports.layout import AMP_MAIN_METRICS, amp_grid, run_url, table1_grids
 from quadgen.reports.table1 import TABLE_GAITS, build_table1

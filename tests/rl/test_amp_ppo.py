@@ -9,7 +9,7 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import resolve_callable
 from tensordict import TensorDict
 
-from quadgen.config import ConfigError
+from quadgen.stages.config import ConfigError
 from quadgen.data.formats import read_clip
 from quadgen.rl.amp_ppo import AMPPPO
 from quadgen.rl.config import AMP_PPO_CLASS, rl_train_config, rsl_rl_train_cfg

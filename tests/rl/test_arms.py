@@ -4,9 +4,9 @@ from types import SimpleNamespace
 
 import pytest
 
-from quadgen.config import AmpConfig, load_config
+from quadgen.stages.config import AmpConfig, load_config
 from quadgen.data.gait import ideal_clip
-from quadgen.rl.policy_stage import PolicyJob, motion_library
+from quadgen.stages.policy import PolicyJob, motion_library
 
 
 def _dataset():
@@ -38,7 +38,7 @@ def test_lerp_arm_needs_and_uses_the_generated_clips(tmp_path):
 
 
 def test_arms_reach_the_comparison_tables():
-    from quadgen.evaluation.stage import comparison_rows
+    from quadgen.stages.evaluation import comparison_rows
     from quadgen.reports.report import amp_comparison_rows
 
     cfg = load_config("cpu")

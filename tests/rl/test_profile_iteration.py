@@ -6,10 +6,10 @@ import math
 
 import pytest
 
-from quadgen.config import load_config
+from quadgen.stages.config import load_config
 from quadgen.data.gait import ideal_clip
 from quadgen.rl.motion_library import MotionLibrary
-from quadgen.rl.policy_stage import env_config, train_config
+from quadgen.stages.policy import env_config, train_config
 from quadgen.rl.runner import MemoryLogWriter, make_runner, train
 from quadgen.sim.env import LocomotionEnv
 

@@ -19,8 +19,9 @@ import pytest
 import torch
 
 from quadgen import cli
-from quadgen.config import DataConfig
-from quadgen.data import gait, pipeline
+from quadgen.stages.config import DataConfig
+from quadgen.data import gait
+from quadgen.stages import data_prep as pipeline
 from quadgen.robots import ROBOT_NAMES, RobotSpec, get_kinematics, get_robot
 from quadgen.robots import zoo
 from quadgen.robots.spec import build_spec
@@ -139,5 +140,5 @@ def test_build_spec_rejects_a_description_the_urdf_contradicts():
 
 def test_robot_modules_are_in_the_code_fingerprint_of_the_data_stage():
     # modules are imported by name, not discovered, so a stage's import closure covers each robot
-    closure = import_closure("quadgen.data.pipeline")
+    closure = import_closure("quadgen.stages.data_prep")
     assert {f"quadgen.robots.zoo.{m}" for m in ROBOT_MODULES} <= set(closure)

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from quadgen.config import build_component
+from quadgen.stages.config import build_component
 from quadgen.sim.commands import VelocityCommand
 from quadgen.sim.config import CommandConfig, EnvConfig
 from quadgen.sim.env import LocomotionEnv

@@ -52,7 +52,7 @@ def test_zero_action_stands_level_for_3_s(backend_cls):
 
 def _kneel_body_contacts(parts=None) -> int:
     """Steps (of 50) in which a robot folding its legs to kneel (thigh 1.2, calf -2.7) has body contact."""
-    from quadgen.config import build_component
+    from quadgen.stages.config import build_component
     from quadgen.sim.config import EnvConfig
     from quadgen.sim.env import LocomotionEnv
 

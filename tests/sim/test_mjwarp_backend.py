@@ -235,7 +235,7 @@ def test_a_non_finite_robot_is_restored_and_reported_fallen():
 @needs_mjwarp
 def test_env_on_mjwarp_matches_the_env_on_mujoco():
     """The whole task (observations, rewards, terminations, resets, randomisation) on the mjwarp backend."""
-    from quadgen.config import build_component
+    from quadgen.stages.config import build_component
     from quadgen.sim.config import EnvConfig
     from quadgen.sim.env import LocomotionEnv
     from quadgen.sim.registry import make_backend
@@ -266,7 +266,7 @@ def test_env_on_mjwarp_matches_the_env_on_mujoco():
 @needs_mjwarp
 def test_amp_smoke_training_on_mjwarp_then_evaluated_in_cpu_mujoco(mocap_dir, tmp_path):
     """A few AMP iterations with mjwarp rollouts, exported, then judged by the CPU MuJoCo evaluation."""
-    from quadgen.config import build_component
+    from quadgen.stages.config import build_component
     from quadgen.data.formats import read_clip
     from quadgen.evaluation.policy import evaluate_policy
     from quadgen.evaluation.sweep import SweepConfig
@@ -327,7 +327,7 @@ def test_backend_resolution(monkeypatch):
 
 
 def test_mjwarp_settings_are_validated():
-    from quadgen.config import ConfigError, build_component
+    from quadgen.stages.config import ConfigError, build_component
     from quadgen.sim.config import MjwarpConfig
 
     assert build_component(MjwarpConfig, {"njmax": 128}, "amp.mjwarp").njmax == 128

@@ -139,7 +139,7 @@ def test_terminations():
 
 
 def test_config_builds_from_mapping():
-    from quadgen.config import ConfigError, build_component
+    from quadgen.stages.config import ConfigError, build_component
 
     cfg = build_component(EnvConfig, {"num_envs": 8, "commands": {"lin_vel_x": [0.5, 1.5]},
                                       "rewards": {"task_weight": 0.3}}, "rl.env")

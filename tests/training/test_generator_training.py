@@ -10,7 +10,7 @@ import json
 import pytest
 import torch
 
-from quadgen.config import TRAINING_PROFILES, ConfigError, generator_profile
+from quadgen.stages.config import TRAINING_PROFILES, ConfigError, generator_profile
 from quadgen.models import state as st
 from quadgen.training import generator as G
 from quadgen.training.sequences import PAEWindows, SegmentFrames, SequenceConfig, transition_length
@@ -99,7 +99,7 @@ def test_profiles_are_consistent():
     assert paper.cmoe.latent_dim == 32 and paper.cmoe.num_experts == 8 and paper.sampler.lstm_hidden == 1024
     assert paper.sequences.crop_frames == 25 and paper.sequences.context_frames == 10
     # cpu and paper train what their benchmark evaluates: its context and every length it scores
-    from quadgen.config import load_config
+    from quadgen.stages.config import load_config
 
     for name in ("cpu", "paper"):
         seq, bench = generator_profile(name).sequences, load_config(name).evaluation.inbetween

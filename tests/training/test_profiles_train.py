@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from quadgen.baselines.rsmt import train_rsmt
-from quadgen.config import generator_profile, rsmt_profile
+from quadgen.stages.config import generator_profile, rsmt_profile
 from quadgen.training.generator import train_generator
 
 TRAINERS = ("pae_train", "cmoe_train", "sampler_train", "phase_predictor_train")
@@ -22,8 +22,8 @@ TRAINERS = ("pae_train", "cmoe_train", "sampler_train", "phase_predictor_train")
 def dataset(mocap_dir: Path, tmp_path_factory):
     """The profiles' own data set: the AlienGo retarget of the dog takes plus the AlienGo clips
     (the cpu CMoE's first batch of it is the one that overflowed)."""
-    from quadgen.config import load_config
-    from quadgen.data.pipeline import dataset_stage, load_dataset, retarget_stage
+    from quadgen.stages.config import load_config
+    from quadgen.stages.data_prep import dataset_stage, load_dataset, retarget_stage
 
     cfg = load_config("cpu", overrides=[f"paths.data_dir={mocap_dir}"])
     out = tmp_path_factory.mktemp("profile_data")

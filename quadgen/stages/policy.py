@@ -28,12 +28,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 
-from quadgen.config import AmpConfig
+from quadgen.stages.config import AmpConfig
 from quadgen.utils.schema import build_component
 from quadgen.data.clip import MotionClip
 from quadgen.data.controls import linear_inbetween, time_scaled_clips
 from quadgen.data.formats import read_clip
-from quadgen.generate import gait_velocity_ranges
+from quadgen.stages.generate import gait_velocity_ranges
 from quadgen.metrics.locomotion import mean_swing_time
 from quadgen.rl.config import rl_train_config
 from quadgen.rl.export import export_policy, load_policy

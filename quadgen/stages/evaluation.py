@@ -18,12 +18,12 @@ from typing import Any
 
 import torch
 
-from quadgen.config import QuadgenConfig
+from quadgen.stages.config import QuadgenConfig
 from quadgen.evaluation.claims import ClaimsConfig
 from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig
 from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics, reference_gait_pattern
-from quadgen.rl.policy_stage import load_trained_policy
+from quadgen.stages.policy import load_trained_policy
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
 from quadgen.utils.schema import build_component

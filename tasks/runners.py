@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 from quadgen.errors import QuadgenError
-from quadgen.ops.config import ClusterConfig
+from quadgen.stages.ops_config import ClusterConfig
 
 
 class RunnerError(QuadgenError):

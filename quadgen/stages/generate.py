@@ -6,7 +6,7 @@ to a target frame; the first frame's phase comes from the phase predictor
 (deployment: only start and target are known) or, when context frames are
 given, from the PAE phase manifold of the context.
 
-    from quadgen.generate import load_generator, inbetween
+    from quadgen.stages.generate import load_generator, inbetween
     gen = load_generator("runs/smoke/generator")            # dir with generator.json
     clips = inbetween((clip, 10), (clip2, 40), "trotting", 30, generator=gen)
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadgen.config import QuadgenConfig
+from quadgen.stages.config import QuadgenConfig
 from quadgen.errors import QuadgenError
 
 

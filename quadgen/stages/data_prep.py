@@ -32,7 +32,7 @@ from quadgen.utils.io import atomic_write_json, atomic_write_text
 from quadgen.utils.schema import build_component
 
 if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
-    from quadgen.config import QuadgenConfig
+    from quadgen.stages.config import QuadgenConfig
 
 #: Robot clips of the data directory usable for each robot quadgen trains for (folder names, from the robot zoo).
 ROBOT_CLIP_FOLDERS = {name: clip_folders(name) for name in CONTROLLED_ROBOTS}

@@ -1,13 +1,13 @@
 """Config sections of the operations commands: ``services``, ``schedules``, ``cluster``.
 
-They follow :mod:`quadgen.config` (unknown keys and wrong types are errors,
+They follow :mod:`quadgen.stages.config` (unknown keys and wrong types are errors,
 values are frozen) and are meant to sit in ``QuadgenConfig`` as::
 
     services: ServicesConfig = ServicesConfig()
     schedules: Schedules = []
     cluster: ClusterConfig = ClusterConfig()
 
-This module does not import :mod:`quadgen.config` (which imports this one).
+This module does not import :mod:`quadgen.stages.config` (which imports this one).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ FLOW_NAMES = ("paper", "generator", "data_prep", "amp", "evaluate", "report", "r
 
 
 class _Section(BaseModel):
-    # Same model config as quadgen.config.Section.
+    # Same model config as quadgen.stages.config.Section.
     model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
 
 
@@ -124,7 +124,7 @@ Schedules = Annotated[list[ScheduleConfig], AfterValidator(_unique_names)]
 
 
 class ClusterConfig(_Section):
-    """Where a flow's tasks run (:func:`quadgen.ops.runners.task_runner`)."""
+    """Where a flow's tasks run (:func:`tasks.runners.task_runner`)."""
 
     #: ``local``: a process pool on this machine; ``dask``: a Dask cluster; ``ray``: a Ray cluster.
     kind: Literal["local", "dask", "ray"] = "local"

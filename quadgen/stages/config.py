@@ -44,7 +44,7 @@ from quadgen.evaluation.targets import AmpTargets
 from quadgen.evaluation.sweep import SweepConfig
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
 from quadgen.models.foot_lock import FootLockConfig
-from quadgen.ops.config import ClusterConfig, Schedules, ServicesConfig
+from quadgen.stages.ops_config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
 from quadgen.sim.config import EnvConfig, MjwarpConfig
@@ -55,7 +55,7 @@ __all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile
 
 from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS  # noqa: F401 (ARMS_FROM_GENERATED: re-exported)
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 PROFILES = ("smoke", "cpu", "paper")
 #: Profiles of the generator and RSMT only (``configs/tiny.yaml``: the test suite's trainings).
 TRAINING_PROFILES = ("tiny", *PROFILES)
