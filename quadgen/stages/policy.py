@@ -33,7 +33,7 @@ from quadgen.utils.schema import build_component
 from quadgen.data.clip import MotionClip
 from quadgen.data.controls import linear_inbetween, time_scaled_clips
 from quadgen.data.formats import read_clip
-from quadgen.stages.generate import gait_velocity_ranges
+from quadgen.data.statistics import gait_velocity_ranges
 from quadgen.metrics.locomotion import mean_swing_time
 from quadgen.rl.config import rl_train_config
 from quadgen.rl.export import export_policy, load_policy

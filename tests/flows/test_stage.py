@@ -72,16 +72,16 @@ def _project_copy(tmp_path):
 
 
 def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
-    """AMP's commands come from quadgen.stages.generate.gait_velocity_ranges (through rl.policy_stage):
+    """AMP's commands come from quadgen.data.statistics.gait_velocity_ranges (through stages.policy):
     editing that function must change the AMP stage's code fingerprint, and so its cache key."""
     from tasks.amp import AMP_CODE
 
     root = _project_copy(tmp_path)
     closure = stage.import_closure(*AMP_CODE, root=root)
-    assert "quadgen.stages.generate" in closure and "quadgen.reports.report" not in closure
+    assert "quadgen.data.statistics" in closure and "quadgen.reports.report" not in closure
     before = stage.code_fingerprint(*AMP_CODE, root=root)
     assert before == stage.code_fingerprint(*AMP_CODE)  # the copy hashes like the repo
-    source = root / "quadgen" / "stages" / "generate.py"
+    source = root / "quadgen" / "data" / "statistics.py"
     text = source.read_text()
     assert "def gait_velocity_ranges(" in text
     source.write_text(text.replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
@@ -94,7 +94,7 @@ def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
 
 def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeypatch, cfg):
     """The AMP stage's cache key itself (not only the fingerprint) changes when
-    quadgen.stages.generate.gait_velocity_ranges changes; the repo is not touched (a copy is hashed)."""
+    quadgen.data.statistics.gait_velocity_ranges changes; the repo is not touched (a copy is hashed)."""
     import json
 
     from quadgen.stages.policy import PolicyJob
@@ -108,7 +108,7 @@ def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeyp
     job = PolicyJob("trotting", "mocap", 0)
     before = policy_key(cfg, job, str(dataset), None)
     assert before == policy_key(cfg, job, str(dataset), None)
-    source = root / "quadgen" / "stages" / "generate.py"
+    source = root / "quadgen" / "data" / "statistics.py"
     source.write_text(source.read_text().replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
     assert policy_key(cfg, job, str(dataset), None) != before
 
