@@ -21,37 +21,17 @@ from pathlib import Path
 
 import yaml
 
-from quadgen.stages.config import build_component, component_configs, load_config
-from quadgen.errors import QuadgenError, report_user_errors
-from quadgen.stages.locate import completed_outputs, resolve_output
+from quadgen.commands.args import add_config_args, load_profile
+from quadgen.commands.generate import evaluate_command, generate_command
+from quadgen.errors import report_user_errors
 from quadgen.ops.cli import register as register_ops
 from quadgen.robots.zoo import CONTROLLED_ROBOTS
+from quadgen.stages.config import component_configs
 from quadgen.utils.interrupt import request_stop
-from quadgen.vocabulary import GAITS, OURS, SIMULATORS
+from quadgen.vocabulary import GAITS, SIMULATORS
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
 IMPLEMENTED_FLOWS = FLOWS
-
-
-class UsageError(QuadgenError):
-    """A command line that cannot work as given."""
-
-
-def _add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke") -> None:
-    p.add_argument("--profile", default=default_profile, help="smoke | cpu | paper (default %(default)s)")
-    p.add_argument("--config", default=None, help="a YAML profile file instead of a named profile")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one config value, e.g. --set data.fps=60 (repeatable)")
-
-
-def _load(args: argparse.Namespace, extra: list[str] | None = None):
-    if args.config is not None and Path(args.config).is_dir():
-        raise UsageError(f"--config {args.config}: is a directory, expected a YAML profile file")
-    try:
-        return load_config(args.profile, overrides=list(args.overrides) + (extra or []), path=args.config)
-    except yaml.YAMLError as exc:  # a --set value YAML cannot (safely) load, e.g. a !!python tag
-        problem = str(exc).splitlines()[0]
-        raise UsageError(f"--set: a value is not plain YAML ({problem})") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,12 +40,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="run a flow")
     run.add_argument("flow", choices=FLOWS)
-    _add_config_args(run)
+    add_config_args(run)
 
     data = sub.add_parser("data", help="motion data commands")
     dsub = data.add_subparsers(dest="data_command", required=True)
     prep = dsub.add_parser("prep", help="retarget, label, split and write the gait dataset")
-    _add_config_args(prep)
+    add_config_args(prep)
     prep.add_argument("--robot", choices=CONTROLLED_ROBOTS, default=None)
     prep.add_argument("--data-dir", default=None, help="motion data directory (default: config / $QUADGEN_DATA_DIR)")
     prep.add_argument("--out", default=None, help="also write the dataset to this directory")
@@ -74,15 +54,15 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("--robot", default=None, help="robot of the clip when its folder does not tell")
     inspect.add_argument("--json", action="store_true", help="print JSON")
     dl = dsub.add_parser("download", help="fetch the public motion data with sha256 checks")
-    _add_config_args(dl)
+    add_config_args(dl)
     dl.add_argument("--data-dir", default=None)
     dl.add_argument("--base-url", default=None, help="mirror laid out like the data directory")
     ver = dsub.add_parser("verify", help="check the data directory against the registered checksums")
-    _add_config_args(ver)
+    add_config_args(ver)
     ver.add_argument("--data-dir", default=None)
 
     gen = sub.add_parser("generate", help="generate in-between motions with a trained generator")
-    _add_config_args(gen)
+    add_config_args(gen)
     gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
     gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
     gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
@@ -101,21 +81,21 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="regenerate the paper's tables")
     rsub = rep.add_subparsers(dest="report_command", required=True)
     t1 = rsub.add_parser("table1", help="Table I: ours vs RSMT retrained, per gait, over seeds")
-    _add_config_args(t1)
+    add_config_args(t1)
     rb = rsub.add_parser("build", help="the whole report: Table I, AMP comparison in both simulators, figures "
                                        "(reports/<profile>/report.md and .html)")
-    _add_config_args(rb)
+    add_config_args(rb)
     ra = rsub.add_parser("amp", help="the AMP experiment alone: mocap vs generated vs time-scaled control in both "
                                      "simulators, targets, per-command tables (reports/<profile>/amp/)")
     ra.add_argument("--policies", choices=("train", "latest"), default="train",
                     help="train: the profile's policies (trained when missing, else cached); latest: the newest "
                          "finished policy of every gait, arm and seed, whatever code trained it")
-    _add_config_args(ra)
+    add_config_args(ra)
 
     conf = sub.add_parser("config", help="configuration commands")
     csub = conf.add_subparsers(dest="config_command", required=True)
     show = csub.add_parser("show", help="print the effective configuration of a profile, every number included")
-    _add_config_args(show)
+    add_config_args(show)
 
     ev = sub.add_parser("evaluate", help="evaluate trained models")
     esub = ev.add_subparsers(dest="evaluate_command", required=True)
@@ -123,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     eg.add_argument("which", nargs="?", default="latest", help="generator dir, MLflow run id or 'latest'")
     eg.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
     eg.add_argument("--out", default=None, help="directory for inbetween.csv/.md (default: <generator>/evaluation)")
-    _add_config_args(eg)
+    add_config_args(eg)
     ep = esub.add_parser("policy", help="AMP policies in MuJoCo and/or PyBullet over a command sweep")
     ep.add_argument("which", nargs="?", default="latest",
                     help="policy dir, its policy.json or exported policy.pt/.onnx, an MLflow run id, or 'latest' "
@@ -135,9 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="hold this one command instead of the sweep (m/s, m/s, rad/s), e.g. 0.5,0,0")
     ep.add_argument("--seconds", type=float, default=None, help="episode length with --command (default: the sweep's)")
     ep.add_argument("--episodes", type=int, default=None, help="robots with --command (default: the sweep's)")
-    _add_config_args(ep)
+    add_config_args(ep)
 
-    register_ops(sub, _add_config_args)
+    register_ops(sub, add_config_args)
     return parser
 
 
@@ -166,7 +146,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if _runs_flows(args):
         from quadgen.ops.prefect_server import flow_runtime
 
-        cfg = _load(args)  # a bad config is refused before any server starts
+        cfg = load_profile(args)  # a bad config is refused before any server starts
         _report_to_services(cfg)  # the `services up` server when it answers, so no temporary one starts
         with flow_runtime(cfg.run_root()):
             return _dispatch_command(args)
@@ -179,34 +159,34 @@ def _dispatch_command(args: argparse.Namespace) -> int:
     if args.command == "data":
         return _data(args)
     if args.command == "generate":
-        return _generate(args)
+        return generate_command(args)
     if args.command == "config":
         return _config(args)
     if args.command == "report":
         if args.report_command == "build":
             from flows.report import report_flow
 
-            result = report_flow(_load(args))
+            result = report_flow(load_profile(args))
             print(Path(result["markdown"]).read_text())
             print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
             return 0
         if args.report_command == "amp":
             from flows.amp_report import amp_report_flow
 
-            result = amp_report_flow(_load(args), policies=args.policies)
+            result = amp_report_flow(load_profile(args), policies=args.policies)
             print(Path(result["markdown"]).read_text())
             print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
             return 0
         from flows.table1 import table1_flow
 
-        result = table1_flow(_load(args))
+        result = table1_flow(load_profile(args))
         print(Path(result["table"]["md"]).read_text())
         print(json.dumps(result["table"], indent=2))
         return 0
     if args.command == "evaluate":
-        return _evaluate(args)
+        return evaluate_command(args)
     if hasattr(args, "ops_handler"):
-        return args.ops_handler(_load(args), args)
+        return args.ops_handler(load_profile(args), args)
     raise AssertionError(args.command)
 
 
@@ -253,7 +233,7 @@ def _print_links(cfg, result: dict, prefect_api: str | None) -> None:
 
 
 def _run_flow(args: argparse.Namespace) -> int:
-    cfg = _load(args)
+    cfg = load_profile(args)
     if args.flow not in IMPLEMENTED_FLOWS:
         print(f"quadgen: flow '{args.flow}' is not implemented yet (implemented: {', '.join(IMPLEMENTED_FLOWS)})",
               file=sys.stderr)
@@ -306,7 +286,7 @@ def _data(args: argparse.Namespace) -> int:
             extra.append(f"data.robot={args.robot}")
         if args.data_dir:
             extra.append(f"paths.data_dir={Path(args.data_dir).resolve()}")
-        cfg = _load(args, extra)
+        cfg = load_profile(args, extra)
         from flows.data_prep import data_prep_flow
 
         result = data_prep_flow(cfg, out_dir=args.out)
@@ -325,7 +305,7 @@ def _data(args: argparse.Namespace) -> int:
         return 0
     if args.data_command in ("download", "verify"):
         extra = [f"paths.data_dir={Path(args.data_dir).resolve()}"] if args.data_dir else []
-        cfg = _load(args, extra)
+        cfg = load_profile(args, extra)
         from quadgen.data import download as dl
 
         data_dir = cfg.data_dir()
@@ -352,7 +332,7 @@ def _config(args: argparse.Namespace) -> int:
     from quadgen.stages.config import generator_config, rsmt_config
     from quadgen.stages.policy import env_config, train_config
 
-    cfg = _load(args)
+    cfg = load_profile(args)
     doc = cfg.model_dump(mode="json")
     # Component sections shown with every default filled in.
     for key, built in component_configs(cfg).items():
@@ -377,171 +357,6 @@ def _plain(obj):
     if isinstance(obj, dict):
         return {k: _plain(v) for k, v in obj.items()}
     return obj
-
-
-def _clip_frame(cfg, text: str):
-    from quadgen.data.formats import read_clip
-
-    if not text or ":" not in text:
-        raise UsageError(f"'{text}': expected CLIP:FRAME, e.g. amp_a1/trot0.txt:10")
-    name, frame_text = text.rsplit(":", 1)
-    path = Path(name)
-    if not path.exists() and (cfg.data_dir() / name).exists():
-        path = cfg.data_dir() / name
-    clip = read_clip(path)
-    try:
-        frame = int(frame_text)
-    except ValueError:
-        raise UsageError(f"'{text}': frame '{frame_text}' is not an integer") from None
-    if not -clip.num_frames <= frame < clip.num_frames:
-        raise UsageError(f"'{text}': frame {frame} outside the clip's {clip.num_frames} frames")
-    return clip, frame % clip.num_frames
-
-
-def _check_generate_args(args: argparse.Namespace, cfg, generator) -> str | None:
-    """Refuse impossible ``generate`` arguments before any work; returns the style in the generator's spelling."""
-    import os
-
-    limit = cfg.generate.max_frames
-    if not 1 <= args.frames <= limit:
-        raise UsageError(f"--frames {args.frames}: must be in [1, {limit}] (the bound is generate.max_frames)")
-    if args.context < 0:
-        raise UsageError(f"--context {args.context}: must be >= 1 context frames, or 0 for the phase predictor")
-    style = None
-    if args.style is not None:
-        known = {g.lower(): g for g in generator.gaits}
-        style = known.get(args.style.strip().lower())
-        if style is None:
-            raise UsageError(f"--style {args.style!r}: unknown gait; this generator knows {', '.join(generator.gaits)}")
-    out = Path(args.out)
-    if out.is_dir():
-        raise UsageError(f"--out {args.out}: is a directory, expected a file name such as motion.json")
-    parent = next((p for p in [out.parent, *out.parent.parents] if p.exists()), Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"--out {args.out}: directory {parent} is not writable")
-    return style
-
-
-def _generate(args: argparse.Namespace) -> int:
-    from quadgen.stages import generate as gen
-
-    cfg = _load(args)
-    gdir = resolve_output(cfg, args.generator, "generator", "generator.json")
-    generator = gen.load_generator(gdir)
-    if args.generate_command == "dataset":
-        from quadgen.stages.data_prep import load_dataset
-
-        ddir = resolve_output(cfg, args.dataset, "dataset", "manifest.json")
-        out = gen.generate_dataset(generator, load_dataset(ddir), args.per_gait, args.dataset_out,
-                                   seed=args.dataset_seed)
-        print(f"wrote {out}")
-        return 0
-    if not (args.start and args.target and args.out):
-        raise UsageError("quadgen generate needs --from CLIP:FRAME, --to CLIP:FRAME and --out FILE.json")
-    style = _check_generate_args(args, cfg, generator)
-    from quadgen.data.formats import write_amp_json
-
-    start_clip, start_frame = _clip_frame(cfg, args.start)
-    target_clip, target_frame = _clip_frame(cfg, args.target)
-    if start_clip.robot != generator.robot or target_clip.robot != generator.robot:
-        raise UsageError(f"the generator is for the {generator.robot}; the clips are {start_clip.robot} / {target_clip.robot}")
-    context = None
-    if args.context:
-        if start_frame + 1 < args.context:
-            raise UsageError(f"--context {args.context} needs at least that many frames up to the start frame")
-        context = args.context
-    if start_clip.fps != generator.fps:
-        from quadgen.data.resample import resample
-
-        ratio = generator.fps / start_clip.fps
-        start_clip, start_frame = resample(start_clip, generator.fps), int(round(start_frame * ratio))
-    if target_clip.fps != generator.fps:
-        from quadgen.data.resample import resample
-
-        ratio = generator.fps / target_clip.fps
-        target_clip, target_frame = resample(target_clip, generator.fps), int(round(target_frame * ratio))
-    start_frame = min(start_frame, start_clip.num_frames - 1)
-    target_frame = min(target_frame, target_clip.num_frames - 1)
-    progress = gen.ProgressLine(f"generate {args.frames} frames", cfg.generate.progress_every_s,
-                                say=lambda m: print(m, file=sys.stderr, flush=True))
-    clips = gen.inbetween((start_clip, start_frame), (target_clip, target_frame), style, args.frames,
-                          generator=generator, context=context, seed=args.seed, progress=progress)
-    try:
-        write_amp_json(clips[0], args.out)
-    except OSError as exc:
-        raise UsageError(f"--out {args.out}: cannot be written ({exc.strerror or exc})") from None
-    info = clips[0].meta.get("joint_limits", {})
-    print(f"wrote {args.out}: {clips[0].num_frames} frames at {clips[0].fps:g} fps, style {style or 'unspecified'}, "
-          f"joint-limit violations {info.get('violations', info)}")
-    return 0
-
-
-def _evaluate(args: argparse.Namespace) -> int:
-    if args.evaluate_command == "policy":
-        return _evaluate_policy(args)
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.stages.generate import load_generator
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-
-    cfg = _load(args)
-    gdir = resolve_output(cfg, args.which, "generator", "generator.json")
-    ddir = resolve_output(cfg, args.dataset, "dataset", "manifest.json")
-    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
-    rows = evaluate_inbetween(load_generator(gdir).as_model(foot_lock=cfg.inference.foot_lock), load_dataset(ddir), bcfg)
-    out = Path(args.out) if args.out else gdir / "evaluation"
-    out.mkdir(parents=True, exist_ok=True)
-    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name=OURS)
-    print(md_path.read_text())
-    print(f"wrote {csv_path} and {md_path}")
-    return 0
-
-
-def _evaluate_policy(args: argparse.Namespace) -> int:
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.stages.evaluation import evaluate_trained_policy
-    from quadgen.stages.policy import POLICY_DOC, read_policy_doc
-
-    cfg = _load(args)
-    policy_file = None
-    if args.which == "latest":
-        newest: dict[tuple, Path] = {}
-        for d in completed_outputs(cfg, "amp", POLICY_DOC):  # newest first
-            doc = read_policy_doc(d)
-            newest.setdefault((doc["gait"], doc["arm"], doc["seed"]), d)
-        if not newest:
-            raise UsageError(f"no trained policy under {cfg.run_root()}: run 'quadgen run amp' first")
-        policy_dirs = list(newest.values())
-    else:
-        which = Path(args.which)
-        if which.is_file() and which.suffix in (".pt", ".onnx"):
-            policy_file = which
-        if which.is_file() and which.suffix in (".pt", ".onnx") and which.parent.name == "export":
-            which = which.parent.parent  # an exported policy file: its policy directory holds the env config
-        policy_dirs = [resolve_output(cfg, str(which), "amp", POLICY_DOC)]
-    dataset = load_dataset(resolve_output(cfg, args.dataset, "dataset", "manifest.json"))
-    sims = SIMULATORS if args.sim == "both" else (args.sim,)
-    command = None
-    if args.fixed_command:
-        try:
-            command = tuple(float(x) for x in args.fixed_command.split(","))
-        except ValueError:
-            command = ()
-        if len(command) != 3:
-            raise UsageError(f"--command {args.fixed_command!r}: expected three numbers VX,VY,YAW, e.g. 0.5,0,0")
-    rows = []
-    for pdir in policy_dirs:
-        for sim in sims:
-            out = Path(args.out) / f"{pdir.name}-{sim}" if args.out else pdir / f"evaluation-{sim}"
-            r = evaluate_trained_policy(cfg, pdir, sim, dataset, out, fixed_command=command, seconds=args.seconds,
-                                        episodes=args.episodes, policy_file=policy_file)
-            m = {k: (float("nan") if v is None else v) for k, v in r["metrics"].items()}
-            rows.append(f"| {r['gait']} | {r['arm']} | {r['seed']} | {sim} | {m['track_rmse_vx']:.3f} | "
-                        f"{m['track_rmse_yaw_rate']:.3f} | {m['survival_time_s']:.2f} | {m['fall_rate']:.2f} | "
-                        f"{m.get('footfall_similarity', float('nan')):.3f} | {out} |")
-    print("| gait | arm | seed | simulator | vx RMSE | yaw-rate RMSE | survival s | fall rate | footfall similarity | "
-          "output |\n|---|---|---|---|---|---|---|---|---|---|")
-    print("\n".join(rows))
-    return 0
 
 
 if __name__ == "__main__":

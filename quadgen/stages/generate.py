@@ -125,40 +125,10 @@ def states_to_clip(states: Tensor, robot: str, fps: float, name: str, meta: dict
                       synthetic=torch.ones(states.shape[0], dtype=torch.bool), meta=dict(meta or {}))
 
 
-def inbetween(start, target, style, n_frames: int, generator: Generator | str | Path, context=None,
-              seed: int | None = None, *, clamp_joint_limits: bool = False, phase_source: str = "auto",
-              latent_noise: float = 0.0, batch_size: int = 4096, name: str = "inbetween",
-              progress: Callable[[int, int], None] | None = None) -> list[MotionClip]:
-    """Generate in-between clips from start to target states, batched over all of them at once.
-
-    ``start`` / ``target``: a ``(MotionClip, frame)`` pair, a state tensor
-    (21,) / (B, 21) (layout of :mod:`quadgen.models.state`), or a list of
-    pairs / (21,) tensors; a single start or target is broadcast over the
-    batch. ``style``: a gait name, a list of names (one per sequence) or
-    None (unspecified). ``context``: None (the first phase comes from the
-    phase predictor, no ground-truth phase needed), an int C (the C frames of
-    the start clips ending at the start frame; phases from the PAE manifold
-    of those whole clips), or states (B, C, 21) (phases from the PAE on the
-    context only); the start is then the context's last frame.
-
-    Joint limits are never hidden: each clip's ``meta["joint_limits"]``
-    counts the generated values outside the robot's limits;
-    ``clamp_joint_limits=True`` clamps them and says so there
-    (``clamped: true``, counts are those before clamping). ``progress(done, total)``:
-    called after every generated frame (see :class:`ProgressLine`).
-    """
-    gen = generator if isinstance(generator, Generator) else load_generator(generator)
-    s0, prov_s, pairs = _parse(start, "start")
-    tgt, prov_t, _ = _parse(target, "target")
-    B = max(s0.shape[0], tgt.shape[0])
-    s0, prov_s = _broadcast(s0, prov_s, B, "start")
-    tgt, prov_t = _broadcast(tgt, prov_t, B, "target")
-    if pairs is not None and len(pairs) == 1 and B > 1:
-        pairs = pairs * B
-    styles = list(style) if isinstance(style, (list, tuple)) else [style] * B
-    if len(styles) != B:
-        raise ValueError(f"style: {len(styles)} entries for a batch of {B}")
-
+def _context(context, s0: Tensor, pairs: list[tuple[MotionClip, int]] | None, gen: Generator,
+             B: int) -> tuple[Tensor, Tensor | None, int]:
+    """The context states (B, C, 21), their PAE phases (from whole clips, else None) and C, for
+    :func:`inbetween`'s ``context`` argument (None, an int C, or states)."""
     ctx_phase = None
     if context is None:
         ctx = s0.unsqueeze(1)
@@ -194,6 +164,44 @@ def inbetween(start, target, style, n_frames: int, generator: Generator | str | 
         ctx_len = ctx.shape[1]
     else:
         raise TypeError(f"context: expected None, an int or a (B, C, {st.STATE_DIM}) tensor, got {type(context).__name__}")
+    return ctx, ctx_phase, ctx_len
+
+
+def inbetween(start, target, style, n_frames: int, generator: Generator | str | Path, context=None,
+              seed: int | None = None, *, clamp_joint_limits: bool = False, phase_source: str = "auto",
+              latent_noise: float = 0.0, batch_size: int = 4096, name: str = "inbetween",
+              progress: Callable[[int, int], None] | None = None) -> list[MotionClip]:
+    """Generate in-between clips from start to target states, batched over all of them at once.
+
+    ``start`` / ``target``: a ``(MotionClip, frame)`` pair, a state tensor
+    (21,) / (B, 21) (layout of :mod:`quadgen.models.state`), or a list of
+    pairs / (21,) tensors; a single start or target is broadcast over the
+    batch. ``style``: a gait name, a list of names (one per sequence) or
+    None (unspecified). ``context``: None (the first phase comes from the
+    phase predictor, no ground-truth phase needed), an int C (the C frames of
+    the start clips ending at the start frame; phases from the PAE manifold
+    of those whole clips), or states (B, C, 21) (phases from the PAE on the
+    context only); the start is then the context's last frame.
+
+    Joint limits are never hidden: each clip's ``meta["joint_limits"]``
+    counts the generated values outside the robot's limits;
+    ``clamp_joint_limits=True`` clamps them and says so there
+    (``clamped: true``, counts are those before clamping). ``progress(done, total)``:
+    called after every generated frame (see :class:`ProgressLine`).
+    """
+    gen = generator if isinstance(generator, Generator) else load_generator(generator)
+    s0, prov_s, pairs = _parse(start, "start")
+    tgt, prov_t, _ = _parse(target, "target")
+    B = max(s0.shape[0], tgt.shape[0])
+    s0, prov_s = _broadcast(s0, prov_s, B, "start")
+    tgt, prov_t = _broadcast(tgt, prov_t, B, "target")
+    if pairs is not None and len(pairs) == 1 and B > 1:
+        pairs = pairs * B
+    styles = list(style) if isinstance(style, (list, tuple)) else [style] * B
+    if len(styles) != B:
+        raise ValueError(f"style: {len(styles)} entries for a batch of {B}")
+
+    ctx, ctx_phase, ctx_len = _context(context, s0, pairs, gen, B)
     start_states = ctx[:, -1]
 
     with torch.inference_mode():
@@ -312,58 +320,68 @@ def generate_dataset(generator: Generator | str | Path, dataset, per_gait: int, 
             if not segs or g not in vranges:
                 manifest["gaits"][g] = {"clips": 0, "frames": 0, "reason": f"no segment of {C}+ frames in {list(splits)}"}
                 continue
-            lens = torch.tensor([s.num_frames - (C - 1) for s in segs], dtype=torch.float64)
-            pose_lens = torch.tensor([s.num_frames for s in segs], dtype=torch.float64)
-            vmin, vmax = vranges[g]
-            seg_i = torch.multinomial(lens, per_gait, replacement=True, generator=rng)
-            frame_i = [C - 1 + int(torch.randint(0, int(lens[i]), (1,), generator=rng)) for i in seg_i.tolist()]
-            pose_s = torch.multinomial(pose_lens, per_gait, replacement=True, generator=rng)
-            pose_f = [int(torch.randint(0, int(pose_lens[i]), (1,), generator=rng)) for i in pose_s.tolist()]
-            speed = vmin + (vmax - vmin) * torch.rand(per_gait, generator=rng, dtype=torch.float64)
-            heading = heading_range[0] + (heading_range[1] - heading_range[0]) * torch.rand(per_gait, generator=rng, dtype=torch.float64)
-            lengths = torch.randint(lo_n, hi_n + 1, (per_gait,), generator=rng)
-            starts = [(segs[i].clip, f) for i, f in zip(seg_i.tolist(), frame_i)]
-            start_states = torch.stack([clip_state(c, f) for c, f in starts])
-            poses = torch.stack([clip_state(segs[i].clip, f) for i, f in zip(pose_s.tolist(), pose_f)])
-            targets = displaced_targets(start_states, poses, speed, heading, lengths, gen.fps)
-            frames_total = viol_frames = gen_frames = 0
-            achieved = []
-            written = 0
-            for n in sorted(set(lengths.tolist())):
-                idx = (lengths == n).nonzero().squeeze(1).tolist()
-                for j in range(0, len(idx), batch_size):
-                    part = idx[j:j + batch_size]
-                    clips = inbetween([starts[i] for i in part], targets[part], g, n, gen,
-                                      context=C if C > 1 else None, seed=seed + j + 1000 * n,
-                                      clamp_joint_limits=clamp_joint_limits, name=g)
-                    for i, clip in zip(part, clips):
-                        clip.name = f"{g}_{i:05d}"
-                        clip.meta.update({"gait": g, "target_speed_mps": float(speed[i]),
-                                          "target_heading_change_rad": float(heading[i]),
-                                          "target_pose": {"clip": segs[pose_s[i]].clip.name, "frame": pose_f[i]}})
-                        write_amp_json(clip, tmp / g / f"{g}_{i:05d}.json")
-                        written += 1
-                        frames_total += clip.num_frames
-                        jl = clip.meta["joint_limits"]
-                        viol_frames += jl["frames"]
-                        gen_frames += jl["total_frames"]
-                        disp = (clip.root_pos[-1, :2] - clip.root_pos[0, :2]).norm()
-                        achieved.append(float(disp) * gen.fps / n)
-            ach = torch.tensor(achieved)
-            manifest["gaits"][g] = {
-                "clips": written,
-                "frames": frames_total,
-                "velocity_range_mps": [vmin, vmax],
-                "joint_limit_violation_rate": viol_frames / max(gen_frames, 1),
-                "achieved_mean_speed_mps": {"min": float(ach.min()), "mean": float(ach.mean()), "max": float(ach.max())},
-                "mean_abs_speed_error_mps": float((ach - speed * torch.as_tensor([
-                    math.sin(h / 2) / (h / 2) if abs(h) > 1e-6 else 1.0 for h in heading.tolist()],
-                    dtype=torch.float64)).abs().mean()),
-            }
+            manifest["gaits"][g] = _gait_clips(gen, g, segs, vranges[g], per_gait, C, rng, heading_range, (lo_n, hi_n),
+                                               seed, batch_size, clamp_joint_limits, tmp)
         tot_clips = sum(v["clips"] for v in manifest["gaits"].values())
         manifest["totals"] = {"clips": tot_clips, "frames": sum(v["frames"] for v in manifest["gaits"].values())}
         atomic_write_json(tmp / "manifest.json", to_jsonable(manifest), fsync=False)
     return out_dir / "manifest.json"
+
+
+def _gait_clips(gen: Generator, g: str, segs: list, vrange: tuple[float, float], per_gait: int, C: int,
+                rng: torch.Generator, heading_range: tuple[float, float], n_range: tuple[int, int], seed: int,
+                batch_size: int, clamp_joint_limits: bool, out: Path) -> dict[str, Any]:
+    """:func:`generate_dataset` for one gait: draw ``per_gait`` starts, target poses, speeds, headings and
+    lengths from ``rng``, write the clips under ``out/<g>/`` and return the gait's manifest entry."""
+    lens = torch.tensor([s.num_frames - (C - 1) for s in segs], dtype=torch.float64)
+    pose_lens = torch.tensor([s.num_frames for s in segs], dtype=torch.float64)
+    vmin, vmax = vrange
+    lo_n, hi_n = n_range
+    seg_i = torch.multinomial(lens, per_gait, replacement=True, generator=rng)
+    frame_i = [C - 1 + int(torch.randint(0, int(lens[i]), (1,), generator=rng)) for i in seg_i.tolist()]
+    pose_s = torch.multinomial(pose_lens, per_gait, replacement=True, generator=rng)
+    pose_f = [int(torch.randint(0, int(pose_lens[i]), (1,), generator=rng)) for i in pose_s.tolist()]
+    speed = vmin + (vmax - vmin) * torch.rand(per_gait, generator=rng, dtype=torch.float64)
+    heading = heading_range[0] + (heading_range[1] - heading_range[0]) * torch.rand(per_gait, generator=rng, dtype=torch.float64)
+    lengths = torch.randint(lo_n, hi_n + 1, (per_gait,), generator=rng)
+    starts = [(segs[i].clip, f) for i, f in zip(seg_i.tolist(), frame_i)]
+    start_states = torch.stack([clip_state(c, f) for c, f in starts])
+    poses = torch.stack([clip_state(segs[i].clip, f) for i, f in zip(pose_s.tolist(), pose_f)])
+    targets = displaced_targets(start_states, poses, speed, heading, lengths, gen.fps)
+    frames_total = viol_frames = gen_frames = 0
+    achieved = []
+    written = 0
+    for n in sorted(set(lengths.tolist())):
+        idx = (lengths == n).nonzero().squeeze(1).tolist()
+        for j in range(0, len(idx), batch_size):
+            part = idx[j:j + batch_size]
+            clips = inbetween([starts[i] for i in part], targets[part], g, n, gen,
+                              context=C if C > 1 else None, seed=seed + j + 1000 * n,
+                              clamp_joint_limits=clamp_joint_limits, name=g)
+            for i, clip in zip(part, clips):
+                clip.name = f"{g}_{i:05d}"
+                clip.meta.update({"gait": g, "target_speed_mps": float(speed[i]),
+                                  "target_heading_change_rad": float(heading[i]),
+                                  "target_pose": {"clip": segs[pose_s[i]].clip.name, "frame": pose_f[i]}})
+                write_amp_json(clip, out / g / f"{g}_{i:05d}.json")
+                written += 1
+                frames_total += clip.num_frames
+                jl = clip.meta["joint_limits"]
+                viol_frames += jl["frames"]
+                gen_frames += jl["total_frames"]
+                disp = (clip.root_pos[-1, :2] - clip.root_pos[0, :2]).norm()
+                achieved.append(float(disp) * gen.fps / n)
+    ach = torch.tensor(achieved)
+    return {
+        "clips": written,
+        "frames": frames_total,
+        "velocity_range_mps": [vmin, vmax],
+        "joint_limit_violation_rate": viol_frames / max(gen_frames, 1),
+        "achieved_mean_speed_mps": {"min": float(ach.min()), "mean": float(ach.mean()), "max": float(ach.max())},
+        "mean_abs_speed_error_mps": float((ach - speed * torch.as_tensor([
+            math.sin(h / 2) / (h / 2) if abs(h) > 1e-6 else 1.0 for h in heading.tolist()],
+            dtype=torch.float64)).abs().mean()),
+    }
 
 
 def _file_sha(path: Path) -> str | None:
