@@ -22,13 +22,12 @@ from pathlib import Path
 import yaml
 
 from quadgen.commands.args import add_config_args, load_profile
-from quadgen.commands.generate import evaluate_command, generate_command
+from quadgen.commands.generate import add_evaluate_parser, add_generate_parser, evaluate_command, generate_command
 from quadgen.errors import report_user_errors
 from quadgen.ops.cli import register as register_ops
 from quadgen.robots.zoo import CONTROLLED_ROBOTS
 from quadgen.stages.config import component_configs
 from quadgen.utils.interrupt import request_stop
-from quadgen.vocabulary import GAITS, SIMULATORS
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
 IMPLEMENTED_FLOWS = FLOWS
@@ -61,22 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_config_args(ver)
     ver.add_argument("--data-dir", default=None)
 
-    gen = sub.add_parser("generate", help="generate in-between motions with a trained generator")
-    add_config_args(gen)
-    gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
-    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
-    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
-    gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
-    gen.add_argument("--frames", type=int, default=40)
-    gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
-    gen.add_argument("--seed", type=int, default=0)
-    gen.add_argument("--out", help="output AMP JSON file")
-    gsub = gen.add_subparsers(dest="generate_command")
-    gds = gsub.add_parser("dataset", help="many in-between clips per gait (the AMP stage's generated data)")
-    gds.add_argument("--per-gait", type=int, required=True)
-    gds.add_argument("--out", dest="dataset_out", required=True)
-    gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
-    gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
+    add_generate_parser(sub)
 
     rep = sub.add_parser("report", help="regenerate the paper's tables")
     rsub = rep.add_subparsers(dest="report_command", required=True)
@@ -97,25 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     show = csub.add_parser("show", help="print the effective configuration of a profile, every number included")
     add_config_args(show)
 
-    ev = sub.add_parser("evaluate", help="evaluate trained models")
-    esub = ev.add_subparsers(dest="evaluate_command", required=True)
-    eg = esub.add_parser("generator", help="the in-between benchmark on the held-out test split")
-    eg.add_argument("which", nargs="?", default="latest", help="generator dir, MLflow run id or 'latest'")
-    eg.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
-    eg.add_argument("--out", default=None, help="directory for inbetween.csv/.md (default: <generator>/evaluation)")
-    add_config_args(eg)
-    ep = esub.add_parser("policy", help="AMP policies in MuJoCo and/or PyBullet over a command sweep")
-    ep.add_argument("which", nargs="?", default="latest",
-                    help="policy dir, its policy.json or exported policy.pt/.onnx, an MLflow run id, or 'latest' "
-                         "(the newest policy of every gait, arm and seed)")
-    ep.add_argument("--sim", choices=(*SIMULATORS, "both"), default="both")
-    ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
-    ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
-    ep.add_argument("--command", dest="fixed_command", default=None, metavar="VX,VY,YAW",
-                    help="hold this one command instead of the sweep (m/s, m/s, rad/s), e.g. 0.5,0,0")
-    ep.add_argument("--seconds", type=float, default=None, help="episode length with --command (default: the sweep's)")
-    ep.add_argument("--episodes", type=int, default=None, help="robots with --command (default: the sweep's)")
-    add_config_args(ep)
+    add_evaluate_parser(sub)
 
     register_ops(sub, add_config_args)
     return parser

@@ -10,10 +10,53 @@ import os
 import sys
 from pathlib import Path
 
-from quadgen.commands.args import UsageError, load_profile
+from quadgen.commands.args import UsageError, add_config_args, load_profile
 from quadgen.stages.config import build_component
 from quadgen.stages.locate import completed_outputs, resolve_output
-from quadgen.vocabulary import OURS, SIMULATORS
+from quadgen.vocabulary import GAITS, OURS, SIMULATORS
+
+
+def add_generate_parser(sub) -> None:
+    """``quadgen generate`` (one clip) and ``quadgen generate dataset``, into the ``quadgen`` subparsers."""
+    gen = sub.add_parser("generate", help="generate in-between motions with a trained generator")
+    add_config_args(gen)
+    gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
+    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
+    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
+    gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
+    gen.add_argument("--frames", type=int, default=40)
+    gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--out", help="output AMP JSON file")
+    gsub = gen.add_subparsers(dest="generate_command")
+    gds = gsub.add_parser("dataset", help="many in-between clips per gait (the AMP stage's generated data)")
+    gds.add_argument("--per-gait", type=int, required=True)
+    gds.add_argument("--out", dest="dataset_out", required=True)
+    gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
+    gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
+
+
+def add_evaluate_parser(sub) -> None:
+    """``quadgen evaluate generator | policy``, into the ``quadgen`` subparsers."""
+    ev = sub.add_parser("evaluate", help="evaluate trained models")
+    esub = ev.add_subparsers(dest="evaluate_command", required=True)
+    eg = esub.add_parser("generator", help="the in-between benchmark on the held-out test split")
+    eg.add_argument("which", nargs="?", default="latest", help="generator dir, MLflow run id or 'latest'")
+    eg.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
+    eg.add_argument("--out", default=None, help="directory for inbetween.csv/.md (default: <generator>/evaluation)")
+    add_config_args(eg)
+    ep = esub.add_parser("policy", help="AMP policies in MuJoCo and/or PyBullet over a command sweep")
+    ep.add_argument("which", nargs="?", default="latest",
+                    help="policy dir, its policy.json or exported policy.pt/.onnx, an MLflow run id, or 'latest' "
+                         "(the newest policy of every gait, arm and seed)")
+    ep.add_argument("--sim", choices=(*SIMULATORS, "both"), default="both")
+    ep.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest' (the gait reference)")
+    ep.add_argument("--out", default=None, help="output directory (default: <policy>/evaluation-<sim>)")
+    ep.add_argument("--command", dest="fixed_command", default=None, metavar="VX,VY,YAW",
+                    help="hold this one command instead of the sweep (m/s, m/s, rad/s), e.g. 0.5,0,0")
+    ep.add_argument("--seconds", type=float, default=None, help="episode length with --command (default: the sweep's)")
+    ep.add_argument("--episodes", type=int, default=None, help="robots with --command (default: the sweep's)")
+    add_config_args(ep)
 
 
 def clip_frame(cfg, text: str):
