@@ -13,6 +13,7 @@ from typing import Any
 
 from prefect import task
 
+from quadgen.evaluation.amp_report import AmpReportInputs, build_amp_report
 from quadgen.stages.config import QuadgenConfig
 from tasks import stage, tracking
 
@@ -44,11 +45,8 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
         if cfg.profile == "smoke":
             notes.insert(0, "Smoke profile: every stage runs end to end on tiny budgets; the numbers show that the "
                             "pipeline works, not what the method achieves.")
-        uri = cfg.tracking_uri()
-        # Run ids link to the tracking server, or to the one `quadgen services up` serves the local store with.
-        ui = uri.rstrip("/") if uri.startswith(("http://", "https://")) else cfg.services.mlflow_url()
         inputs = report_inputs(cfg.profile, (table1 or {}).get("table_data"), evaluation["comparison_rows"],
-                               figures, manifest, provenance, notes, mlflow_ui_url=ui,
+                               figures, manifest, provenance, notes, mlflow_ui_url=_mlflow_ui_url(cfg),
                                evaluations=evaluation["results"])
         extra = {}
         for name in ("table1.md", "table1.csv", "table1.tex"):
@@ -63,6 +61,12 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
         tracking.log_metrics(run_id, {"figures": len(result.figures), "tables": len(result.tables)})
     return {"markdown": str(result.markdown), "html": str(result.html), "json": str(result.json),
             "figures": result.figures, "tables": list(result.tables), "mlflow_run_id": run_id}
+
+
+def _mlflow_ui_url(cfg: QuadgenConfig) -> str:
+    """Run ids link to the tracking server, or to the one ``quadgen services up`` serves the local store with."""
+    uri = cfg.tracking_uri()
+    return uri.rstrip("/") if uri.startswith(("http://", "https://")) else cfg.services.mlflow_url()
 
 
 def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[str, dict[str, Any]]:
@@ -90,75 +94,30 @@ def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[s
 def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent_run_id: str) -> dict[str, Any]:
     """``<reports_dir>/<profile>/amp/``: the mocap / generated / time-scaled comparison, the targets per
     policy, the per-command and perturbation tables, speed-tracking, gait-phase and learning-curve
-    figures, provenance."""
-    from quadgen.evaluation.targets import arm_verdicts, per_command_rows, stability_rows, target_rows
-    from quadgen.reports.figures import plot_speed_tracking
-    from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_inputs
-    from quadgen.reports.report import ReportFigure, ReportSection, build_report
-
+    figures, provenance (:func:`quadgen.evaluation.amp_report.build_amp_report`)."""
     amp, results = evaluation["amp"], evaluation["results"]
-    targets = cfg.report.amp_targets
     manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
     with tracking.stage_run(cfg, "report", "build_amp_report", parent_run_id) as run_id:
-        figure_dir = cfg.stage_dir("report") / "amp_figures"
-        commands = per_command_rows(results)
-        figures = [ReportFigure(plot_speed_tracking(commands, figure_dir / f"speed_tracking_{sim}.png", sim,
-                                                    targets.vx_tolerance),
-                                f"Achieved mean vx against the command in {sim} (fallen steps count as 0), "
-                                f"per gait and data arm; gray band: the ±{targets.vx_tolerance:g} m/s target.")
-                   for sim in sorted({r["simulator"] for r in commands})]
-        figures += make_figures(results, figure_dir, amp.get("generated_dir"), amp["policies"],
-                                filmstrip_gaits=(), robot=cfg.data.robot)
-        training = _training_provenance(cfg, amp["policies"])
         provenance = {
             "git_commit": tracking.git_commit(), "config_hash": cfg.section_hash(), "profile": cfg.profile,
             "data_manifest_hash": manifest["content_hash"], "mlflow_parent_run": parent_run_id,
             "mlflow_report_run": run_id, "mlflow_amp_comparison_run": evaluation["comparison_run_id"],
             "mlflow_evaluation_runs": {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]
                                        for r in results},
-            "policies": training,
+            "policies": _training_provenance(cfg, amp["policies"]),
         }
-        t = targets
-        checked = target_rows(results, targets)
-        sections = [
-            ReportSection("targets", "Targets per policy",
-                          f"In {t.training_simulator} (where the policies trained): mean vx within "
-                          f"{t.vx_tolerance:g} m/s of each of the {t.min_commands}+ tracking commands (the worst gap "
-                          f"is shown), no fall in any tracking episode, footfall similarity >= "
-                          f"{t.min_footfall_similarity:g}, and for tripod the raised foot in contact <= "
-                          f"{t.max_raised_foot_contact:g} of the time. Elsewhere: >= {t.min_transfer_survival:g} "
-                          "of the episodes survived. 'met' is empty where the value is missing.",
-                          checked),
-            ReportSection("verdicts", "Which arm is better, and the paper's claim",
-                          "Per gait and simulator: targets met per arm, the better arm (most targets met, then the "
-                          "smaller worst speed gap), speed-tracking RMSE over every settled step (falls at vx 0) "
-                          "and mean survival over pushes, frictions and payload. The claim 'generated motion makes "
-                          "AMP track better and more stably' is tested against mocap alone and against the "
-                          "time-scaled mocap control, which covers the same speeds without a generator. "
-                          "Seeds are counted per arm; with one seed there is no spread to judge a difference by.",
-                          arm_verdicts(results, targets)),
-            ReportSection("per_command", "Per-command tracking",
-                          "Each tracking command held for the whole episode; mean vx over settled steps with fallen "
-                          "steps at 0 (mean_vx_alive: living steps only), gap = |mean vx - command|.", commands),
-            ReportSection("stability", "Perturbations",
-                          "At the middle tracking command: scheduled lateral pushes of a fixed velocity change "
-                          "(survival, recovery within the window), fixed frictions and an added payload (survival).",
-                          stability_rows(results)),
-        ]
-        uri = cfg.tracking_uri()
-        ui = uri.rstrip("/") if uri.startswith(("http://", "https://")) else cfg.services.mlflow_url()
-        inputs = report_inputs(cfg.profile, None, evaluation["comparison_rows"], figures, manifest, provenance,
-                               [n for n in STANDING_NOTES if "Table I" not in n], mlflow_ui_url=ui,
-                               evaluations=results)
-        inputs.title = f"quadgen AMP experiment: mocap vs generated vs time-scaled mocap ({cfg.profile} profile)"
-        inputs.sections = sections
-        inputs.show_table1 = False
-        result = build_report(inputs, cfg.reports_dir() / "amp")
+        inputs = AmpReportInputs(profile=cfg.profile, targets=cfg.report.amp_targets,
+                                 comparison_rows=evaluation["comparison_rows"], manifest=manifest,
+                                 provenance=provenance, policies=amp["policies"],
+                                 generated_dir=amp.get("generated_dir"), robot=cfg.data.robot,
+                                 mlflow_ui_url=_mlflow_ui_url(cfg))
+        result, tables = build_amp_report(results, inputs, cfg.stage_dir("report") / "amp_figures",
+                                          cfg.reports_dir() / "amp")
         tracking.log_artifact(run_id, result.out_dir, "amp_report")
         for name, rows in result.tables.items():
             tracking.log_table(run_id, rows, f"tables/{name}.json")
         tracking.log_dict(run_id, provenance, "amp_report/provenance.json")
-        met = [r for r in checked if r["met"] is not None]
-        tracking.log_metrics(run_id, {"targets_met": sum(bool(r["met"]) for r in met), "targets": len(met)})
+        met, known = tables.targets_met
+        tracking.log_metrics(run_id, {"targets_met": met, "targets": known})
     return {"markdown": str(result.markdown), "html": str(result.html), "tables": list(result.tables),
             "figures": result.figures, "mlflow_run_id": run_id}
