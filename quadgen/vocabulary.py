@@ -22,6 +22,8 @@ GAITS: tuple[str, ...] = ("gallop", "tripod", "trotting", "pacing")
 GAIT_LABELS: tuple[str, ...] = ("stand", "tripod", "trot", "pace", "walk", "gallop", "unknown")
 #: raw label -> dataset style, for the labels that are a style.
 STYLE_OF_LABEL: dict[str, str] = {"gallop": "gallop", "tripod": "tripod", "trot": "trotting", "pace": "pacing"}
+#: the raw labels (but ``unknown``) as the columns of data prep's per-clip label table, in its order.
+LABEL_COLUMNS: tuple[str, ...] = ("trot", "pace", "gallop", "tripod", "walk", "stand")
 
 # ------------------------------------------------------------- body order
 #: canonical leg order (joints are ``3 * leg + part``) and foot order: front right, front left, rear right, rear left.
@@ -29,6 +31,10 @@ LEG_NAMES: tuple[str, ...] = ("FR", "FL", "RR", "RL")
 FOOT_NAMES: tuple[str, ...] = LEG_NAMES
 #: the three joints of a leg, hip to foot.
 PART_NAMES: tuple[str, ...] = ("hip", "thigh", "calf")
+
+# ------------------------------------------------------------- profiles
+#: the run profiles of ``configs/`` (``quadgen run ... --profile``).
+PROFILES: tuple[str, ...] = ("smoke", "cpu", "paper")
 
 # ------------------------------------------------------------- simulators
 #: simulators a trained policy is evaluated in (the sim-to-sim check).

@@ -51,12 +51,12 @@ from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.training.generator import GeneratorConfig
 from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
 
-__all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile", "load_config", "rsmt_profile"]
+from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS, PROFILES, SIMULATORS
 
-from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS  # noqa: F401 (ARMS_FROM_GENERATED: re-exported)
+__all__ = ["ARMS", "ARMS_FROM_GENERATED", "ConfigError", "PROFILES", "QuadgenConfig", "build_component",
+           "generator_profile", "load_config", "rsmt_profile"]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-PROFILES = ("smoke", "cpu", "paper")
 #: Profiles of the generator and RSMT only (``configs/tiny.yaml``: the test suite's trainings).
 TRAINING_PROFILES = ("tiny", *PROFILES)
 
@@ -134,13 +134,14 @@ class InferenceConfig(Section):
     foot_lock: FootLockConfig = Field(default_factory=FootLockConfig)
 
 
-Arm = Literal["mocap", "generated", "timescaled", "lerp"]
+Arm = Literal[ARMS]
+Gait = Literal[GAITS]
 
 
 class AmpConfig(Section):
     """AMP policy training (quadgen.rl): one policy per (gait, data arm, seed)."""
 
-    gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: list(GAITS), min_length=1)
+    gaits: list[Gait] = Field(default_factory=lambda: list(GAITS), min_length=1)
     #: ``mocap``: the real clips of the gait only; ``generated``: real clips plus the generator's in-between
     #: clips; ``timescaled`` (control): real clips plus the same clips replayed at ``timescale_factors``
     #: x speed; ``lerp`` (control): real clips plus linear in-betweens between the generated clips'
@@ -183,7 +184,7 @@ class AmpConfig(Section):
 class PolicyEvalConfig(Section):
     """Cross-simulator evaluation of the trained policies (quadgen.evaluation)."""
 
-    simulators: list[Literal["mujoco", "pybullet"]] = Field(default_factory=lambda: ["mujoco", "pybullet"], min_length=1)
+    simulators: list[Literal[SIMULATORS]] = Field(default_factory=lambda: list(SIMULATORS), min_length=1)
     #: The command sweep.
     sweep: SweepConfig = Field(default_factory=SweepConfig)
     #: Overrides of the evaluation environment, applied on the policy's training environment
@@ -197,7 +198,7 @@ class ReportConfig(Section):
     """``quadgen report build``: what the report draws beyond the tables."""
 
     #: Gaits whose generated clip and policy rollout get a filmstrip.
-    filmstrip_gaits: list[Literal["gallop", "tripod", "trotting", "pacing"]] = Field(default_factory=lambda: ["trotting"])
+    filmstrip_gaits: list[Gait] = Field(default_factory=lambda: ["trotting"])
     #: ``auto``: MuJoCo offscreen rendering when an OpenGL backend works, else a stick figure from the FK.
     filmstrip_method: Literal["auto", "mujoco", "stick"] = "auto"
     #: ``quadgen report amp``: the thresholds its targets table checks each policy against.
@@ -214,7 +215,7 @@ class GenerateConfig(Section):
 
 
 class QuadgenConfig(Section):
-    profile: Literal["smoke", "cpu", "paper"] = "smoke"
+    profile: Literal[PROFILES] = "smoke"
     seed: int = 0
     paths: PathsConfig = PathsConfig()
     tracking: TrackingConfig = TrackingConfig()

@@ -30,6 +30,7 @@ from quadgen.data.split import SplitConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, clip_folders
 from quadgen.utils.io import atomic_write_json, atomic_write_text
 from quadgen.utils.schema import build_component
+from quadgen.vocabulary import LABEL_COLUMNS
 
 if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
     from quadgen.stages.config import QuadgenConfig
@@ -195,7 +196,7 @@ def gait_label_rows(clips: list, dcfg: DatasetConfig) -> list[dict[str, Any]]:
             counts[lab] = counts.get(lab, 0) + 1
         dominant = max(counts, key=counts.get) if counts else ""
         row = {"clip": clip.name, "source": clip.source, "frames": clip.num_frames, "dominant": dominant}
-        for lab in ("trot", "pace", "gallop", "tripod", "walk", "stand"):
+        for lab in LABEL_COLUMNS:
             row[lab] = round(counts.get(lab, 0) / max(len(labels), 1), 3)
         rows.append(row)
     return rows
