@@ -11,10 +11,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 from prefect import flow
 
 from flows.train_amp import policy_task_runner, train_amp_flow
-from quadgen.stages.config import QuadgenConfig, load_config
+from quadgen.reports.report import format_value
+from quadgen.stages.config import ARMS, QuadgenConfig, load_config
+from quadgen.stages.evaluation import comparison_rows
+from quadgen.utils.io import atomic_write_json, atomic_write_text
 from tasks import evaluate as e
 from tasks import tracking
 
@@ -28,9 +32,6 @@ def evaluate_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = 
 
 @flow(name="evaluate", log_prints=True, validate_parameters=False)
 def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str, Any] | None) -> dict[str, Any]:
-    from quadgen.stages.evaluation import comparison_rows
-    from quadgen.reports.report import format_value  # one number format for every table we write
-
     with tracking.parent_run(cfg, "evaluate", parent_run_id) as run_id:
         started = time.time()
         amp = amp or train_amp_flow(cfg, parent_run_id=run_id)
@@ -56,8 +57,6 @@ def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str,
 
 
 def _arms(rows: list[dict[str, Any]]) -> list[str]:
-    from quadgen.stages.config import ARMS
-
     return [a for a in ARMS if any(a in r for r in rows)]
 
 
@@ -71,10 +70,6 @@ def comparison_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
 
 
 def write_comparison(rows, results, out: Path, fmt) -> dict[str, Path]:
-    import pandas as pd
-
-    from quadgen.utils.io import atomic_write_json, atomic_write_text
-
     out.mkdir(parents=True, exist_ok=True)
     df = pd.DataFrame(rows)
     arms = _arms(rows)

@@ -19,11 +19,12 @@ from typing import Any
 
 from prefect import flow
 
+from flows.data_prep import data_prep_flow
 from flows.evaluate import evaluate_flow
 from flows.table1 import table1_flow
-from flows.data_prep import data_prep_flow
 from flows.train_amp import check_gaits, train_amp_flow
 from quadgen.stages.config import QuadgenConfig, load_config
+from quadgen.utils.progress import StageProgress
 from tasks import tracking
 from tasks.report import build_report_task
 
@@ -31,7 +32,6 @@ from tasks.report import build_report_task
 @flow(name="paper", log_prints=True, validate_parameters=False)
 def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
     cfg = cfg or load_config("smoke")
-    from quadgen.utils.progress import StageProgress
 
     previous = tracking.previous_stage_seconds(cfg, "paper")
     with tracking.parent_run(cfg, "paper", parent_run_id) as run_id:

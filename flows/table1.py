@@ -15,6 +15,7 @@ from prefect import flow
 from flows.data_prep import data_prep_flow
 from flows.train_generator import train_generator_flow
 from flows.train_rsmt import train_rsmt_flow
+from quadgen.reports.table1 import build_table1, write_table1
 from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import tracking
 from tasks.baselines import evaluate_baselines_task
@@ -26,8 +27,6 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
     """``dataset_dir``: the dataset of a data prep the caller already ran; None runs data prep once
     here. Every seed's generator and RSMT train on that one dataset (data prep does not depend on
     the seed), so the flow never passes through data prep more than once."""
-    from quadgen.reports.table1 import build_table1, write_table1
-
     cfg = cfg or load_config("smoke")
     with tracking.parent_run(cfg, "table1", parent_run_id) as parent_id:
         rows: dict[str, list[list[dict[str, Any]]]] = {"rsmt": [], "ours": []}

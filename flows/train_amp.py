@@ -9,26 +9,27 @@ policy (see :mod:`quadgen.stages.policy`).
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 from typing import Any
 
 from prefect import flow
 from prefect.task_runners import ThreadPoolTaskRunner
 
 from flows.data_prep import data_prep_flow
-from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig, load_config
 from quadgen.errors import QuadgenError
+from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig, load_config
 from quadgen.stages.policy import policy_jobs
 from tasks import amp as a
 from tasks import generator as g
 from tasks import tracking
 from tasks.generated import generated_dataset_task, generated_key
+from tasks.runners import task_runner
 
 
 def policy_task_runner(cfg: QuadgenConfig, workers: int):
     """Where the independent per-policy (or per-evaluation) tasks run."""
-    from tasks.runners import task_runner
-
     if cfg.cluster.kind != "local":
         return task_runner(cfg.cluster)
     if workers <= 1:
@@ -41,9 +42,6 @@ class MissingGaitData(QuadgenError):
 
 
 def check_gaits(cfg: QuadgenConfig, dataset_dir: str) -> None:
-    import json
-    from pathlib import Path
-
     manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
     have = {g for g, row in manifest.get("gaits", {}).items() if row.get("train", {}).get("frames", 0) > 0}
     missing = [g for g in cfg.amp.gaits if g not in have]

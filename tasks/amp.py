@@ -15,11 +15,19 @@ import json
 from pathlib import Path
 from typing import Any
 
+import mlflow
+import numpy as np
+import torch
 from prefect import task
 
+from quadgen.rl.export import load_policy
+from quadgen.rl.mlflow_writer import MlflowLogWriter
+from quadgen.sim.observations import POLICY_OBS_DIM
 from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig
-from quadgen.stages.policy import PolicyJob
+from quadgen.stages.data_prep import load_dataset
+from quadgen.stages.policy import PolicyJob, train_policy
 from tasks import stage, tracking, training
+from tasks.generator import MODEL_CODE
 
 #: The stage runs quadgen.stages.policy.train_policy; its key covers that module's import closure.
 AMP_CODE = ("quadgen.stages.policy",)
@@ -43,10 +51,6 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
       retries=1, retry_condition_fn=stage.retry_transient, task_run_name="train_policy-{job.gait}-{job.arm}-s{job.seed}")
 def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir: str, generated_dir: str | None,
                       parent_run_id: str) -> str:
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.rl.mlflow_writer import MlflowLogWriter
-    from quadgen.stages.policy import train_policy
-
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
         with training.resumable_stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id, work,
@@ -72,13 +76,6 @@ def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir:
 
 def log_policy(cfg: QuadgenConfig, run_id: str, job: PolicyJob, work: Path) -> None:
     """The policy document, curves and exported files as artifacts; the TorchScript actor as a registered model."""
-    import mlflow
-    import numpy as np
-    import torch
-
-    from quadgen.rl.export import load_policy
-    from quadgen.sim.observations import POLICY_OBS_DIM
-
     tracking.log_artifact(run_id, work / "policy.json", "policy")
     if (work / "history.json").exists():
         tracking.log_artifact(run_id, work / "history.json", "policy")
@@ -87,8 +84,6 @@ def log_policy(cfg: QuadgenConfig, run_id: str, job: PolicyJob, work: Path) -> N
         return
     policy = load_policy(work / "export" / "policy.pt")
     example = np.zeros((1, POLICY_OBS_DIM), dtype=np.float32)
-
-    from tasks.generator import MODEL_CODE
 
     signature = mlflow.models.infer_signature(example, policy(torch.as_tensor(example)).numpy())
     with mlflow.start_run(run_id=run_id, nested=mlflow.active_run() is not None):

@@ -13,7 +13,10 @@ from typing import Any
 
 from prefect import task
 
+from quadgen.baselines import interpolation
+from quadgen.metrics.inbetween import GROUND_TRUTH, InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
 from quadgen.stages.config import QuadgenConfig, build_component
+from quadgen.stages.data_prep import load_dataset
 from quadgen.vocabulary import METHOD_REGISTRY, UNTRAINED_METHODS
 from tasks import stage
 from tasks.generator import log_evaluation
@@ -26,10 +29,6 @@ BASELINES = {name: METHOD_REGISTRY[name].interpolation for name in UNTRAINED_MET
 @task(name="evaluate_baselines", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_baselines_task(cfg: QuadgenConfig, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
     """``{method: {"rows", "mlflow_run_id", "csv"}}`` for lerp, hold and the ground truth."""
-    from quadgen.baselines import interpolation
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.metrics.inbetween import GROUND_TRUTH, InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     dataset = load_dataset(dataset_dir)
     out_dir = cfg.run_root() / cfg.profile / "baselines" / Path(dataset_dir).name

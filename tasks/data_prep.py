@@ -14,8 +14,8 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.stages.config import QuadgenConfig
 from quadgen.stages import data_prep as pipeline
+from quadgen.stages.config import QuadgenConfig
 from tasks import stage, tracking
 
 #: Entry modules of the data stages (their import closure is the code in the key).

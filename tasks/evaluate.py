@@ -15,6 +15,8 @@ from typing import Any
 from prefect import task
 
 from quadgen.stages.config import QuadgenConfig
+from quadgen.stages.data_prep import load_dataset
+from quadgen.stages.evaluation import evaluate_trained_policy
 from tasks import stage, tracking
 
 #: Entry module of the evaluation stage (its import closure is the code in the key).
@@ -31,9 +33,6 @@ def evaluation_key(cfg: QuadgenConfig, policy_dir: str, sim: str, dataset_dir: s
       retries=1, retry_condition_fn=stage.retry_transient, task_run_name="evaluate-{sim}")
 def evaluate_policy_task(cfg: QuadgenConfig, key: str, policy_dir: str, sim: str, dataset_dir: str,
                          parent_run_id: str) -> dict[str, Any]:
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.stages.evaluation import evaluate_trained_policy
-
     def build(work: Path) -> dict[str, Any]:
         result = evaluate_trained_policy(cfg, policy_dir, sim, load_dataset(dataset_dir), work)
         name = f"evaluate-{result['gait']}-{result['arm']}-s{result['seed']}-{sim}"

@@ -15,6 +15,8 @@ from typing import Any
 from prefect import task
 
 from quadgen.stages.config import QuadgenConfig
+from quadgen.stages.data_prep import load_dataset
+from quadgen.stages.generate import generate_dataset
 from tasks import stage, tracking
 
 #: Entry module of the generated-clips stage (its import closure is the code in the key).
@@ -35,9 +37,6 @@ def generated_key(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str) -> s
       retries=1, retry_condition_fn=stage.retry_transient)
 def generated_dataset_task(cfg: QuadgenConfig, key: str, generator_dir: str, dataset_dir: str,
                            parent_run_id: str) -> str:
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.stages.generate import generate_dataset
-
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
         with tracking.stage_run(cfg, "paper", "generate_amp_clips", parent_run_id) as run_id:

@@ -11,6 +11,8 @@ cached rerun points at that run instead of logging the models again.
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -18,8 +20,13 @@ import mlflow
 import torch
 from prefect import task
 
+from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+from quadgen.models.export import InbetweenExport
 from quadgen.stages.config import QuadgenConfig, build_component, generator_config
-from tasks import stage, training, tracking
+from quadgen.stages.data_prep import load_dataset
+from quadgen.stages.generate import clip_state, load_generator
+from quadgen.training.generator import train_generator
+from tasks import stage, tracking, training
 
 #: Entry modules of the generator stage: the training, and the export logged with it.
 GENERATOR_CODE = ("quadgen.training.generator", "quadgen.stages.generate", "quadgen.models.export")
@@ -34,8 +41,6 @@ def generator_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
 @task(name="train_generator", cache_key_fn=stage.prefect_cache_key("generator"), persist_result=True,
       retries=1, retry_condition_fn=stage.retry_transient)
 def train_generator_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_id: str) -> str:
-    from quadgen.training.generator import train_generator
-
     gcfg = generator_config(cfg)
     return training.tracked_training(
         cfg, "generator", key, dataset_dir, parent_run_id, {"generator": gcfg.to_dict()},
@@ -47,12 +52,6 @@ def train_generator_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_
 def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, dataset) -> None:
     """Checkpoints as artifacts; the whole generator as an MLflow model with a signature, logged as code
     plus state dicts (``mlflow_code/generator_model.py``), so loading it unpickles nothing."""
-    import shutil
-    import tempfile
-
-    from quadgen.stages.generate import clip_state, load_generator
-    from quadgen.models.export import InbetweenExport
-
     tracking.log_artifact(run_id, generator_dir / "generator.json")
     for net in ("pae", "cmoe", "sampler", "phase_predictor"):
         if (generator_dir / net / "model.pt").exists():
@@ -84,10 +83,6 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
 
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
-    from quadgen.stages.generate import load_generator
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-    from quadgen.stages.data_prep import load_dataset
-
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     dataset = load_dataset(dataset_dir)
     generator = load_generator(generator_dir)

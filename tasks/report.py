@@ -11,9 +11,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+from mlflow.tracking import MlflowClient
 from prefect import task
 
 from quadgen.evaluation.amp_report import AmpReportInputs, build_amp_report
+from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_inputs
+from quadgen.reports.report import build_report
 from quadgen.stages.config import QuadgenConfig
 from tasks import stage, tracking
 
@@ -21,9 +24,6 @@ from tasks import stage, tracking
 @task(name="build_report", retries=1, retry_condition_fn=stage.retry_transient)
 def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluation: dict[str, Any],
                       parent_run_id: str) -> dict[str, Any]:
-    from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_inputs
-    from quadgen.reports.report import build_report
-
     amp = evaluation["amp"]
     manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
     with tracking.stage_run(cfg, "report", "build_report", parent_run_id) as run_id:
@@ -71,8 +71,6 @@ def _mlflow_ui_url(cfg: QuadgenConfig) -> str:
 
 def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[str, dict[str, Any]]:
     """Per policy: its folder, the MLflow run that trained it and the commit that run recorded."""
-    from mlflow.tracking import MlflowClient
-
     tracking.configure(cfg)
     client = MlflowClient()
     out = {}

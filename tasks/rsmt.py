@@ -12,8 +12,12 @@ from typing import Any
 
 from prefect import task
 
+from quadgen.baselines.rsmt import load_rsmt, train_rsmt
+from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
 from quadgen.stages.config import QuadgenConfig, build_component, rsmt_config
-from tasks import stage, training, tracking
+from quadgen.stages.data_prep import load_dataset
+from tasks import stage, tracking, training
+from tasks.generator import log_evaluation
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
 RSMT_CODE = ("quadgen.baselines.rsmt",)
@@ -26,8 +30,6 @@ def rsmt_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
 @task(name="train_rsmt", cache_key_fn=stage.prefect_cache_key("rsmt"), persist_result=True,
       retries=1, retry_condition_fn=stage.retry_transient)
 def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_id: str) -> str:
-    from quadgen.baselines.rsmt import train_rsmt
-
     rcfg = rsmt_config(cfg)
 
     def log_outputs(run_id: str, work: Path, dataset: Any) -> None:
@@ -45,11 +47,6 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
-    from quadgen.baselines.rsmt import load_rsmt
-    from quadgen.stages.data_prep import load_dataset
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-    from tasks.generator import log_evaluation
-
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     rows = evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg)
     out = Path(rsmt_dir) / "evaluation"

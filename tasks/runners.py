@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from prefect.task_runners import ProcessPoolTaskRunner
+
 from quadgen.errors import QuadgenError
 from quadgen.stages.ops_config import ClusterConfig
 
@@ -30,8 +32,6 @@ def task_runner(cluster: ClusterConfig | None = None) -> Any:
     """A fresh Prefect task runner for ``cluster`` (default: the local process pool)."""
     cluster = cluster or ClusterConfig()
     if cluster.kind == "local":
-        from prefect.task_runners import ProcessPoolTaskRunner
-
         return ProcessPoolTaskRunner(max_workers=cluster.n_workers)
     if cluster.kind == "dask":
         return _dask_runner(cluster)

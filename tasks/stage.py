@@ -28,15 +28,17 @@ import hashlib
 import json
 import os
 import re
-import threading
 import shutil
 import socket
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+from quadgen.errors import user_error_types
 from quadgen.stages.config import QuadgenConfig
+from quadgen.training.trainer import TrainingDiverged
 from quadgen.utils.io import TEMP_PREFIX, atomic_dir, atomic_write_json
 
 SUCCESS = "_SUCCESS"
@@ -379,9 +381,6 @@ def prefect_cache_key(stage: str) -> Callable[[Any, dict[str, Any]], str | None]
 
 def retry_transient(task: Any, task_run: Any, state: Any) -> bool:
     """Prefect ``retry_condition_fn``: retry I/O hiccups, never bad input or a diverged run."""
-    from quadgen.errors import user_error_types
-    from quadgen.training.trainer import TrainingDiverged
-
     try:
         state.result(raise_on_failure=True)
     except user_error_types() + (TrainingDiverged, FileNotFoundError, ValueError, TypeError, KeyError):

@@ -29,13 +29,18 @@ import os
 import socket
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, Iterator
 
 import mlflow
+import pandas as pd
+from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
+from prefect.runtime import flow_run as prefect_flow_run
 
 from quadgen.stages.config import REPO_ROOT, QuadgenConfig
+from quadgen.utils.interrupt import request_stop
 
 
 def configure(cfg: QuadgenConfig) -> str:
@@ -99,9 +104,7 @@ def git_commit() -> str:
 
 def prefect_flow_run_id() -> str:
     try:
-        from prefect.runtime import flow_run
-
-        return str(flow_run.id or "")
+        return str(prefect_flow_run.id or "")
     except Exception:  # outside a flow run
         return ""
 
@@ -206,8 +209,6 @@ def parent_run(cfg: QuadgenConfig, flow: str, parent_run_id: str | None) -> Iter
     except Exception:
         raise
     except BaseException as exc:
-        from quadgen.utils.interrupt import request_stop
-
         request_stop(f"{flow} flow interrupted ({type(exc).__name__})")
         raise
 
@@ -256,8 +257,6 @@ def flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def log_params(params: dict[str, Any], run_id: str | None = None) -> None:
     """Log params in batches; values are stringified and cut to MLflow's 6000-char limit."""
-    from mlflow.entities import Param
-
     items = [Param(k, json.dumps(v) if not isinstance(v, str) else v) for k, v in params.items()]
     items = [Param(p.key, p.value[:6000]) for p in items]
     client = MlflowClient()
@@ -267,9 +266,6 @@ def log_params(params: dict[str, Any], run_id: str | None = None) -> None:
 
 
 def log_metrics(run_id: str, metrics: dict[str, float], step: int | None = None) -> None:
-    from mlflow.entities import Metric
-    import time
-
     now = int(time.time() * 1000)
     items = [Metric(_metric_key(k), float(v), now, step or 0) for k, v in metrics.items()]
     client = MlflowClient()
@@ -284,8 +280,6 @@ def _metric_key(key: str) -> str:
 
 
 def log_table(run_id: str, rows: list[dict[str, Any]], artifact_file: str) -> None:
-    import pandas as pd
-
     MlflowClient().log_table(run_id, data=pd.DataFrame(rows), artifact_file=artifact_file)
 
 

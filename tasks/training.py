@@ -8,7 +8,12 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+from mlflow.exceptions import MlflowException
+from mlflow.tracking import MlflowClient
+
 from quadgen.stages.config import QuadgenConfig
+from quadgen.stages.data_prep import load_dataset
+from quadgen.utils.io import atomic_write_json
 from tasks import stage, tracking
 
 
@@ -33,11 +38,6 @@ def resumable_stage_run(cfg: QuadgenConfig, flow: str, stage_name: str, parent_r
     the ``quadgen.resumes`` tag. A marker naming a run the store no longer has
     starts a new run.
     """
-    from mlflow.exceptions import MlflowException
-    from mlflow.tracking import MlflowClient
-
-    from quadgen.utils.io import atomic_write_json
-
     marker = work / RUN_MARKER
     run = None
     if marker.exists():
@@ -87,8 +87,6 @@ def tracked_training(
     Per-step records go to MLflow as they come, grouped by network (``cmoe/pos``);
     ``log_outputs(run_id, work_dir, dataset)`` logs the finished models.
     """
-    from quadgen.stages.data_prep import load_dataset
-
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
         method = {"generator": "ours"}.get(flow, flow)

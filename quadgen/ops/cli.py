@@ -17,9 +17,10 @@ import json
 import sys
 from typing import Callable
 
-from quadgen.stages.config import load_config
 from quadgen.errors import QuadgenError, report_user_errors
+from quadgen.stages.config import load_config
 from quadgen.utils.io import atomic_write_text
+
 
 class OpsUsageError(QuadgenError):
     """An operations command line that cannot work as given."""

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import fnmatch
 import math
+from pathlib import Path
 from typing import Any, Sequence
 
 import pandas as pd
+from mlflow.tracking import MlflowClient
 
 from quadgen.errors import QuadgenError
 
@@ -78,13 +80,9 @@ def compare_runs(
     matches that metric of every stage. Columns: :data:`IDENTITY_COLUMNS`, then
     ``param.<key>`` for the parameters that differ, then the metrics.
     """
-    from mlflow.tracking import MlflowClient
-
     if max_runs < 1:
         raise CompareError(f"max_runs {max_runs}: must be at least 1")
     if tracking_uri.startswith("sqlite:///"):
-        from pathlib import Path
-
         store = Path(tracking_uri.removeprefix("sqlite:///"))
         if not store.exists():  # MLflow would create an empty store; say there is nothing yet
             raise CompareError(f"no MLflow store at {store}: run a flow first, or set tracking.tracking_uri")

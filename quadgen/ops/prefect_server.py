@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import fcntl
+import logging
 import os
 import signal
 import socket
@@ -26,6 +28,18 @@ import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
+
+import httpx
+import prefect
+from prefect.events.worker import EventsWorker
+from prefect.logging.handlers import APILogHandler
+from prefect.settings import (
+    PREFECT_API_URL,
+    PREFECT_HOME,
+    PREFECT_RESULTS_LOCAL_STORAGE_PATH,
+    PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS,
+    temporary_settings,
+)
 
 from quadgen.errors import QuadgenError
 
@@ -55,8 +69,6 @@ def free_port() -> int:
 
 def server_command(port: int) -> list[str]:
     """The command of Prefect's own temporary server (prefect.server.api.server.SubprocessASGIServer)."""
-    import prefect
-
     return [sys.executable, "-m", "uvicorn", "--app-dir", str(Path(prefect.__file__).parent.parent),
             "--factory", "prefect.server.api.server:create_app", "--host", "127.0.0.1", "--port", str(port),
             "--log-level", "error", "--lifespan", "on"]
@@ -65,8 +77,6 @@ def server_command(port: int) -> list[str]:
 def start_temporary_server(log: Path | None = None, timeout_s: float | None = None) -> tuple[subprocess.Popen, str]:
     """Start a temporary Prefect API server bound to 127.0.0.1 that dies with this process; (process, api url)."""
     if timeout_s is None:
-        from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
-
         timeout_s = max(float(PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()), MIN_STARTUP_TIMEOUT_S)
     with _startup_lock():
         return _start(log, timeout_s)
@@ -76,10 +86,6 @@ def start_temporary_server(log: Path | None = None, timeout_s: float | None = No
 def _startup_lock() -> Iterator[None]:
     """One server at a time migrates the shared database of ``$PREFECT_HOME`` (two flows started at
     once on a fresh home otherwise race in the migration and one fails)."""
-    import fcntl
-
-    from prefect.settings import PREFECT_HOME
-
     home = Path(PREFECT_HOME.value()).expanduser()
     home.mkdir(parents=True, exist_ok=True)
     fd = os.open(home / ".quadgen-server-start.lock", os.O_RDWR | os.O_CREAT, 0o644)
@@ -91,8 +97,6 @@ def _startup_lock() -> Iterator[None]:
 
 
 def _start(log: Path | None, timeout_s: float) -> tuple[subprocess.Popen, str]:
-    import httpx
-
     port = free_port()
     env = os.environ | {"PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1",
                         "PREFECT_SERVER_ANALYTICS_ENABLED": "false"}
@@ -139,8 +143,6 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
     the kernel if this process dies first. Cached task results go to
     ``<run_root>/prefect-results`` unless ``$PREFECT_RESULTS_LOCAL_STORAGE_PATH`` says otherwise.
     """
-    from prefect.settings import PREFECT_API_URL, PREFECT_RESULTS_LOCAL_STORAGE_PATH, temporary_settings
-
     saved = {k: os.environ.get(k) for k in ("PREFECT_API_URL", "PREFECT_RESULTS_LOCAL_STORAGE_PATH")}
     storage = os.environ.get("PREFECT_RESULTS_LOCAL_STORAGE_PATH") or str(Path(run_root) / "prefect-results")
     proc = None
@@ -168,11 +170,6 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
 def _drain_prefect_workers(timeout_s: float = 10.0) -> None:
     """Send the flow's last logs and events before the server they go to stops (else Prefect prints
     'Error logging to API' at exit)."""
-    import logging
-
-    from prefect.events.worker import EventsWorker
-    from prefect.logging.handlers import APILogHandler
-
     for logger in [logging.getLogger(), *(logging.getLogger(n) for n in list(logging.root.manager.loggerDict))]:
         for handler in getattr(logger, "handlers", []):
             if isinstance(handler, APILogHandler):

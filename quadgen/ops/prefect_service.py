@@ -19,12 +19,13 @@ from __future__ import annotations
 import argparse
 import sys
 
+import uvicorn
+from prefect.server.api.server import create_app
+from starlette.middleware.trustedhost import TrustedHostMiddleware
+
 
 def build_app(allowed_hosts: list[str]):
     """Prefect's server app (API, UI, background services) behind a Host header check."""
-    from prefect.server.api.server import create_app
-    from starlette.middleware.trustedhost import TrustedHostMiddleware
-
     app = create_app(final=True)
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=allowed_hosts)
     return app
@@ -37,8 +38,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--allowed-host", dest="allowed_hosts", action="append", required=True,
                         help="a Host header value (without port) to accept; repeatable")
     args = parser.parse_args(argv)
-
-    import uvicorn
 
     app = build_app(args.allowed_hosts)
     # The line `services` tests and users look for, as `prefect server start` prints it.

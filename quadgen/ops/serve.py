@@ -19,11 +19,13 @@ import os
 from typing import Any, Callable, Sequence
 
 from prefect import flow
+from prefect.runner import Runner
+from prefect.settings import PREFECT_API_URL, temporary_settings
 
-from quadgen.stages.config import load_config
 from quadgen.errors import QuadgenError
-from quadgen.stages.ops_config import FLOW_NAMES, ScheduleConfig, ServicesConfig
 from quadgen.ops.services import is_healthy
+from quadgen.stages.config import load_config
+from quadgen.stages.ops_config import FLOW_NAMES, ScheduleConfig, ServicesConfig
 
 #: Wrapper flow name; deployments are ``<WRAPPER_FLOW>/<schedule name>``.
 WRAPPER_FLOW = "quadgen-scheduled"
@@ -151,14 +153,10 @@ def serve_deployments(
         raise ServeError(f"no Prefect server answers at {api}; start one with `quadgen services up` "
                          "or point PREFECT_API_URL at yours")
 
-    from prefect.runner import Runner
-
     previous = os.environ.get("PREFECT_API_URL")
     # The env var (not only an in-process setting) so the runner's flow-run subprocesses see it.
     os.environ["PREFECT_API_URL"] = api
     try:
-        from prefect.settings import PREFECT_API_URL, temporary_settings
-
         with temporary_settings(updates={PREFECT_API_URL: api}):
             runner = Runner(name="quadgen-serve", pause_on_shutdown=not once, limit=limit)
             for deployment in deployments:

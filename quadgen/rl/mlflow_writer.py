@@ -24,6 +24,8 @@ import re
 import time
 from typing import Any
 
+from mlflow.entities import Metric
+from mlflow.tracking import MlflowClient
 from rsl_rl.utils import LogWriter
 
 MAX_METRICS_PER_BATCH = 1000
@@ -55,8 +57,6 @@ class MlflowLogWriter(LogWriter):
 
     def __init__(self, log_dir: str | None = None, *, run_id: str, tracking_uri: str | None = None,
                  prefix: str = "", log_config: bool = True, log_checkpoints: bool = False, client=None) -> None:
-        from mlflow.tracking import MlflowClient
-
         self.log_dir = log_dir
         self.run_id = run_id
         self.prefix = prefix.strip("/")
@@ -68,8 +68,6 @@ class MlflowLogWriter(LogWriter):
         self.metrics_logged = 0
 
     def add_scalar(self, tag: str, scalar_value: Any, global_step: int) -> None:
-        from mlflow.entities import Metric
-
         value = float(scalar_value.item() if hasattr(scalar_value, "item") else scalar_value)
         if not math.isfinite(value):  # MLflow stores NaN but not every backend takes inf; keep the trail
             value = float("nan") if math.isnan(value) else math.copysign(1e308, value)

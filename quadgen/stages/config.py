@@ -40,17 +40,16 @@ from quadgen.data.retarget import RetargetConfig
 from quadgen.data.split import SplitConfig
 from quadgen.errors import ConfigError
 from quadgen.evaluation.claims import ClaimsConfig
-from quadgen.evaluation.targets import AmpTargets
 from quadgen.evaluation.sweep import SweepConfig
+from quadgen.evaluation.targets import AmpTargets
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
 from quadgen.models.foot_lock import FootLockConfig
-from quadgen.stages.ops_config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
 from quadgen.sim.config import EnvConfig, MjwarpConfig
+from quadgen.stages.ops_config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.training.generator import GeneratorConfig
 from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
-
 from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS, PROFILES, SIMULATORS
 
 __all__ = ["ARMS", "ARMS_FROM_GENERATED", "ConfigError", "PROFILES", "QuadgenConfig", "build_component",

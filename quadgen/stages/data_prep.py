@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Callable
 from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset, build_dataset
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
-from quadgen.data.formats.dog_keypoints import iter_dog_takes, read_dog_keypoints
+from quadgen.data.formats.dog_keypoints import NUM_COLUMNS, iter_dog_takes, read_dog_keypoints
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_gait, dataset_gait, label_frames
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
 from quadgen.data.split import SplitConfig
@@ -291,8 +291,6 @@ def inspect_file(path: Path, robot: str | None = None) -> dict[str, Any]:
 
 def looks_like_keypoint_take(path: Path) -> bool:
     """Whether ``path`` starts like a raw dog keypoint take: a first line of 81 comma-separated numbers."""
-    from quadgen.data.formats.dog_keypoints import NUM_COLUMNS
-
     try:
         with open(path, "rb") as fh:
             first = fh.readline(1 << 16)

@@ -18,17 +18,17 @@ from typing import Any
 
 import torch
 
-from quadgen.stages.config import QuadgenConfig
-from quadgen.evaluation.claims import ClaimsConfig
+from quadgen.evaluation.claims import ClaimsConfig, evaluate_claims
 from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig
 from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics, reference_gait_pattern
-from quadgen.stages.policy import load_trained_policy
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
-from quadgen.utils.schema import build_component
+from quadgen.stages.config import QuadgenConfig
+from quadgen.stages.policy import load_trained_policy
 from quadgen.utils.io import atomic_write_json
 from quadgen.utils.mapping import deep_merge
+from quadgen.utils.schema import build_component
 from quadgen.vocabulary import ARMS, CONTROL_ARMS
 
 
@@ -58,8 +58,6 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     reference = reference_gait_pattern(test_clips)
     sweep = sweep_config(cfg)
     if fixed_command is not None:
-        import dataclasses
-
         sweep = dataclasses.replace(sweep, seconds=float(seconds or sweep.seconds))
         n = int(episodes or sweep.episodes_per_command)
         metrics, rollout = _fixed_command_run(policy, doc["gait"], sim, env_cfg, sweep, fixed_command, n, reference)
@@ -69,8 +67,6 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     claims_cfg = claims_config(cfg)
     claims = None
     if claims_cfg.enabled and fixed_command is None:
-        from quadgen.evaluation.claims import evaluate_claims
-
         claims = evaluate_claims(policy, doc["gait"], sim, env_cfg, claims_cfg, ranges.lin_vel_x, reference,
                                  seed=sweep.seed)
         metrics.update(claims["metrics"])

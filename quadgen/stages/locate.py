@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-from quadgen.stages.config import QuadgenConfig
+import mlflow
+from mlflow.tracking import MlflowClient
+
 from quadgen.errors import QuadgenError
+from quadgen.stages.config import QuadgenConfig
 
 
 class NotFound(QuadgenError):
@@ -29,8 +33,6 @@ def resolve_output(cfg: QuadgenConfig, what: str, stage: str, marker: str) -> Pa
     if path.exists():
         return path.parent if path.is_file() else path
     # an MLflow run id (MLflow is imported only here: resolving a path or 'latest' needs none)
-    import mlflow
-    from mlflow.tracking import MlflowClient
 
     cfg.run_root().mkdir(parents=True, exist_ok=True)  # the store of a fresh run root (as tasks.tracking.configure)
     try:
@@ -47,8 +49,6 @@ def latest_policies(cfg: QuadgenConfig) -> dict[str, Path]:
     """The newest finished policy of every (gait, arm, seed) of ``amp.gaits x amp.arms x amp.seeds``
     under this profile's run folder, whatever code version trained it (``<gait>-<arm>-s<seed>`` -> dir).
     Refuses when one is missing, naming it."""
-    import json
-
     folder = cfg.run_root() / cfg.profile / "amp"
     done = [p.parent for p in folder.glob("*/policy.json") if (p.parent / "_SUCCESS").exists()]
     newest: dict[str, Path] = {}

@@ -27,9 +27,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-
-from quadgen.stages.config import AmpConfig
-from quadgen.utils.schema import build_component
 from quadgen.data.clip import MotionClip
 from quadgen.data.controls import linear_inbetween, time_scaled_clips
 from quadgen.data.formats import read_clip
@@ -42,7 +39,9 @@ from quadgen.rl.runner import MemoryLogWriter, make_runner, train
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
 from quadgen.sim.registry import make_backend, resolve_training_backend
+from quadgen.stages.config import AmpConfig
 from quadgen.utils.io import atomic_write_json, read_json_document
+from quadgen.utils.schema import build_component
 from quadgen.vocabulary import ARMS_FROM_GENERATED
 
 POLICY_DOC = "policy.json"

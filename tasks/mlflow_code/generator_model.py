@@ -13,12 +13,12 @@ import torch
 from mlflow.models import set_model
 from mlflow.pyfunc import PythonModel
 
+from quadgen.models.export import InbetweenExport
+from quadgen.stages.generate import load_generator
+
 
 class InbetweenGenerator(PythonModel):
     def load_context(self, context):
-        from quadgen.stages.generate import load_generator
-        from quadgen.models.export import InbetweenExport
-
         n_frames = int((context.model_config or {}).get("n_frames", 40))
         self.export = InbetweenExport(load_generator(context.artifacts["generator"]), n_frames=n_frames).eval()
 

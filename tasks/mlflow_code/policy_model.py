@@ -10,11 +10,11 @@ import torch
 from mlflow.models import set_model
 from mlflow.pyfunc import PythonModel
 
+from quadgen.rl.export import load_policy
+
 
 class TorchScriptPolicy(PythonModel):
     def load_context(self, context):
-        from quadgen.rl.export import load_policy
-
         self.policy = load_policy(context.artifacts["torchscript"])
 
     def predict(self, context, model_input, params=None):
