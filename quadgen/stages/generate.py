@@ -36,7 +36,7 @@ from quadgen.robots import get_robot
 from quadgen.training.trained_generator import Generator, load_generator
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json
-from quadgen.utils.progress_line import ProgressLine
+from quadgen.utils.progress import ProgressLine
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""Progress that reads well both on a terminal and in a log file.
+"""Progress that reads well both on a terminal and in a log file: every progress report of the project.
 
 On a TTY it is a tqdm bar. Anywhere else (a log file, a pipe, Prefect's log
 capture) a bar redraws with carriage returns and becomes one giant line, so
@@ -6,13 +6,19 @@ capture) a bar redraws with carriage returns and becomes one giant line, so
 seconds (and at the end)::
 
     cmoe: 120/400 steps (30%), 4.1 steps/s, elapsed 29 s, ETA 68 s
+
+:class:`ProgressLine` is the same idea as a ``progress(done, total)`` callback
+(the generator's frames); :class:`StageProgress` reports a flow's stages.
 """
 
 from __future__ import annotations
 
+import logging
 import sys
 import time
-from typing import TextIO
+from typing import Callable, TextIO
+
+log = logging.getLogger(__name__)
 
 
 def format_seconds(seconds: float) -> str:
@@ -103,6 +109,29 @@ def _isatty(stream) -> bool:
         return stream.isatty()
     except (AttributeError, ValueError):
         return False
+
+
+class ProgressLine:
+    """A ``progress(done, total)`` callback that logs rate and ETA lines, one every ``every_s`` seconds.
+
+    One line each, never a redrawn bar, so a log file reads as well as a terminal."""
+
+    def __init__(self, what: str, every_s: float, say: Callable[[str], None] | None = None) -> None:
+        self.what, self.every_s, self.say = what, every_s, say or (lambda m: log.info("%s", m))
+        self.clock = time.monotonic
+        self.started = self.last = self.clock()
+
+    def __call__(self, done: int, total: int) -> None:
+        now = self.clock()
+        if now - self.last < self.every_s and done < total:
+            return
+        if done == total and now - self.started < self.every_s:
+            return  # a short run: no line at all
+        self.last = now
+        rate = done / max(now - self.started, 1e-9)
+        eta = (total - done) / rate if rate > 0 else float("inf")
+        self.say(f"{self.what}: {done}/{total} frames ({100 * done / total:.0f} %), {rate:.1f} frames/s, "
+                 f"{'done' if done == total else f'ETA {eta:.0f} s'}")
 
 
 class StageProgress:

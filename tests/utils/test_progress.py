@@ -8,7 +8,7 @@ import subprocess
 import sys
 import time
 
-from quadgen.utils.progress import Progress, StageProgress, format_seconds
+from quadgen.utils.progress import Progress, ProgressLine, StageProgress, format_seconds
 
 
 def test_plain_lines_in_a_log_have_rate_and_eta():
@@ -81,3 +81,17 @@ def test_flow_progress_eta_from_the_last_finished_run():
 
 def test_format_seconds():
     assert [format_seconds(s) for s in (4.2, 185, 7620)] == ["4 s", "3 min 05 s", "2 h 07 min"]
+
+
+def test_progress_line_logs_rate_and_eta_and_stays_quiet_on_short_runs():
+    lines = []
+    every = ProgressLine("generate 4 frames", every_s=0.0, say=lines.append)
+    for done in range(1, 5):
+        every(done, 4)
+    assert len(lines) == 4 and lines[0].startswith("generate 4 frames: 1/4 frames (25 %), ")
+    assert "ETA" in lines[0] and lines[-1].endswith(", done")
+    quiet = []
+    short = ProgressLine("generate 4 frames", every_s=60.0, say=quiet.append)
+    for done in range(1, 5):
+        short(done, 4)
+    assert quiet == []  # finished before the first line was due
