@@ -32,12 +32,12 @@ def data_prep_flow(cfg: QuadgenConfig | None = None, out_dir: str | None = None,
 def _run(cfg: QuadgenConfig, out_dir: str | None, parent_run_id: str, started: float) -> dict[str, Any]:
     retarget_dir = t.retarget_task(cfg, t.retarget_key(cfg))
     dataset_dir = t.dataset_task(cfg, t.dataset_key(cfg, retarget_dir), retarget_dir)
-    logged = t.log_data_prep_task(cfg, parent_run_id, retarget_dir, dataset_dir)
+    data_prep_run_id = t.log_data_prep_task(cfg, parent_run_id, retarget_dir, dataset_dir)
     result = {
         "retarget_dir": retarget_dir,
         "dataset_dir": dataset_dir,
         "manifest": str(Path(dataset_dir) / "manifest.json"),
-        "mlflow_run_id": logged["mlflow_run_id"],
+        "mlflow_run_id": data_prep_run_id,
         "mlflow_parent_run_id": parent_run_id,
         "seconds": round(time.time() - started, 2),
     }

@@ -45,8 +45,8 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             generator_dirs[seed] = ours["generator_dir"]
         baselines = evaluate_baselines_task(cfg, dataset_dir, parent_id)
         for method in ("lerp", "hold"):
-            rows[method] = [baselines[method]["rows"]]
-            runs[method] = [baselines[method]["mlflow_run_id"]]
+            rows[method] = [baselines[method].rows]
+            runs[method] = [baselines[method].mlflow_run_id]
         manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
         provenance = {
             "profile": cfg.profile,
@@ -58,11 +58,11 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             "mlflow_evaluation_runs_rsmt": runs["rsmt"],
             "mlflow_evaluation_runs_lerp": runs["lerp"],
             "mlflow_evaluation_runs_hold": runs["hold"],
-            "mlflow_evaluation_run_ground_truth": baselines["ground_truth"]["mlflow_run_id"],
+            "mlflow_evaluation_run_ground_truth": baselines["ground_truth"].mlflow_run_id,
             "mlflow_parent_run": parent_id,
         }
         table = build_table1(rows, length=cfg.evaluation.table1_length, provenance=provenance,
-                             ground_truth=baselines["ground_truth"]["rows"])
+                             ground_truth=baselines["ground_truth"].rows)
         paths = write_table1(table, cfg.reports_dir())
         with tracking.stage_run(cfg, "table1", "table1", parent_id) as run_id:
             tracking.log_params({k: json.dumps(v) if not isinstance(v, str) else v for k, v in provenance.items()}, run_id)

@@ -38,10 +38,10 @@ def _run(cfg: QuadgenConfig, parent_run_id: str, dataset_dir: str | None) -> dic
     result = {
         "dataset_dir": dataset_dir,
         "generator_dir": generator_dir,
-        "evaluation_csv": evaluation["csv"],
-        "evaluation_markdown": evaluation["markdown"],
-        "evaluation_rows": evaluation["rows"],
-        "evaluation_run_id": evaluation["mlflow_run_id"],
+        "evaluation_csv": evaluation.csv,
+        "evaluation_markdown": evaluation.markdown,
+        "evaluation_rows": evaluation.rows,
+        "evaluation_run_id": evaluation.mlflow_run_id,
         "mlflow_parent_run_id": parent_run_id,
         "seconds": round(time.time() - started, 2),
     }

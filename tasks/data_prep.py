@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 from prefect import task
 
@@ -52,7 +51,8 @@ def dataset_task(cfg: QuadgenConfig, key: str, retarget_dir: str) -> str:
 
 
 @task(name="log_data_prep", retries=2, retry_delay_seconds=1)
-def log_data_prep_task(cfg: QuadgenConfig, parent_run_id: str, retarget_dir: str, dataset_dir: str) -> dict[str, Any]:
+def log_data_prep_task(cfg: QuadgenConfig, parent_run_id: str, retarget_dir: str, dataset_dir: str) -> str:
+    """Log the data prep (parameters, tables, figures, the dataset) to its own MLflow run; returns the run id."""
     retarget_dir_p, dataset_dir_p = Path(retarget_dir), Path(dataset_dir)
     quality = json.loads((retarget_dir_p / "quality.json").read_text())
     manifest = json.loads((dataset_dir_p / "manifest.json").read_text())
@@ -70,4 +70,4 @@ def log_data_prep_task(cfg: QuadgenConfig, parent_run_id: str, retarget_dir: str
         if cfg.tracking.log_artifacts:
             tracking.log_artifact(run_id, dataset_dir_p, "dataset")
             tracking.log_artifact(run_id, retarget_dir_p / "quality.csv", "tables")
-    return {"mlflow_run_id": run_id}
+    return run_id

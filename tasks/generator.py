@@ -27,6 +27,7 @@ from quadgen.stages.data_prep import load_dataset
 from quadgen.stages.generate import clip_state, load_generator
 from quadgen.training.generator import train_generator
 from tasks import stage, tracking, training
+from tasks.results import BenchmarkRun
 
 #: Entry modules of the generator stage: the training, and the export logged with it.
 GENERATOR_CODE = ("quadgen.training.generator", "quadgen.stages.generate", "quadgen.models.export")
@@ -82,7 +83,7 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
 
 
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
-def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
+def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> BenchmarkRun:
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     dataset = load_dataset(dataset_dir)
     generator = load_generator(generator_dir)
@@ -94,7 +95,7 @@ def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir:
     csv_path, md_path = write_tables(rows, out, name=f"inbetween{variant}", model_name=f"ours{variant}")
     run_id = log_evaluation(cfg, "generator", "evaluate_generator", parent_run_id, rows, bcfg, generator_dir,
                             csv_path, md_path, extra_params={"inference.foot_lock": json.dumps(foot_lock.to_dict())})
-    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+    return BenchmarkRun(rows=rows, csv=str(csv_path), markdown=str(md_path), mlflow_run_id=run_id)
 
 
 #: Table I's method name of each evaluation stage (the baselines' stages are ``evaluate_<method>``).

@@ -18,6 +18,7 @@ from quadgen.stages.config import QuadgenConfig, build_component, rsmt_config
 from quadgen.stages.data_prep import load_dataset
 from tasks import stage, tracking, training
 from tasks.generator import log_evaluation
+from tasks.results import BenchmarkRun
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
 RSMT_CODE = ("quadgen.baselines.rsmt",)
@@ -46,11 +47,11 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 
 
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
-def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
+def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> BenchmarkRun:
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     rows = evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg)
     out = Path(rsmt_dir) / "evaluation"
     out.mkdir(exist_ok=True)
     csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="RSMT")
     run_id = log_evaluation(cfg, "rsmt", "evaluate_rsmt", parent_run_id, rows, bcfg, rsmt_dir, csv_path, md_path)
-    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+    return BenchmarkRun(rows=rows, csv=str(csv_path), markdown=str(md_path), mlflow_run_id=run_id)
