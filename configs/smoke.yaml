@@ -1,5 +1,5 @@
 # smoke: CPU, minutes. The whole motion data set, tiny networks, few steps.
-# Every section of quadgen/config.py may be overridden here; `quadgen config
+# Every section of quadgen/stages/config.py may be overridden here; `quadgen config
 # show --profile smoke` prints the effective values, defaults included.
 # `generator:` and `rsmt:` (at the end) hold the networks and training budgets.
 profile: smoke
