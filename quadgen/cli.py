@@ -7,6 +7,8 @@ message and exit with status 2; nothing half-written is left behind.
 Each command imports the flows and the torch-backed library it runs inside
 its handler: the orchestration stack (Prefect, MLflow, torch) takes seconds
 to import, which ``quadgen --help`` and ``quadgen config show`` never need.
+The ``generate`` and ``evaluate`` handlers are in :mod:`quadgen.commands.generate`,
+the operations subcommands in :mod:`quadgen.ops.cli`.
 """
 
 from __future__ import annotations
