@@ -6,6 +6,9 @@ An AST scan of quadgen/, tasks/ and flows/ (docs/ARCHITECTURE.md, "Imports insid
 from __future__ import annotations
 
 import ast
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -74,3 +77,12 @@ def test_the_scan_sees_imports_in_functions_methods_and_nested_blocks(tmp_path):
                      "            pass\n        from . import sibling\n")
     assert function_imports(probe) == [(4, "json"), (6, "quadgen"), (11, "pybullet"), (14, ".")]
     assert [m for _, m in function_imports(probe) if not allowed(m)] == ["json", "quadgen", "."]
+
+
+def test_the_command_line_loads_neither_prefect_nor_mlflow_nor_the_flows():
+    """What the allow-list buys: `quadgen --help` and `quadgen config show` do not import the orchestration stack."""
+    code = ("import sys, quadgen.cli; "
+            "print(sorted(m for m in ('prefect', 'mlflow', 'pandas', 'flows', 'tasks') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300,
+                         env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert out.stdout.strip() == "[]", out.stderr

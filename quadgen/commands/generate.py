@@ -12,7 +12,6 @@ from pathlib import Path
 
 from quadgen.commands.args import UsageError, add_config_args, load_profile
 from quadgen.stages.config import build_component
-from quadgen.stages.locate import completed_outputs, resolve_output
 from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
 
@@ -102,6 +101,7 @@ def check_generate_args(args: argparse.Namespace, cfg, generator) -> str | None:
 
 def generate_command(args: argparse.Namespace) -> int:
     from quadgen.stages import generate as gen
+    from quadgen.stages.locate import resolve_output  # MLflow: only for the commands that resolve outputs
 
     cfg = load_profile(args)
     gdir = resolve_output(cfg, args.generator, "generator", "generator.json")
@@ -157,9 +157,10 @@ def generate_command(args: argparse.Namespace) -> int:
 def evaluate_command(args: argparse.Namespace) -> int:
     if args.evaluate_command == "policy":
         return evaluate_policies(args)
+    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
     from quadgen.stages.data_prep import load_dataset
     from quadgen.stages.generate import load_generator
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+    from quadgen.stages.locate import resolve_output  # MLflow: only for the commands that resolve outputs
 
     cfg = load_profile(args)
     gdir = resolve_output(cfg, args.which, "generator", "generator.json")
@@ -177,6 +178,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
 def evaluate_policies(args: argparse.Namespace) -> int:
     from quadgen.stages.data_prep import load_dataset
     from quadgen.stages.evaluation import evaluate_trained_policy
+    from quadgen.stages.locate import completed_outputs, resolve_output  # MLflow, as the other handlers
     from quadgen.stages.policy import POLICY_DOC, read_policy_doc
 
     cfg = load_profile(args)
