@@ -15,7 +15,8 @@ from prefect import flow
 from flows.data_prep import data_prep_flow
 from flows.train_generator import train_generator_flow
 from flows.train_rsmt import train_rsmt_flow
-from quadgen.config import QuadgenConfig, load_config
+from quadgen.reports.table1 import build_table1, write_table1
+from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import tracking
 from tasks.baselines import evaluate_baselines_task
 
@@ -26,8 +27,6 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
     """``dataset_dir``: the dataset of a data prep the caller already ran; None runs data prep once
     here. Every seed's generator and RSMT train on that one dataset (data prep does not depend on
     the seed), so the flow never passes through data prep more than once."""
-    from quadgen.reports.table1 import build_table1, write_table1
-
     cfg = cfg or load_config("smoke")
     with tracking.parent_run(cfg, "table1", parent_run_id) as parent_id:
         rows: dict[str, list[list[dict[str, Any]]]] = {"rsmt": [], "ours": []}
@@ -46,8 +45,8 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             generator_dirs[seed] = ours["generator_dir"]
         baselines = evaluate_baselines_task(cfg, dataset_dir, parent_id)
         for method in ("lerp", "hold"):
-            rows[method] = [baselines[method]["rows"]]
-            runs[method] = [baselines[method]["mlflow_run_id"]]
+            rows[method] = [baselines[method].rows]
+            runs[method] = [baselines[method].mlflow_run_id]
         manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
         provenance = {
             "profile": cfg.profile,
@@ -59,11 +58,11 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             "mlflow_evaluation_runs_rsmt": runs["rsmt"],
             "mlflow_evaluation_runs_lerp": runs["lerp"],
             "mlflow_evaluation_runs_hold": runs["hold"],
-            "mlflow_evaluation_run_ground_truth": baselines["ground_truth"]["mlflow_run_id"],
+            "mlflow_evaluation_run_ground_truth": baselines["ground_truth"].mlflow_run_id,
             "mlflow_parent_run": parent_id,
         }
         table = build_table1(rows, length=cfg.evaluation.table1_length, provenance=provenance,
-                             ground_truth=baselines["ground_truth"]["rows"])
+                             ground_truth=baselines["ground_truth"].rows)
         paths = write_table1(table, cfg.reports_dir())
         with tracking.stage_run(cfg, "table1", "table1", parent_id) as run_id:
             tracking.log_params({k: json.dumps(v) if not isinstance(v, str) else v for k, v in provenance.items()}, run_id)

@@ -1,6 +1,6 @@
 """Prefect tasks of the RSMT baseline: retrain it on our data and evaluate it like ours.
 
-RSMT gets the training budget of our generator (``quadgen.config.rsmt_config``
+RSMT gets the training budget of our generator (``quadgen.stages.config.rsmt_config``
 copies it from the profile's ``generator:`` section, overrides included), the
 same dataset and split, and the same in-between benchmark.
 """
@@ -12,8 +12,13 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component, rsmt_config
-from tasks import stage, training, tracking
+from quadgen.baselines.rsmt import load_rsmt, train_rsmt
+from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+from quadgen.stages.config import QuadgenConfig, build_component, rsmt_config
+from quadgen.stages.data_prep import load_dataset
+from tasks import stage, tracking, training
+from tasks.generator import log_evaluation
+from tasks.results import BenchmarkRun
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
 RSMT_CODE = ("quadgen.baselines.rsmt",)
@@ -26,8 +31,6 @@ def rsmt_key(cfg: QuadgenConfig, dataset_dir: str) -> str:
 @task(name="train_rsmt", cache_key_fn=stage.prefect_cache_key("rsmt"), persist_result=True,
       retries=1, retry_condition_fn=stage.retry_transient)
 def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_id: str) -> str:
-    from quadgen.baselines.rsmt import train_rsmt
-
     rcfg = rsmt_config(cfg)
 
     def log_outputs(run_id: str, work: Path, dataset: Any) -> None:
@@ -44,16 +47,11 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 
 
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
-def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
-    from quadgen.baselines.rsmt import load_rsmt
-    from quadgen.data.pipeline import load_dataset
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-    from tasks.generator import log_evaluation
-
+def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> BenchmarkRun:
     bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
     rows = evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg)
     out = Path(rsmt_dir) / "evaluation"
     out.mkdir(exist_ok=True)
     csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="RSMT")
     run_id = log_evaluation(cfg, "rsmt", "evaluate_rsmt", parent_run_id, rows, bcfg, rsmt_dir, csv_path, md_path)
-    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+    return BenchmarkRun(rows=rows, csv=str(csv_path), markdown=str(md_path), mlflow_run_id=run_id)

@@ -1,6 +1,6 @@
 """The AMP comparison's long rows: per gait, simulator and metric, each arm's value, the difference, the verdict.
 
-Rows come from :func:`quadgen.evaluation.stage.comparison_rows` (which says
+Rows come from :func:`quadgen.stages.evaluation.comparison_rows` (which says
 each metric's direction) or from :func:`compare_arms` (one wide row list per
 arm). :func:`amp_comparison_rows` checks them and adds
 ``generated_minus_mocap`` and ``better`` (which arm, by the metric's

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from quadgen.config import TRAINING_PROFILES, generator_profile, rsmt_profile
+from quadgen.stages.config import TRAINING_PROFILES, generator_profile, rsmt_profile
 from quadgen.baselines import rsmt as R
 from quadgen.baselines.rsmt_keypoints import keypoint_velocity_source
 from quadgen.data.dataset_build import build_dataset

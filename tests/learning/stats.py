@@ -32,10 +32,11 @@ import torch
 
 from quadgen.baselines import rsmt as rsmt_lib
 from quadgen.baselines.interpolation import hold_last_frame, linear_interpolation
-from quadgen.config import generator_profile, rsmt_profile
+from quadgen.stages.config import generator_profile, rsmt_profile
 from quadgen.data.dataset_build import build_dataset
 from quadgen.data.formats import read_clip
-from quadgen.generate import inbetween, load_generator
+from quadgen.stages.generate import inbetween
+from quadgen.training.trained_generator import load_generator
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, split_windows
 from quadgen.models.pae import PeriodicAutoencoder
 from quadgen.rl.config import rl_train_config

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from quadgen.baselines.interpolation import hold_last_frame, linear_interpolation
-from quadgen.evaluation.stage import COMPARISON_METRICS, UNITS
+from quadgen.stages.evaluation import COMPARISON_METRICS, UNITS
 from quadgen.metrics import spec
 from quadgen.metrics.inbetween import _summarise, per_sequence_metrics
 from quadgen.models import state as st

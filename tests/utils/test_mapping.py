@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from quadgen.config import generator_profile, rsmt_profile
+from quadgen.stages.config import generator_profile, rsmt_profile
 from quadgen.data.split import SplitConfig
 from quadgen.models.cmoe import CMoEConfig
 from quadgen.models.pae import PAEConfig

@@ -24,7 +24,7 @@ from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset
 from quadgen.data.dataset_build import build_dataset
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
-from quadgen.data.formats.dog_keypoints import iter_dog_takes, read_dog_keypoints
+from quadgen.data.formats.dog_keypoints import NUM_COLUMNS, iter_dog_takes, read_dog_keypoints
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_gait, dataset_gait, label_frames
 from quadgen.data.gait_diagram import plot_gait_diagrams
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
@@ -32,9 +32,10 @@ from quadgen.data.split import SplitConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, clip_folders
 from quadgen.utils.io import atomic_write_json, atomic_write_text
 from quadgen.utils.schema import build_component
+from quadgen.vocabulary import LABEL_COLUMNS
 
 if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
-    from quadgen.config import QuadgenConfig
+    from quadgen.stages.config import QuadgenConfig
 
 #: Robot clips of the data directory usable for each robot quadgen trains for (folder names, from the robot zoo).
 ROBOT_CLIP_FOLDERS = {name: clip_folders(name) for name in CONTROLLED_ROBOTS}
@@ -197,7 +198,7 @@ def gait_label_rows(clips: list, dcfg: DatasetConfig) -> list[dict[str, Any]]:
             counts[lab] = counts.get(lab, 0) + 1
         dominant = max(counts, key=counts.get) if counts else ""
         row = {"clip": clip.name, "source": clip.source, "frames": clip.num_frames, "dominant": dominant}
-        for lab in ("trot", "pace", "gallop", "tripod", "walk", "stand"):
+        for lab in LABEL_COLUMNS:
             row[lab] = round(counts.get(lab, 0) / max(len(labels), 1), 3)
         rows.append(row)
     return rows
@@ -292,8 +293,6 @@ def inspect_file(path: Path, robot: str | None = None) -> dict[str, Any]:
 
 def looks_like_keypoint_take(path: Path) -> bool:
     """Whether ``path`` starts like a raw dog keypoint take: a first line of 81 comma-separated numbers."""
-    from quadgen.data.formats.dog_keypoints import NUM_COLUMNS
-
     try:
         with open(path, "rb") as fh:
             first = fh.readline(1 << 16)
