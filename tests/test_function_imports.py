@@ -22,14 +22,14 @@ OPTIONAL_STACKS = {
     "playwright", "onnx", "onnxruntime",
     "quadgen.sim.pybullet_backend", "quadgen.sim.mjwarp_backend",
 }
-#: files of the other parts of issue 24 (B: metrics, reports, evaluation.policy, sim, utils; C: data,
-#: models, robots), which hoist their own imports on their branches; emptied when they are merged
-HOISTED_ELSEWHERE = {
-    "quadgen/data/dataset.py", "quadgen/data/formats/common.py", "quadgen/data/formats/motion_imitation.py",
-    "quadgen/evaluation/policy.py", "quadgen/reports/figures.py", "quadgen/reports/filmstrip.py",
-    "quadgen/reports/layout.py", "quadgen/reports/paper_report.py", "quadgen/reports/report.py",
-    "quadgen/sim/__init__.py", "quadgen/sim/env.py", "quadgen/utils/progress.py", "quadgen/utils/schema.py",
+#: imports that must wait for a setting: (file, module) -> why
+DEFERRED = {
+    # the filmstrip worker process sets MUJOCO_GL first; mujoco picks its GL backend once, at import
+    ("quadgen/reports/filmstrip.py", "mujoco"): "MUJOCO_GL",
+    ("quadgen/reports/filmstrip.py", "quadgen.robots.mujoco_model"): "MUJOCO_GL",
 }
+#: files still being hoisted on a branch that has not merged (empty when none is)
+HOISTED_ELSEWHERE: set[str] = {"quadgen/data/formats/common.py", "quadgen/data/formats/motion_imitation.py"}
 
 
 def function_imports(path: Path) -> list[tuple[int, str]]:
@@ -58,7 +58,8 @@ def _sources() -> list[str]:
 
 def test_no_function_level_import_outside_the_allow_list():
     found = [f"{name}:{line} {module}" for name in _sources() if name not in COMMAND_LINE | HOISTED_ELSEWHERE
-             for line, module in function_imports(REPO / name) if not allowed(module)]
+             for line, module in function_imports(REPO / name)
+             if not allowed(module) and (name, module) not in DEFERRED]
     assert not found, "imports inside functions (hoist them, or name the optional stack):\n" + "\n".join(found)
 
 
@@ -66,6 +67,8 @@ def test_the_allow_list_names_only_files_that_need_it():
     """An entry of the file lists that has nothing left to allow is stale: remove it."""
     stale = [name for name in sorted(COMMAND_LINE | HOISTED_ELSEWHERE)
              if not [m for _, m in function_imports(REPO / name) if not allowed(m)]]
+    stale += [f"{name}: {module}" for name, module in sorted(DEFERRED)
+              if module not in [m for _, m in function_imports(REPO / name)]]
     assert not stale, stale
 
 

@@ -24,6 +24,10 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from quadgen.metrics.rollout import Rollout
 from quadgen.robots import get_robot
@@ -66,9 +70,6 @@ COMMAND_CHANNELS = (
 
 # ----------------------------------------------------------------------------- helpers
 def _new_figure(width: float, height: float, dpi: int = 120):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(width, height), dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
@@ -333,11 +334,7 @@ LEARNING_CURVE_PANELS = (
 
 def _history_columns(history: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(iterations, {name: values}) from a dict of lists or a pandas DataFrame."""
-    try:
-        import pandas as pd
-    except ImportError:  # pandas is a dependency; keep the dict path usable without it
-        pd = None
-    if pd is not None and isinstance(history, pd.DataFrame):
+    if isinstance(history, pd.DataFrame):
         cols = {str(c): history[c].to_numpy(dtype=float) for c in history.columns}
         index = history.index.to_numpy(dtype=float)
     elif isinstance(history, Mapping):
@@ -390,8 +387,6 @@ def figure_learning_curves(history: Any, panels: Mapping[str, Sequence[str]] | N
         ax.set_ylabel(panel, fontsize=9)
         ax.legend(loc="best", fontsize=7, frameon=False)
         _style_axes(ax)
-    from matplotlib.ticker import MaxNLocator
-
     axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))  # iterations are whole numbers
     axes[-1].set_xlabel("iteration", fontsize=9)
     axes[0].set_title(title, fontsize=10)

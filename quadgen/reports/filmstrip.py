@@ -32,6 +32,8 @@ from typing import Any, Sequence
 
 import numpy as np
 import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from quadgen.robots import get_kinematics
 from quadgen.utils.io import atomic_path
@@ -218,9 +220,6 @@ def _worker_main(request_path: str, out_path: str) -> None:
 
 # ----------------------------------------------------------------------------- figures
 def _new_figure(width: float, height: float, dpi: int = 110):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(width, height), dpi=dpi)
     FigureCanvasAgg(fig)
     return fig

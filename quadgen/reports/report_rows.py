@@ -13,6 +13,8 @@ import json
 import math
 from typing import Any, Mapping, Sequence
 
+import pandas as pd
+
 from quadgen.reports.table1 import table1_csv
 
 __all__ = ["TABLE1_REPORT_COLUMNS", "columns", "json_ready", "manifest_rows", "provenance_rows", "records",
@@ -33,14 +35,9 @@ def _coerce(text: str) -> Any:
 
 def records(obj: Any, what: str) -> list[dict[str, Any]]:
     """Row dicts from a DataFrame or an iterable of mappings."""
-    try:
-        import pandas as pd
-
-        if isinstance(obj, pd.DataFrame):
-            return [{str(k): (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
-                    for r in obj.to_dict("records")]
-    except ImportError:
-        pass
+    if isinstance(obj, pd.DataFrame):
+        return [{str(k): (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()}
+                for r in obj.to_dict("records")]
     if isinstance(obj, Mapping) or isinstance(obj, (str, bytes)):
         raise TypeError(f"report: {what} must be a list of row dicts or a pandas DataFrame, got {type(obj).__name__}")
     rows = []

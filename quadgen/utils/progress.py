@@ -18,6 +18,8 @@ import sys
 import time
 from typing import Callable, TextIO
 
+from tqdm import tqdm
+
 log = logging.getLogger(__name__)
 
 
@@ -49,8 +51,6 @@ class Progress:
         self._started = self._last = time.perf_counter()
         self._bar = None
         if enabled and (tty if tty is not None else _isatty(self.stream)):
-            from tqdm import tqdm
-
             self._bar = tqdm(total=self.total, initial=self.n, desc=desc, file=self.stream, mininterval=2.0,
                              dynamic_ncols=True, unit=unit)
 
