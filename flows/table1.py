@@ -52,6 +52,7 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             "profile": cfg.profile,
             "seeds": list(cfg.evaluation.table1_seeds),
             "git_commit": tracking.git_commit(),
+            "machine": tracking.machine_line(),
             "config_hash": cfg.section_hash(),
             "data_manifest_hash": manifest["content_hash"],
             "mlflow_evaluation_runs_ours": runs["ours"],

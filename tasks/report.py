@@ -32,7 +32,8 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
                                filmstrip_gaits=cfg.report.filmstrip_gaits, filmstrip_method=cfg.report.filmstrip_method,
                                robot=cfg.data.robot)
         provenance = {
-            "git_commit": tracking.git_commit(), "config_hash": cfg.section_hash(), "profile": cfg.profile,
+            "git_commit": tracking.git_commit(), "machine": tracking.machine_line(),
+            "config_hash": cfg.section_hash(), "profile": cfg.profile,
             "data_manifest_hash": manifest["content_hash"],
             "mlflow_parent_run": parent_run_id, "mlflow_report_run": run_id,
             "mlflow_amp_comparison_run": evaluation["comparison_run_id"],
@@ -70,21 +71,22 @@ def _mlflow_ui_url(cfg: QuadgenConfig) -> str:
 
 
 def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[str, dict[str, Any]]:
-    """Per policy: its folder, the MLflow run that trained it and the commit that run recorded."""
+    """Per policy: its folder, the MLflow run that trained it, and the commit and machine that run recorded."""
     tracking.configure(cfg)
     client = MlflowClient()
     out = {}
     for name, pdir in sorted(policies.items()):
         summary = json.loads((Path(pdir) / stage.SUCCESS).read_text())
         run_id = summary.get("mlflow_run_id")
-        commit = None
+        commit, machine = None, None
         if run_id:
             try:
-                commit = client.get_run(run_id).data.tags.get("commit")
+                tags = client.get_run(run_id).data.tags
+                commit, machine = tags.get("commit"), tracking.machine_line(tags)
             except Exception:  # a store that lost the run: the folder still names the policy
-                commit = None
+                commit, machine = None, None
         out[name] = {"dir": str(pdir), "key": Path(pdir).name, "mlflow_training_run": run_id,
-                     "training_commit": commit, "train_seconds": summary.get("seconds")}
+                     "training_commit": commit, "training_machine": machine, "train_seconds": summary.get("seconds")}
     return out
 
 
@@ -97,7 +99,8 @@ def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent
     manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
     with tracking.stage_run(cfg, "report", "build_amp_report", parent_run_id) as run_id:
         provenance = {
-            "git_commit": tracking.git_commit(), "config_hash": cfg.section_hash(), "profile": cfg.profile,
+            "git_commit": tracking.git_commit(), "machine": tracking.machine_line(),
+            "config_hash": cfg.section_hash(), "profile": cfg.profile,
             "data_manifest_hash": manifest["content_hash"], "mlflow_parent_run": parent_run_id,
             "mlflow_report_run": run_id, "mlflow_amp_comparison_run": evaluation["comparison_run_id"],
             "mlflow_evaluation_runs": {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]

@@ -41,7 +41,7 @@ from prefect.runtime import flow_run as prefect_flow_run
 
 from quadgen.stages.config import REPO_ROOT, QuadgenConfig
 from quadgen.utils.interrupt import request_stop
-from quadgen.utils.machine import machine_fingerprint
+from quadgen.utils.machine import machine_fingerprint, machine_summary
 
 
 def configure(cfg: QuadgenConfig) -> str:
@@ -103,6 +103,17 @@ def git_commit() -> str:
         return "unknown"
 
 
+MACHINE_TAG = "quadgen.machine."
+
+
+def machine_line(tags: dict[str, str] | None = None) -> str:
+    """The one-line machine summary of a run's ``quadgen.machine.*`` tags, or of this process (``tags`` None)."""
+    if tags is None:
+        return machine_summary(machine_fingerprint())
+    fingerprint = {k[len(MACHINE_TAG):]: v for k, v in tags.items() if k.startswith(MACHINE_TAG)}
+    return machine_summary(fingerprint) if fingerprint else "not recorded (trained before machine provenance)"
+
+
 def prefect_flow_run_id() -> str:
     try:
         return str(prefect_flow_run.id or "")
@@ -126,7 +137,7 @@ def base_tags(cfg: QuadgenConfig, flow: str) -> dict[str, str]:
         "quadgen.git_commit": commit,
         "prefect.flow_run_id": prefect_flow_run_id(),
         # what the floats depend on besides code, config and seed (a rerun elsewhere is read against these)
-        **{f"quadgen.machine.{k}": v for k, v in machine_fingerprint().items()},
+        **{f"{MACHINE_TAG}{k}": v for k, v in machine_fingerprint().items()},
     }
 
 

@@ -85,5 +85,10 @@ def test_provenance_names_each_policys_training_run_and_commit(amp_reports):
         run = client.get_run(run_id)
         assert run.data.tags["arm"] == name.split("-")[1]
         assert prov[f"policies.{name}.training_commit"] == run.data.tags["commit"]
+        # the machine the policy trained on, as its run recorded it: processor, kernels, torch and MuJoCo threads
+        line = prov[f"policies.{name}.training_machine"]
+        assert run.data.tags["quadgen.machine.cpu_model"] in line and "MuJoCo threads" in line
+        assert run.data.tags["quadgen.machine.torch_cpu_capability"] in line
+    assert prov["machine"] and prov["git_commit"]
     report_run = client.get_run(trained["mlflow_run_id"])
     assert report_run.data.metrics["targets"] > 0

@@ -89,6 +89,9 @@ def test_mlflow_parent_nested_tags_registry(paper_run):
     tags = parent.data.tags
     assert tags["quadgen.profile"] == "smoke" and tags["quadgen.config_hash"] and tags["quadgen.git_commit"]
     assert tags["prefect.flow_run_id"]
+    # what the floats depend on besides code, config and seed
+    assert tags["quadgen.machine.cpu_model"] and tags["quadgen.machine.torch_threads"].isdigit()
+    assert tags["quadgen.machine.torch_cpu_capability"] and tags["quadgen.machine.onednn"]
     assert "seconds.amp" in parent.data.metrics and "paper_flow_seconds" in parent.data.metrics
     exps = [e.experiment_id for e in client.search_experiments()]
     everything = client.search_runs(exps, max_results=2000)
