@@ -123,16 +123,16 @@ class AMPConfig:
             raise ValueError(f"replay_capacity must be at least 1 (or null), got {self.replay_capacity}")
         if self.replay_iterations < 1:
             raise ValueError(f"replay_iterations must be at least 1, got {self.replay_iterations}")
+        if self.batch_size is not None and self.batch_size < 1:
+            raise ValueError(f"batch_size must be at least 1 (or null), got {self.batch_size}")
+        if self.num_updates is not None and self.num_updates < 1:
+            raise ValueError(f"num_updates must be at least 1 (or null), got {self.num_updates}")
 
     def replay_size(self, pairs_per_iteration: int) -> int:
         """Capacity of the replay buffer for rollouts of ``pairs_per_iteration`` (s, s') pairs."""
         if self.replay_capacity is not None:
             return self.replay_capacity
         return self.replay_iterations * max(1, int(pairs_per_iteration))
-        if self.batch_size is not None and self.batch_size < 1:
-            raise ValueError(f"batch_size must be at least 1 (or null), got {self.batch_size}")
-        if self.num_updates is not None and self.num_updates < 1:
-            raise ValueError(f"num_updates must be at least 1 (or null), got {self.num_updates}")
 
 
 @dataclass

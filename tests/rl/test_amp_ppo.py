@@ -236,3 +236,11 @@ def test_replay_buffer_holds_the_configured_iterations(expert):
     assert len(runner.alg.replay_buffer) == 3 * 6 * 8 and runner.alg.replay_buffer.total_inserted == 5 * 6 * 8
     fixed = make_runner(SyntheticAMPEnv(num_envs=6), expert, small_cfg(console="none"), log_dir=None)
     assert fixed.alg.replay_buffer.capacity == 1000  # an explicit capacity wins
+
+
+@pytest.mark.parametrize("key", ["batch_size", "num_updates"])
+def test_discriminator_batch_and_steps_are_validated(key):
+    """0 discriminator pairs or steps would train no discriminator: refused with the key named (these
+    checks once sat after a return and never ran)."""
+    with pytest.raises(ConfigError, match=rf"{key} must be at least 1"):
+        rl_train_config({"amp": {key: 0}})
