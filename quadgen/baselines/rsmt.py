@@ -133,7 +133,8 @@ class RSMTConfig:
     profile: str = "custom"
     pae: PAEConfig = field(default_factory=lambda: PAEConfig(input_channels=0, phase_channels=10, window=61))
     cmoe: CMoEConfig = field(default_factory=lambda: CMoEConfig(phase_dim=20))
-    sampler: SamplerConfig = field(default_factory=lambda: SamplerConfig(phase_channels=10, style_names=()))
+    sampler: SamplerConfig = field(default_factory=lambda: SamplerConfig(phase_channels=10, style_names=(),
+                                                                         target_correction="none"))
     pae_train: TrainerConfig = field(default_factory=TrainerConfig)
     cmoe_train: TrainerConfig = field(default_factory=TrainerConfig)
     sampler_train: TrainerConfig = field(default_factory=TrainerConfig)

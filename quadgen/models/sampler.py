@@ -95,8 +95,10 @@ class SamplerConfig:
     style_dim: PositiveInt = 16
     style_dropout: DropoutRate = 0.0  # training: replace the label by "unspecified" with this prob.
     #: "linear": the miss at the last frame is spread back over the transition (see
-    #: :func:`target_correction`), in training and at inference; "none": raw rollout (RSMT).
-    target_correction: str = "none"
+    #: :func:`target_correction`), in training and at inference; "none": raw rollout (RSMT). The
+    #: default is every profile's, so a bare config behaves like the generator a user gets; RSMT's
+    #: own config pins "none" (docs/RSMT_DIFFERENCES.md, checked by tests/baselines/test_rsmt_differences.py).
+    target_correction: str = "linear"
 
     def __post_init__(self) -> None:
         if self.target_correction not in TARGET_CORRECTIONS:
