@@ -66,7 +66,8 @@ class StatisticsConfig:
             raise ValueError(f"bootstrap_resamples must be in [100, 1000000], got {self.bootstrap_resamples}")
         if self.search not in ("ladder", "bisection"):
             raise ValueError(f"search must be 'ladder' or 'bisection', got {self.search!r}")
-        levels = tuple(self.ladder_levels)
+        levels = tuple(float(v) for v in self.ladder_levels)
+        object.__setattr__(self, "ladder_levels", levels)  # a list given in code becomes the tuple the type says
         if len(levels) < 2 or not all(math.isfinite(v) for v in levels) \
                 or any(b <= a for a, b in zip(levels, levels[1:])):
             raise ValueError(f"ladder_levels must be two or more finite levels, strictly increasing, got {levels}")
