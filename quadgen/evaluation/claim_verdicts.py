@@ -88,11 +88,11 @@ def comparisons_from_results(results: Sequence[Mapping[str, Any]], claims: Seque
     return out
 
 
-def _difference(c: ClaimComparison, cfg: StatisticsConfig, index: int) -> ArmDifference | None:
+def _difference(c: ClaimComparison, cfg: StatisticsConfig, index: int, alpha: float) -> ArmDifference | None:
     if not c.generated or not c.control_values:
         return None
     # each comparison its own bootstrap stream, reproducible from the config's seed and its place
-    return arm_difference(c.generated, c.control_values, cfg.alpha, cfg.power, method=cfg.interval,
+    return arm_difference(c.generated, c.control_values, alpha, cfg.power, method=cfg.interval,
                           resamples=cfg.bootstrap_resamples, seed=cfg.seed + index, interval=cfg.bootstrap_interval)
 
 
@@ -102,7 +102,11 @@ def claim_verdicts(comparisons: Sequence[ClaimComparison], cfg: StatisticsConfig
     (generated - control) with its ``1 - alpha`` interval ``ci_lo``..``ci_hi``, ``p_value``, the
     Holm-adjusted ``p_holm`` over its family, ``mde`` (the minimum detectable effect at ``alpha``
     and ``cfg.power``), ``family_size`` and ``verdict`` (:data:`VERDICT_WORDS`), decided by
-    ``p_holm <= alpha``.
+    ``p_holm <= alpha``. ``family_ci_lo``..``family_ci_hi``: the interval at ``1 - alpha / m``
+    (Bonferroni, ``m`` the family size), which covers all ``m`` differences at once with
+    probability at least ``1 - alpha``: the one to draw beside Holm's verdicts, since one that
+    excludes 0 implies ``p <= alpha / m`` and so a Holm rejection (the converse does not hold:
+    Holm's later steps reject at larger p-values).
 
     ``cfg``: alpha, power and the interval method (default :class:`StatisticsConfig`'s).
     ``family_by``: the fields whose values split the comparisons into families corrected
@@ -113,7 +117,7 @@ def claim_verdicts(comparisons: Sequence[ClaimComparison], cfg: StatisticsConfig
     for name in family_by:
         if name not in ("gait", "simulator", "claim", "control"):
             raise ValueError(f"family_by: {name!r} is not a field of ClaimComparison (gait, simulator, claim, control)")
-    differences = [_difference(c, cfg, i) for i, c in enumerate(comparisons)]
+    differences = [_difference(c, cfg, i, cfg.alpha) for i, c in enumerate(comparisons)]
     adjusted: list[float] = [math.nan] * len(comparisons)
     family_size = [0] * len(comparisons)
     families: dict[tuple[str, ...], list[int]] = {}
@@ -125,18 +129,21 @@ def claim_verdicts(comparisons: Sequence[ClaimComparison], cfg: StatisticsConfig
         for i, p in zip(members, correction.adjusted):
             adjusted[i], family_size[i] = p, correction.m
     rows = []
-    for c, d, p_holm, m in zip(comparisons, differences, adjusted, family_size):
+    for i, (c, d, p_holm, m) in enumerate(zip(comparisons, differences, adjusted, family_size)):
         direction = c.direction()
         row: dict[str, Any] = {"gait": c.gait, "simulator": c.simulator, "claim": c.claim, "control": c.control,
                                "higher_is_better": direction, "generated_seeds": len(c.generated),
                                "control_seeds": len(c.control_values)}
         if d is None:
             row.update(generated_mean=None, control_mean=None, difference=None, ci_lo=None, ci_hi=None,
-                       p_value=None, p_holm=None, mde=None, family_size=m, method=None, verdict=VERDICT_WORDS[None])
+                       family_ci_lo=None, family_ci_hi=None, p_value=None, p_holm=None, mde=None, family_size=m,
+                       method=None, verdict=VERDICT_WORDS[None])
             rows.append(row)
             continue
         v = compare(d.mean_a, d.mean_b, direction, interval=(d.lo, d.hi), p_value=p_holm, alpha=cfg.alpha)
+        family = d if m <= 1 else _difference(c, cfg, i, cfg.alpha / m)
         row.update(generated_mean=d.mean_a, control_mean=d.mean_b, difference=d.estimate, ci_lo=d.lo, ci_hi=d.hi,
+                   family_ci_lo=family.lo, family_ci_hi=family.hi,
                    p_value=d.p_value, p_holm=p_holm, mde=d.mde, family_size=m, method=d.method,
                    verdict=VERDICT_WORDS[v.outcome])
         rows.append(row)

@@ -119,8 +119,9 @@ def find_threshold(trials: TrialBatch, cfg: StatisticsConfig | None = None, *,
                    rng: np.random.Generator | None = None) -> ThresholdResult:
     """The hardest level at which ``trials`` succeed at a rate of at least ``cfg.success_target``.
 
-    ``cfg``: the search's settings (default :class:`StatisticsConfig`'s). ``levels`` (default ``cfg.ladder_levels``, increasing): the ladder, or the bracket
-    (first and last) of a bisection (``cfg.search``). ``harder``: ``higher`` when a higher level is
+    ``cfg``: the search's settings (default :class:`StatisticsConfig`'s). ``levels`` (default
+    ``cfg.ladder_levels``, increasing): the ladder, or the bracket (first and last) of a bisection
+    (``cfg.search``). ``harder``: ``higher`` when a higher level is
     harder (a stronger push, a heavier payload: the largest passing level is sought), ``lower``
     when a lower one is (friction: the smallest). Each tested level runs
     ``cfg.trials_per_level`` trials, drawn from ``rng`` (default: seeded with ``cfg.seed``).

@@ -39,7 +39,7 @@ def test_a_clear_shift_is_better_or_worse_by_the_metrics_direction():
     assert row["verdict"] == "generated better" and row["higher_is_better"] is False
     assert row["difference"] == pytest.approx(-0.06) and row["ci_hi"] < 0 and row["p_holm"] == row["p_value"]
     assert row["generated_seeds"] == row["control_seeds"] == 5 and row["family_size"] == 1
-    assert 0 < row["mde"] < 0.06
+    assert 0 < row["mde"] < 0.06 and (row["family_ci_lo"], row["family_ci_hi"]) == (row["ci_lo"], row["ci_hi"])
     assert one(RMSE, MOCAP_RMSE, lower_rmse)["verdict"] == "generated worse"
     survival_generated, survival_mocap = (0.95, 0.9, 1.0, 0.95, 0.9), (0.6, 0.55, 0.7, 0.65, 0.6)
     assert one(SURVIVAL, survival_generated, survival_mocap)["verdict"] == "generated better"
@@ -65,6 +65,9 @@ def test_holm_over_the_family_can_turn_a_raw_difference_into_no_detectable_one()
     assert rows[0]["verdict"] == "no detectable difference" and rows[0]["ci_lo"] > 0  # the raw interval excludes 0
     assert rows[1]["p_holm"] == pytest.approx(1.0) and rows[1]["verdict"] == "no detectable difference"
     assert rows[2]["family_size"] == 1 and rows[2]["verdict"] == "generated worse"
+    # the family's (Bonferroni, 97.5 %) interval holds the raw one and, at p = 0.037 > 0.025, reaches 0
+    assert rows[0]["family_ci_lo"] < 0 < rows[0]["ci_lo"] and rows[0]["family_ci_hi"] > rows[0]["ci_hi"]
+    assert (rows[2]["family_ci_lo"], rows[2]["family_ci_hi"]) == (rows[2]["ci_lo"], rows[2]["ci_hi"])
     # one family for all three: the two p = 0.037 sort first, 0.037 x 3, then max(0.037 x 2, that)
     rows = claim_verdicts(family, family_by=())
     assert rows[0]["p_holm"] == rows[2]["p_holm"] == pytest.approx(3 * alone["p_value"])
@@ -91,13 +94,29 @@ def test_the_family_is_read_from_evaluation_results():
                     ("trotting", "mujoco", "mocap", RMSE), ("trotting", "mujoco", "mocap", SURVIVAL),
                     ("trotting", "mujoco", "timescaled", RMSE), ("trotting", "mujoco", "timescaled", SURVIVAL)]
     trot = family[2]
-    assert trot.generated == pytest.approx((0.08, 0.09, 0.10)) and trot.control_values == pytest.approx((0.14, 0.15, 0.16))
+    assert trot.generated == pytest.approx((0.08, 0.09, 0.10))
+    assert trot.control_values == pytest.approx((0.14, 0.15, 0.16))
     rows = claim_verdicts(family)
     words = {(r["gait"], r["control"], r["claim"]): r["verdict"] for r in rows}
     assert words[("trotting", "mocap", RMSE)] == "generated better"
     assert words[("trotting", "timescaled", RMSE)] == "no detectable difference"  # the same values
     assert words[("trotting", "mocap", SURVIVAL)] == "no detectable difference"  # 1.0 against 1.0
     # one seed per arm (gallop), or no values at all (survival not recorded): untested, outside the family
-    assert words[("gallop", "mocap", RMSE)].startswith("untested") and words[("gallop", "mocap", SURVIVAL)].startswith("untested")
+    assert words[("gallop", "mocap", RMSE)].startswith("untested")
+    assert words[("gallop", "mocap", SURVIVAL)].startswith("untested")
     mocap_family = [r for r in rows if r["control"] == "mocap"]
     assert {r["family_size"] for r in mocap_family} == {2}
+
+
+def test_a_family_interval_that_excludes_zero_always_comes_with_a_detected_difference():
+    rng = np.random.default_rng(221)
+    excluded = 0
+    for _ in range(40):
+        family = [ClaimComparison(f"gait{k}", "mujoco", RMSE, "mocap", tuple(rng.normal(0.1 + 0.03 * (k % 3), 0.03, 5)),
+                                  tuple(rng.normal(0.1, 0.03, 5))) for k in range(6)]
+        for row in claim_verdicts(family):
+            assert row["family_ci_lo"] <= row["ci_lo"] <= row["ci_hi"] <= row["family_ci_hi"]
+            if row["family_ci_lo"] > 0 or row["family_ci_hi"] < 0:
+                excluded += 1
+                assert row["verdict"] != "no detectable difference"
+    assert excluded > 0  # the shifts of 0.06 are found now and then, so the implication was exercised
