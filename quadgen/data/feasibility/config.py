@@ -12,8 +12,9 @@ dataset that ``quadgen run data_prep --profile smoke`` builds (39 segments;
 
 * every gait: no frame with a joint outside the robot's limits (none has one); toe spheres at
   most 2 cm into the ground (the retargeted mocap: at most 1.1 mm; the video-extracted tripod:
-  8.8 cm; the AlienGo toe sphere's radius is 2.65 cm); mean stance slip at most 0.15 m/s (the
-  retargeted mocap: 0.007-0.12 m/s; the video-extracted tripod: 0.74); at most half of the
+  8.8 cm; the AlienGo toe sphere's radius is 2.65 cm); the worst foot's mean stance slip at
+  most 0.2 m/s (the retargeted mocap: 0.017-0.15 m/s, but for a turn on the spot, 0.32; the
+  video-extracted tripod: 0.81); at most half of the
   expert pairs turning outside the command's yaw rate (the cpu profile's +-0.5 rad/s);
 * tripod, as supported as the one real tripod (the mirrored ``limp_tripod``, a dog's limp): at
   least 30 % of the frames on three or more feet (it has 35 %) and 30 % with the whole-body
@@ -48,8 +49,8 @@ class GaitChecks:
     max_speed_outside_share: Probability | None = None
     #: expert pairs whose yaw rate lies outside the command's ``yaw_rate``, at most this share
     max_yaw_outside_share: Probability | None = 0.5
-    #: mean horizontal toe speed while in contact (m/s), at most
-    max_skating_mps: NonNegativeFloat | None = 0.15
+    #: the worst foot's mean horizontal toe speed while in contact (m/s), at most
+    max_skating_mps: NonNegativeFloat | None = 0.2
     #: deepest toe-sphere penetration below z = 0 (m), at most
     max_penetration_m: NonNegativeFloat | None = 0.02
     #: frames with a joint outside the robot's limits (before any clamp), at most this share

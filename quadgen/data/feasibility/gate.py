@@ -33,15 +33,25 @@ def _median(x: Tensor) -> float:
     return float(x.median()) if x.numel() else math.nan
 
 
+def _max_finite(x: Tensor) -> float:
+    x = x[torch.isfinite(x)]
+    return float(x.max()) if x.numel() else math.nan
+
+
 def _outside(x: Tensor, bounds: tuple[float, float] | None) -> float:
     return math.nan if bounds is None else _share((x < bounds[0]) | (x > bounds[1]))
 
 
 def clip_figures(m: FrameMeasures, lifted_foot: str, command: CommandRange) -> dict[str, float]:
-    """The clip's figures, in report order (shares in [0, 1], m, m/s, rad/s)."""
+    """The clip's figures, in report order (shares in [0, 1], m, m/s, rad/s).
+
+    ``skating_mean_mps`` is the worst foot's mean stance slip: one sliding foot is not averaged
+    away by three that stand still."""
     figures = {f"feet_down_{n}_share": _share(m.feet_down == n) for n in range(5)}
     supported = m.feet_down >= 3
-    skate_count = int(m.skating_mask.sum())
+    stance_steps = m.skating_mask.sum(0)  # (4,)
+    slip = (m.skating * m.skating_mask).sum(0) / stance_steps.clamp_min(1)
+    slip = torch.where(stance_steps > 0, slip, torch.full_like(slip, math.nan))
     figures.update({
         "support3_share": _share(supported),
         "lifted_contact_share": _share(m.contact[:, FOOT_NAMES.index(lifted_foot)]),
@@ -53,7 +63,7 @@ def clip_figures(m: FrameMeasures, lifted_foot: str, command: CommandRange) -> d
         "speed_outside_share": _outside(m.forward_speed, command.lin_vel_x),
         "yaw_rate_abs_median": _median(m.yaw_rate.abs()),
         "yaw_outside_share": _outside(m.yaw_rate, command.yaw_rate),
-        "skating_mean_mps": float((m.skating * m.skating_mask).sum()) / skate_count if skate_count else math.nan,
+        "skating_mean_mps": _max_finite(slip),
         "penetration_max_m": float(m.penetration.max()),
         "joint_limit_share": _share((m.joint_excess > 0).any(-1)),
         "joint_excess_max_rad": float(m.joint_excess.max()),

@@ -3,8 +3,9 @@
 The support polygon is the convex hull of the horizontal positions of the feet in contact
 (at most four). Batched over frames without building hulls one by one:
 
-* a point is *inside* when it lies strictly inside a triangle of three feet down (in the plane
-  every point of a convex hull lies in a triangle of its vertices: Caratheodory's theorem);
+* a point is *inside* when it lies in a triangle of three feet down, edges included (in the
+  plane every point of a convex hull lies in a triangle of its vertices: Caratheodory's theorem);
+  on the boundary the distance below is 0, so the sign does not matter there;
 * a pair of feet down is a *hull edge* when every other foot down lies on one side of the line
   through them;
 * the distance to the polygon's boundary is the smallest distance to a hull edge (with one foot
@@ -43,14 +44,16 @@ def segment_distance(point: Tensor, a: Tensor, b: Tensor) -> Tensor:
 
 
 def inside_support(point: Tensor, feet: Tensor, down: Tensor) -> Tensor:
-    """(...) bool: the point (..., 2) is strictly inside a triangle of three feet (..., 4, 2) that are ``down`` (..., 4)."""
+    """(...) bool: the point (..., 2) lies in a (closed, non-degenerate) triangle of three feet (..., 4, 2) that are ``down`` (..., 4).
+
+    Closed, because a point on a diagonal of four feet is on an edge of every one of their triangles."""
     inside = torch.zeros(point.shape[:-1], dtype=torch.bool, device=point.device)
     for i, j, k in TRIANGLES:
         a, b, c = feet[..., i, :], feet[..., j, :], feet[..., k, :]
         area = _cross(a, b, c)
         s1, s2, s3 = _cross(a, b, point), _cross(b, c, point), _cross(c, a, point)
-        strictly = ((s1 > 0) & (s2 > 0) & (s3 > 0)) | ((s1 < 0) & (s2 < 0) & (s3 < 0))
-        inside |= strictly & (area != 0) & down[..., i] & down[..., j] & down[..., k]
+        closed = ((s1 >= 0) & (s2 >= 0) & (s3 >= 0)) | ((s1 <= 0) & (s2 <= 0) & (s3 <= 0))
+        inside |= closed & (area != 0) & down[..., i] & down[..., j] & down[..., k]
     return inside
 
 
