@@ -157,7 +157,7 @@ def main(out: Path) -> None:
         f"**Verdict:** no tripod clip passes ({sum(r.passed for r in tripods)} of {len(tripods)}). The checks "
         f"the synthetic tripods fail, with the number of clips: {failures(synthetic)}. The mirrored real "
         f"tripod (`{real[0].clip}`, the video-extracted arclab clip) fails {failures(real)}: stance slip "
-        f"{real[0].figures['skating_mean_mps']:.2f} m/s (its stance toes slide, as the robot zoo says of that "
+        f"{real[0].figures['skating_worst_foot_mps']:.2f} m/s (its stance toes slide, as the robot zoo says of that "
         f"folder) and penetration {100 * real[0].figures['penetration_max_m']:.1f} cm (its trunk sits too low); "
         "it passes the tripod checks themselves (three feet down, CoM support, lifted foot, speed). The issue "
         "wants it in the AMP expert data: it first needs its ground contact fixed (e.g. IK of the stance toes "

@@ -116,7 +116,7 @@ def test_robot_standing_on_four_feet_passes():
     assert {"yaw_range", "skating", "penetration", "joint_limits"} <= set(result.checked)
     assert f["feet_down_4_share"] == 1.0 and f["com_inside_share"] == 1.0
     assert f["com_margin_median_m"] > 0.05
-    assert f["yaw_outside_share"] == 0.0 and f["skating_mean_mps"] < 1e-6
+    assert f["yaw_outside_share"] == 0.0 and f["skating_worst_foot_mps"] < 1e-6
     assert f["penetration_max_m"] < 1e-12 and f["joint_limit_share"] == 0.0
 
 
@@ -150,7 +150,7 @@ def test_a_skating_foot_is_caught():
     result = gate_clip(robot_clip(toes), "pacing")
     m = measure_clip(robot_clip(toes))
     assert bool(m.contact[:, FR].all())  # still on the ground: below the contact rule's 0.8 m/s
-    assert result.figures["skating_mean_mps"] == pytest.approx(0.4, rel=1e-6)
+    assert result.figures["skating_worst_foot_mps"] == pytest.approx(0.4, rel=1e-6)
     assert result.failed == ["skating"]
 
 

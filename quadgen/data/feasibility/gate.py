@@ -45,7 +45,7 @@ def _outside(x: Tensor, bounds: tuple[float, float] | None) -> float:
 def clip_figures(m: FrameMeasures, lifted_foot: str, command: CommandRange) -> dict[str, float]:
     """The clip's figures, in report order (shares in [0, 1], m, m/s, rad/s).
 
-    ``skating_mean_mps`` is the worst foot's mean stance slip: one sliding foot is not averaged
+    ``skating_worst_foot_mps`` is the worst foot's mean stance slip: one sliding foot is not averaged
     away by three that stand still."""
     figures = {f"feet_down_{n}_share": _share(m.feet_down == n) for n in range(5)}
     supported = m.feet_down >= 3
@@ -63,7 +63,7 @@ def clip_figures(m: FrameMeasures, lifted_foot: str, command: CommandRange) -> d
         "speed_outside_share": _outside(m.forward_speed, command.lin_vel_x),
         "yaw_rate_abs_median": _median(m.yaw_rate.abs()),
         "yaw_outside_share": _outside(m.yaw_rate, command.yaw_rate),
-        "skating_mean_mps": _max_finite(slip),
+        "skating_worst_foot_mps": _max_finite(slip),
         "penetration_max_m": float(m.penetration.max()),
         "joint_limit_share": _share((m.joint_excess > 0).any(-1)),
         "joint_excess_max_rad": float(m.joint_excess.max()),
@@ -86,7 +86,7 @@ CHECKS = (
     Check("speed", "forward_speed_median_mps", "min_median_forward_speed", False),
     Check("speed_range", "speed_outside_share", "max_speed_outside_share", True),
     Check("yaw_range", "yaw_outside_share", "max_yaw_outside_share", True),
-    Check("skating", "skating_mean_mps", "max_skating_mps", True),
+    Check("skating", "skating_worst_foot_mps", "max_skating_mps", True),
     Check("penetration", "penetration_max_m", "max_penetration_m", True),
     Check("joint_limits", "joint_limit_share", "max_joint_limit_share", True),
 )

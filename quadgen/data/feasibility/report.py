@@ -23,7 +23,7 @@ from quadgen.utils.markdown import pipe_table
 MARKDOWN_FIGURES = (
     "feet_down_0_share", "feet_down_1_share", "feet_down_2_share", "feet_down_3_share", "feet_down_4_share",
     "lifted_contact_share", "com_inside_share", "trunk_inside_share", "com_margin_median_m",
-    "forward_speed_median_mps", "yaw_rate_abs_median", "yaw_outside_share", "skating_mean_mps",
+    "forward_speed_median_mps", "yaw_rate_abs_median", "yaw_outside_share", "skating_worst_foot_mps",
     "penetration_max_m", "joint_limit_share",
 )
 
