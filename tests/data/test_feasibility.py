@@ -8,6 +8,7 @@ import math
 import mujoco
 import pytest
 import torch
+from scipy.spatial import ConvexHull, Delaunay
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.dataset_build import build_dataset
@@ -23,6 +24,7 @@ from quadgen.data.feasibility import (
     support_margin,
     write_gate_report,
 )
+from quadgen.data.feasibility.support import segment_distance
 from quadgen.data.formats.dog_keypoints import read_dog_keypoints
 from quadgen.data.retarget import retarget_take
 from quadgen.errors import ConfigError
@@ -96,15 +98,38 @@ def test_support_margin_triangle_of_three_feet():
     assert outside == pytest.approx(-math.sqrt(2.0))  # past the hypotenuse x + y = 4
 
 
-def test_center_of_mass_matches_mujoco():
-    model = build_mujoco_model(ROBOT, ground=False)
+def test_support_margin_matches_scipy_hulls():
+    """Random feet and contact sets against scipy's convex hulls (Qhull): inside, and the distance to the boundary."""
+    g = torch.Generator().manual_seed(5)
+    n = 400
+    feet = torch.rand(n, 4, 2, generator=g, dtype=T64)
+    points = torch.rand(n, 2, generator=g, dtype=T64) * 1.4 - 0.2
+    down = torch.rand(n, 4, generator=g) < 0.8
+    margin = support_margin(points, feet, down)
+    checked = 0
+    for i in range(n):  # the reference, one hull at a time
+        vertices = feet[i][down[i]].numpy()
+        if len(vertices) < 3:
+            continue
+        hull = ConvexHull(vertices)
+        edges = [(vertices[a], vertices[b]) for a, b in hull.simplices]
+        distance = min(float(segment_distance(points[i], torch.as_tensor(a), torch.as_tensor(b))) for a, b in edges)
+        inside = Delaunay(vertices).find_simplex(points[i].numpy()) >= 0
+        assert float(margin[i]) == pytest.approx(distance if inside else -distance, abs=1e-12)
+        checked += 1
+    assert checked > 200
+
+
+@pytest.mark.parametrize("robot", ["aliengo", "a1", "laikago"])
+def test_center_of_mass_matches_mujoco(robot):
+    model = build_mujoco_model(robot, ground=False)
     data = mujoco.MjData(model)
     g = torch.Generator().manual_seed(3)
-    q = get_robot(ROBOT).default_joint_pos + 0.3 * torch.randn(12, generator=g, dtype=T64)
+    q = get_robot(robot).default_joint_pos + 0.3 * torch.randn(12, generator=g, dtype=T64)
     pos = torch.tensor([0.1, -0.2, 0.5], dtype=T64)
     quat = rot.normalize(torch.randn(4, generator=g, dtype=T64))
     set_state(model, data, pos.numpy(), quat.numpy(), q.numpy())
-    ours = center_of_mass(get_kinematics(ROBOT), pos, quat, q)
+    ours = center_of_mass(get_kinematics(robot), pos, quat, q)
     assert torch.allclose(ours, torch.as_tensor(data.subtree_com[0]), atol=1e-9)
 
 
@@ -238,3 +263,10 @@ def test_todays_synthetic_tripods_fail_the_gate(aliengo_dataset):
     # and the gate is not one that fails everything: real clips of every other gait pass it
     for gait in ("gallop", "trotting", "pacing"):
         assert any(r.passed for r in results if r.gait == gait and not r.synthetic), gait
+
+
+def test_a_one_frame_clip_is_gated_on_what_it_has():
+    result = gate_clip(robot_clip(standing_toes(1)), "trotting")
+    assert result.passed
+    assert "yaw_range" not in result.checked and "skating" not in result.checked  # no pair of frames
+    assert math.isnan(result.figures["yaw_outside_share"])
