@@ -33,7 +33,7 @@ from quadgen.models.cmoe import CMoEDecoder
 from quadgen.models.pae import PeriodicAutoencoder
 from quadgen.models.phase_predictor import PhasePredictor
 from quadgen.models.sampler import InBetweenSampler
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.training import generator as G
 from quadgen.utils import rotations as rot
 

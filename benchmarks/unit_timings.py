@@ -25,7 +25,7 @@ import torch
 from quadgen.data.clip import MotionClip
 from quadgen.data.formats import read_binary, write_binary
 from quadgen.data.resample import resample_times
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 

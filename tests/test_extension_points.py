@@ -94,7 +94,7 @@ def test_a_robot_is_one_zoo_module_and_its_name_in_the_zoo(copy):
     edit(zoo / "__init__.py", "for m in (aliengo, a1, laikago)}", "for m in (aliengo, a1, laikago, a1twin)}")
     out = run_in(copy, """
         import json
-        from quadgen.robots import get_robot
+        from quadgen.robots.spec import get_robot
         from quadgen.robots.zoo import CONTROLLED_ROBOTS
         from quadgen.stages.config import load_config
         twin, a1 = get_robot("a1twin"), get_robot("a1")

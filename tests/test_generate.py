@@ -18,7 +18,7 @@ from quadgen.stages.generate import (
 from quadgen.metrics.inbetween import split_windows as windows_of
 from quadgen.models import state as st
 from quadgen.models.sampler import target_correction
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.utils import rotations as rot
 
 

@@ -1,18 +1,7 @@
 """Baselines the paper compares against (Table I: RSMT retrained on the same quadruped data).
 
-``from quadgen.baselines import rsmt_from_generator, train_rsmt, load_rsmt`` is the
-usual entry point; see :mod:`quadgen.baselines.rsmt` and
-``docs/RSMT_DIFFERENCES.md``.
+Import the modules themselves: :mod:`quadgen.baselines.config` (``RSMTConfig``,
+``rsmt_from_generator``, torch-free, read by the profile schema), :mod:`quadgen.baselines.rsmt`
+(``train_rsmt``, ``load_rsmt``), :mod:`quadgen.baselines.interpolation`; see
+``docs/RSMT_DIFFERENCES.md``. The package imports nothing, so loading a profile needs no torch.
 """
-
-from quadgen.baselines.rsmt import (
-    RSMT_FORMAT,
-    RSMTConfig,
-    RSMTModel,
-    keypoint_velocity,
-    load_rsmt,
-    rsmt_from_generator,
-    train_rsmt,
-)
-
-__all__ = ["RSMT_FORMAT", "RSMTConfig", "RSMTModel", "keypoint_velocity", "load_rsmt", "rsmt_from_generator", "train_rsmt"]

@@ -62,12 +62,9 @@ from ``last.pt``, a changed configuration is refused.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any, Mapping
 
 import torch
 from torch import Tensor, nn
@@ -81,20 +78,16 @@ from quadgen.baselines.rsmt_keypoints import (
 )
 from quadgen.baselines.rsmt_losses import RSMTCMoELoss, RSMTSamplerLoss
 from quadgen.baselines.rsmt_model import RSMT_FORMAT, RSMT_VERSION, RSMTModel, load_rsmt
-from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
-from quadgen.models.pae import PAEConfig
-from quadgen.models.sampler import InBetweenSampler, SamplerConfig
-from quadgen.robots import get_kinematics
-from quadgen.training.generator import GeneratorConfig
+from quadgen.models.cmoe import CMoEDecoder
+from quadgen.models.sampler import InBetweenSampler
+from quadgen.robots.spec import get_kinematics
 from quadgen.training.pipeline import (
     MetricsFn,
     TrainingContext,
     cmoe_spec_extra,
     compute_phases_cached,
-    config_from_dict,
     data_licences,
     effective_transition_range,
-    jsonable,
     network_entries,
     prefixed_metrics,
     sampler_spec_extra,
@@ -102,133 +95,39 @@ from quadgen.training.pipeline import (
     train_pae_network,
     train_sampler_network,
 )
-from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed
-from quadgen.training.trainer import TrainerConfig
+from quadgen.training.sequences import SegmentFrames, lengths_needed
 from quadgen.utils.io import atomic_write_json
-from quadgen.utils.mapping import deep_merge
+from quadgen.baselines.config import (  # noqa: F401 (moved to quadgen.baselines.config; importable from here too)
+    DEFAULT_CMOE_WEIGHTS,
+    DEFAULT_SAMPLER_WEIGHTS,
+    NETWORKS,
+    RSMTConfig,
+    rsmt_from_generator,
+)
 
 __all__ = [
-    "RSMTConfig", "rsmt_from_generator", "DEFAULT_CMOE_WEIGHTS", "DEFAULT_SAMPLER_WEIGHTS", "NETWORKS",
+    "RSMTConfig", "rsmt_from_generator", "rsmt_for_robot", "DEFAULT_CMOE_WEIGHTS", "DEFAULT_SAMPLER_WEIGHTS", "NETWORKS",
     "train_rsmt", "train_rsmt_pae", "compute_rsmt_phases", "train_rsmt_cmoe", "train_rsmt_sampler",
     # the pieces RSMT does differently, and its trained model (importable from here too)
     "PAE_INPUT", "keypoint_velocity", "frames_keypoint_velocity", "mean_link_length", "RSMTCMoELoss",
     "RSMTSamplerLoss", "RSMT_FORMAT", "RSMT_VERSION", "RSMTModel", "load_rsmt",
 ]
 
-NETWORKS = ("pae", "cmoe", "sampler")
 
-#: RSMT manifold CVAE: MSE(pos) + MSE(rot 6D) + 0.001 KL + 0.1 foot contact.
-DEFAULT_CMOE_WEIGHTS = {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
-#: RSMT sampler (weights of RSMT's TransitionNet training: glb_pos 1, glb_rot 1, lst_pos 1,
-#: lst_rot 0.5, phase / A / F 0.5, foot velocity 0.01).
-DEFAULT_SAMPLER_WEIGHTS = {"pos": 1.0, "rot": 1.0, "last_frame_pos": 1.0, "last_frame_rot": 0.5,
-                           "phase": 0.5, "amplitude": 0.5, "frequency": 0.5, "foot": 0.01}
-
-
-# ============================================================================ config
-@dataclass
-class RSMTConfig:
-    """What the three RSMT trainings need. ``pae.input_channels = 0`` means 3 x links of the robot."""
-
-    profile: str = "custom"
-    pae: PAEConfig = field(default_factory=lambda: PAEConfig(input_channels=0, phase_channels=10, window=61))
-    cmoe: CMoEConfig = field(default_factory=lambda: CMoEConfig(phase_dim=20))
-    sampler: SamplerConfig = field(default_factory=lambda: SamplerConfig(phase_channels=10, style_names=(),
-                                                                         target_correction="none"))
-    pae_train: TrainerConfig = field(default_factory=TrainerConfig)
-    cmoe_train: TrainerConfig = field(default_factory=TrainerConfig)
-    sampler_train: TrainerConfig = field(default_factory=TrainerConfig)
-    sequences: SequenceConfig = field(default_factory=SequenceConfig)
-    cmoe_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CMOE_WEIGHTS))
-    sampler_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_SAMPLER_WEIGHTS))
-    #: the foot term counts a foot's speed while its contact point is below this height (m).
-    foot_height_threshold: float = 0.03
-    #: sampler positions are divided by this (m) before the L1 (RSMT: mean bone length);
-    #: None: the robot's mean link length (:func:`mean_link_length`).
-    position_scale: float | None = None
-    device: str = "cpu"
-    threads: int | None = None
-    progress: bool = True
-
-    # ---------------------------------------------------------------- derived
-    def resolved(self, fps: float, gaits=()) -> "RSMTConfig":
-        """A copy whose shared fields agree (phase channels, latent size, fps / dt); never any style."""
-        c = copy.deepcopy(self)
-        n_ph = c.pae.phase_channels
-        c.pae.fps = float(fps)
-        c.cmoe.phase_dim = 2 * n_ph
-        c.sampler.phase_channels = n_ph
-        c.sampler.latent_dim = c.cmoe.latent_dim
-        c.sampler.dt = 1.0 / float(fps)
-        c.sampler.style_names = ()
-        c.sampler.style_dropout = 0.0
-        return c
-
-    def for_robot(self, robot: str) -> "RSMTConfig":
-        """A copy with ``pae.input_channels`` = 3 x number of URDF links of ``robot``."""
-        c = copy.deepcopy(self)
-        channels = 3 * get_kinematics(robot).num_links
-        if c.pae.input_channels not in (0, channels):
-            raise ValueError(f"RSMTConfig.pae.input_channels is {c.pae.input_channels}, but the keypoint velocities "
-                             f"of {robot} have {channels} channels (3 x links); leave it 0")
-        c.pae.input_channels = channels
-        return c
-
-    def device_obj(self) -> torch.device:
-        if self.device == "auto":
-            return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-        return torch.device(self.device)
-
-    def budget(self) -> dict[str, dict[str, int]]:
-        """Steps and batch of each network (compared with the generator's in the tests)."""
-        return {n: {"steps": getattr(self, f"{n}_train").steps, "batch_size": getattr(self, f"{n}_train").batch_size}
-                for n in NETWORKS}
-
-    def to_dict(self) -> dict[str, Any]:
-        return jsonable(asdict(self))
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "RSMTConfig":
-        sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "pae_train": TrainerConfig,
-               "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig, "sequences": SequenceConfig}
-        return config_from_dict(cls, d, sub)
-
-
-def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = None) -> RSMTConfig:
-    """RSMT with the training budget of the generator config ``g``, then ``recipe`` merged on.
-
-    Copied from ``g``: the three trainer configs (steps, batch, learning rate,
-    schedule, seed), the CMoE and sampler network sizes, the sequence settings,
-    PAE window, foot threshold, device and threads. RSMT's own, always: no
-    style, no output correction. ``recipe`` (a nested mapping of
-    :class:`RSMTConfig` keys, a profile's ``rsmt:`` section) gives the rest of
-    RSMT's recipe: its 10 phase channels, keypoint-velocity PAE input and, for
-    ``cpu``/``paper``, 10 context frames and transitions 20 -> 40.
-    """
-    defaults = RSMTConfig()
-    cfg = RSMTConfig(
-        profile=g.profile,
-        pae=dataclasses.replace(defaults.pae, window=g.pae.window, fps=g.pae.fps, center_windows=g.pae.center_windows),
-        cmoe=copy.deepcopy(g.cmoe),
-        sampler=dataclasses.replace(copy.deepcopy(g.sampler), style_names=(), style_dropout=0.0,
-                                    target_correction="none"),  # RSMT has no output correction
-        pae_train=copy.deepcopy(g.pae_train),
-        cmoe_train=copy.deepcopy(g.cmoe_train),
-        sampler_train=copy.deepcopy(g.sampler_train),
-        sequences=copy.deepcopy(g.sequences),
-        foot_height_threshold=g.foot_height_threshold,
-        device=g.device,
-        threads=g.threads,
-        progress=g.progress,
-    )
-    if recipe:
-        cfg = RSMTConfig.from_dict(deep_merge(cfg.to_dict(), recipe))
-    return cfg
+def rsmt_for_robot(cfg: RSMTConfig, robot: str) -> RSMTConfig:
+    """A copy of ``cfg`` with ``pae.input_channels`` = 3 x number of URDF links of ``robot``."""
+    c = copy.deepcopy(cfg)
+    channels = 3 * get_kinematics(robot).num_links
+    if c.pae.input_channels not in (0, channels):
+        raise ValueError(f"RSMTConfig.pae.input_channels is {c.pae.input_channels}, but the keypoint velocities "
+                         f"of {robot} have {channels} channels (3 x links); leave it 0")
+    c.pae.input_channels = channels
+    return c
 
 
 # ============================================================================ training
 def _context(dataset, cfg: RSMTConfig, out_dir, frames: SegmentFrames | None) -> TrainingContext:
-    return TrainingContext(dataset, cfg.for_robot(dataset.robot), out_dir, frames)
+    return TrainingContext(dataset, rsmt_for_robot(cfg, dataset.robot), out_dir, frames)
 
 
 def train_rsmt_pae(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: MetricsFn | None = None,
@@ -318,7 +217,7 @@ def train_rsmt(dataset, cfg: RSMTConfig, out_dir: str | Path, on_metrics: Metric
     """
     out_dir = Path(out_dir)
     t0 = time.perf_counter()
-    c = cfg.for_robot(dataset.robot).resolved(dataset.fps, dataset.gaits)
+    c = rsmt_for_robot(cfg, dataset.robot).resolved(dataset.fps, dataset.gaits)
     frames = SegmentFrames(dataset, "train", c.sequences.include_synthetic)
     paths = {
         "pae": train_rsmt_pae(dataset, cfg, out_dir, prefixed_metrics(on_metrics, "pae"), frames=frames),

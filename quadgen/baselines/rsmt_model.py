@@ -11,7 +11,7 @@ from torch import Tensor
 
 from quadgen.baselines.rsmt_keypoints import keypoint_velocity
 from quadgen.models import state as st
-from quadgen.robots import get_kinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.training.pipeline import TrainedInbetweenModel
 
 log = logging.getLogger(__name__)

@@ -33,48 +33,19 @@ down) give physically more plausible tripods.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.robots.ik import solve_leg_ik
 from quadgen.utils import rotations as rot
-from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.vocabulary import FOOT_NAMES
-
-
-@dataclass(frozen=True)
-class TripodAugmentConfig:
-    enabled: bool = True
-    lifted_foot: str = "FL"  # the paper's tripod keeps the left forefoot up
-    lift_height: float = 0.12  # m, toe above the ground while held
-    tuck_back: float = 0.04  # m, held toe moved rearward from its mean place
-    blend_s: float = 0.2  # s, smoothstep in (and out)
-    blend_out: bool = True
-    shift_fraction: float = 0.5  # of the trunk's offset to the support-triangle centroid
-    ground_quantile: float = 0.1
-    source_labels: tuple[str, ...] = ("trot", "walk")  # raw gait labels used as sources
-    max_residual: float = 0.01  # m: the dataset builder drops results whose support residual exceeds it
-    shift_fallbacks: tuple[float, ...] = (0.25,)  # smaller shift fractions the builder tries before dropping
-    min_source_s: float = 1.0  # s: shorter source segments are not augmented
-
-    def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        d["source_labels"] = list(self.source_labels)
-        d["shift_fallbacks"] = list(self.shift_fallbacks)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any] | None) -> "TripodAugmentConfig":
-        d = dict(d or {})
-        for key in ("source_labels", "shift_fallbacks"):
-            if key in d:
-                d[key] = tuple(d[key])
-        return dataclass_from_mapping(cls, d, "augment")
+from quadgen.data.config import (  # noqa: F401 (moved to quadgen.data.config; importable from here too)
+    TripodAugmentConfig,
+)
 
 
 def blend_weights(num_frames: int, blend_frames: int, blend_out: bool = True) -> Tensor:

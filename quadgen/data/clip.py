@@ -26,7 +26,7 @@ import torch
 from torch import Tensor
 
 from quadgen.errors import QuadgenError
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 NUM_JOINTS = 12

@@ -14,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,86 +22,18 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.clip import ClipError, MotionClip
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, to_jsonable, write_binary
-from quadgen.data.gait import DATASET_GAITS, FOOT_NAMES, GaitConfig, source_group
-from quadgen.data.split import SPLITS, TEST, TRAIN, SplitConfig
+from quadgen.data.gait import source_group
+from quadgen.data.split import SPLITS, TRAIN
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json, read_json_document
+from quadgen.data.config import (  # noqa: F401 (moved to quadgen.data.config; importable from here too)
+    DatasetConfig,
+)
 
 DATASET_FORMAT = "quadgen.gait_dataset"
 DATASET_VERSION = 1
-
-
-# ------------------------------------------------------------------ config
-@dataclass(frozen=True)
-class DatasetConfig:
-    fps: float = 30.0
-    gaits: tuple[str, ...] = DATASET_GAITS
-    min_segment_s: float = 0.5
-    gait: GaitConfig = field(default_factory=GaitConfig)
-    split: SplitConfig = field(default_factory=SplitConfig)
-    augment: TripodAugmentConfig = field(default_factory=TripodAugmentConfig)
-    augment_splits: tuple[str, ...] = (TRAIN, TEST)
-    #: the foot the dataset's tripod holds up (the paper's: FL); a real tripod clip lifting
-    #: another front foot is replaced by its left-right mirror (:mod:`quadgen.data.mirror`).
-    #: None keeps every clip as recorded.
-    tripod_lifted_foot: str | None = "FL"
-
-    def __post_init__(self) -> None:
-        if self.tripod_lifted_foot is not None and self.tripod_lifted_foot not in FOOT_NAMES:
-            raise ValueError(f"dataset.tripod_lifted_foot must be one of {FOOT_NAMES} or null, "
-                             f"got {self.tripod_lifted_foot!r}")
-        if self.tripod_lifted_foot is not None and self.augment.enabled \
-                and self.augment.lifted_foot != self.tripod_lifted_foot:
-            raise ValueError(f"dataset.tripod_lifted_foot {self.tripod_lifted_foot!r} and augment.lifted_foot "
-                             f"{self.augment.lifted_foot!r} differ: real and synthetic tripods would lift other feet")
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "fps": self.fps,
-            "gaits": list(self.gaits),
-            "min_segment_s": self.min_segment_s,
-            "gait": self.gait.to_dict(),
-            "split": self.split.to_dict(),
-            "augment": self.augment.to_dict(),
-            "augment_splits": list(self.augment_splits),
-            "tripod_lifted_foot": self.tripod_lifted_foot,
-        }
-
-    @classmethod
-    def from_sections(
-        cls,
-        fps: float = 30.0,
-        gait: dict[str, Any] | None = None,
-        split: dict[str, Any] | None = None,
-        augment: dict[str, Any] | None = None,
-        dataset: dict[str, Any] | None = None,
-    ) -> "DatasetConfig":
-        """From the ``data`` section of a profile: ``fps`` and the ``gait``, ``split``,
-        ``augment`` and ``dataset`` dicts (``dataset`` may set ``gaits``,
-        ``min_segment_s``, ``augment_splits``)."""
-        extra = dict(dataset or {})
-        known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot"}
-        unknown = sorted(set(extra) - known)
-        if unknown:
-            raise ValueError(f"dataset: unknown key(s) {unknown}; known keys: {sorted(known)}")
-        return cls.from_dict({"fps": fps, "gait": gait, "split": split, "augment": augment, **extra})
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any] | None) -> "DatasetConfig":
-        d = dict(d or {})
-        return cls(
-            fps=float(d.get("fps", 30.0)),
-            gaits=tuple(d.get("gaits", DATASET_GAITS)),
-            min_segment_s=float(d.get("min_segment_s", 0.5)),
-            gait=GaitConfig.from_dict(d.get("gait")),
-            split=SplitConfig.from_dict(d.get("split")),
-            augment=TripodAugmentConfig.from_dict(d.get("augment")),
-            augment_splits=tuple(d.get("augment_splits", (TRAIN, TEST))),
-            tripod_lifted_foot=d.get("tripod_lifted_foot", "FL"),
-        )
 
 
 @dataclass
@@ -127,7 +59,6 @@ class Segment:
     @property
     def synthetic_frames(self) -> int:
         return int(self.clip.synthetic.sum())
-
 
 
 # ----------------------------------------------------------------- dataset

@@ -83,8 +83,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import asdict, dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
@@ -93,8 +92,12 @@ from quadgen.data.clip import MotionClip
 from quadgen.data.footfall import smooth_contacts, window_features, window_scores, window_starts
 from quadgen.data.ideal_gaits import IDEAL_PATTERNS, ideal_clip, ideal_contacts
 from quadgen.robots.zoo import ROBOTS, robot_of_folder
-from quadgen.utils.mapping import dataclass_from_mapping
-from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, GAITS, STYLE_OF_LABEL
+from quadgen.vocabulary import FOOT_NAMES, GAIT_LABELS, STYLE_OF_LABEL
+from quadgen.data.config import (  # noqa: F401 (moved to quadgen.data.config; importable from here too)
+    ContactConfig,
+    DATASET_GAITS,
+    GaitConfig,
+)
 
 __all__ = [
     # the rule and its settings
@@ -111,7 +114,6 @@ __all__ = [
 ]
 
 LABELS = GAIT_LABELS
-DATASET_GAITS = GAITS
 GAIT_MAP = STYLE_OF_LABEL
 
 
@@ -120,41 +122,6 @@ def dataset_gait(label: str) -> str | None:
     if label in DATASET_GAITS:
         return label
     return GAIT_MAP.get(label)
-
-
-# ------------------------------------------------------------------ configs
-@dataclass(frozen=True)
-class ContactConfig:
-    """How contacts are read off a clip (see :func:`clip_contacts`).
-
-    A foot is in contact when the lowest point of its toe sphere is less than
-    ``height_threshold`` above the ground, its horizontal speed is below
-    ``speed_threshold`` (None: no speed test) and it is not *tucked*.
-
-    ``ground`` says where the ground is: ``'zero'`` the plane z = 0;
-    ``'clip'`` one height per clip, the ``ground_quantile`` quantile of the
-    per-frame lowest toe (robust to mocap whose toes hover or sink a few
-    centimetres, and to flight phases); ``'foot'`` one height per foot, the
-    ``ground_quantile`` quantile of that foot's own height (for data whose
-    trunk height or tilt is wrong, so that each foot sits at its own level).
-
-    ``tuck_margin``: a foot is tucked (held up, never in contact) at a frame
-    where its trunk-frame toe height, averaged over ``tuck_window_s``, is more
-    than ``tuck_margin`` above the mean of the other three feet's averages. A
-    stepping leg rises and falls around the others' level, a leg held up stays
-    above it; None disables the test.
-    """
-
-    height_threshold: float = 0.03
-    speed_threshold: float | None = 0.6
-    ground: str = "clip"
-    ground_quantile: float = 0.1
-    tuck_margin: float | None = None
-    tuck_window_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.ground not in ("zero", "clip", "foot"):
-            raise ValueError(f"ContactConfig.ground must be 'zero', 'clip' or 'foot', got {self.ground!r}")
 
 
 # The thresholds, with their reasons, are the robots' own (quadgen.robots.zoo, one module per robot).
@@ -199,40 +166,6 @@ def contact_config_for(robot: str, source: str | None = None) -> ContactConfig:
     if source and source in SOURCE_CONTACT:
         return SOURCE_CONTACT[source]
     return ROBOT_CONTACT.get(robot, ContactConfig())
-
-
-@dataclass(frozen=True)
-class GaitConfig:
-    """Window and threshold settings of the labelling rule (module docstring)."""
-
-    window_s: float = 1.0
-    hop_s: float = 0.25
-    min_window_s: float = 0.3
-    smooth_s: float = 0.05
-    stand_duty: float = 0.85
-    stand_speed: float = 0.15
-    tripod_off_duty: float = 0.15
-    tripod_support_duty: float = 0.2
-    pair_agreement: float = 0.7
-    pair_margin: float = 0.15
-    walk_support3: float = 0.6
-    flight_min: float = 0.05
-    gallop_max_duty: float = 0.5
-    step_min_duty: float = 0.05
-    step_max_duty: float = 0.95
-    locomotion_speed: float = 0.2
-    contact: ContactConfig | None = None  # None: ROBOT_CONTACT of the clip's robot
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any] | None) -> "GaitConfig":
-        d = dict(d or {})
-        contact = d.pop("contact", None)
-        if isinstance(contact, dict):
-            contact = dataclass_from_mapping(ContactConfig, contact, "gait.contact")
-        return dataclass_from_mapping(cls, {**d, "contact": contact}, "gait")
 
 
 class WindowLabel(NamedTuple):

@@ -15,7 +15,7 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.footfall import FL
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.robots.ik import solve_leg_ik
 
 # (touchdown phase of FR, FL, RR, RL in the stride, duty factor)

@@ -78,10 +78,7 @@ A1 clips' FL/RL feet follow them.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import os
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import torch
@@ -104,6 +101,10 @@ from quadgen.data.retargeting.quality import retarget_quality, upright_frames
 from quadgen.data.retargeting.toes import ground_shift, raised, toe_targets
 from quadgen.data.retargeting.trunk import heading_turn, orthonormal_frame, rot_z, trunk_axes
 from quadgen.utils import rotations as rot
+from quadgen.data.config import RetargetConfig
+
+#: the default retargeting (frozen, so one instance serves every call)
+DEFAULT_RETARGET = RetargetConfig()
 
 __all__ = [
     "RetargetConfig",
@@ -120,76 +121,6 @@ __all__ = [
 
 #: ``smooth(x (T, ...), cutoff_hz)``: the zero-phase low-pass filter of a retarget's tracks
 Smoother = Callable[[Tensor, float], Tensor]
-
-
-@dataclass(frozen=True)
-class RetargetConfig:
-    """Every choice of :func:`retarget_take` (see the module docstring)."""
-
-    # scale: 'body_length' | 'leg_length' | a number
-    scale: float | str = "body_length"
-    dog_body_length: float = DOG_BODY_LENGTH
-    dog_leg_length: float = DOG_LEG_LENGTH
-    # heading: 'travel' | 'initial' | 'none' | a fixed turn about z in rad
-    heading: float | str = "travel"
-    root_position: str = "limbs"   # 'limbs' | 'spine'
-    forward: str = "limbs"         # 'limbs' | 'spine'
-    root_height_offset: float = 0.0  # m added to the root only (toes stay), after the ground shift
-    toe_lateral_offset: float = 0.0  # m, outward (+) shift of every toe target in the trunk frame
-    # toe_height: 'dog' = the scaled dog toe's own height (contacts stay on the
-    # ground whatever the root choice); 'leg' = leg root height + the dog's leg vector
-    toe_height: str = "dog"
-    # ground
-    ground_quantile: float = 0.25
-    clamp_ground: bool = True
-    # contacts and pinning
-    pin_contacts: bool = True
-    pin_height: bool = True
-    contact_height: float = 0.03   # m above the ground
-    contact_speed: float = 0.5     # m/s horizontal toe speed
-    min_contact_frames: int = 3
-    blend_frames: int = 4
-    # smoothing
-    filter: str = "butterworth"    # 'butterworth' | 'savgol' | 'none'
-    filter_order: int = 2
-    root_cutoff_hz: float = 8.0
-    toe_cutoff_hz: float = 10.0
-    joint_cutoff_hz: float | None = 12.0  # None: no joint smoothing
-    # keep the unsmoothed IK angles of a leg while its foot is in contact (blended
-    # over ``blend_frames``), so joint smoothing cannot make pinned feet slide
-    smooth_keeps_contacts: bool = True
-    savgol_window: int = 9
-    savgol_polyorder: int = 3
-    ik_refine_iters: int = 6
-    # raise the root where a leg cannot fold enough to keep its toe above the
-    # ground (a lying or sitting dog), then solve the IK again
-    lift_root_to_clear_ground: bool = True
-    # a frame is "upright" where the dog's hip keypoints are above this
-    # fraction of their walking height (lying and sitting frames are not)
-    upright_hip_fraction: float = 0.5
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def public_a1_like(cls, **changes: Any) -> "RetargetConfig":
-        """The geometry of the public A1 retargeting, measured on its clips.
-
-        Fitting the public A1 clips to the takes shows root = 0.825 x
-        Rz(0.47 pi) x (pelvis + neck) / 2 with the height 0.04 m lower, the
-        trunk pitch of the neck - pelvis line, and toes about 2.5 cm inside
-        the thigh joints. Here: scale 0.825, spine root and forward axis, the
-        same heading turn, root 0.055 m below this module's ground-shifted
-        height (= 0.04 m below the scaled spine midpoint, the ground shift
-        being ~+0.018 m), toe targets 0.025 m inwards. IK, ground, pinning
-        and filters stay this module's.
-        """
-        base: dict[str, Any] = dict(
-            scale=0.825, root_position="spine", forward="spine", heading=0.47 * math.pi,
-            root_height_offset=-0.055, toe_lateral_offset=-0.025,
-        )
-        base.update(changes)
-        return cls(**base)
 
 
 def track_smoother(config: RetargetConfig, fps: float) -> Smoother:
@@ -239,7 +170,7 @@ def retargeted_clip(take: KeypointTake, robot: str, root_pos: Tensor, R: Tensor,
 def retarget_take(
     take: KeypointTake,
     robot: str = "aliengo",
-    config: RetargetConfig = RetargetConfig(),
+    config: RetargetConfig = DEFAULT_RETARGET,
 ) -> tuple[MotionClip, dict[str, Any]]:
     """Retarget one dog take to ``robot``; returns the clip and its quality numbers.
 
@@ -316,7 +247,7 @@ def retarget_take(
 def retarget_all(
     data_dir: str | os.PathLike[str],
     robot: str = "aliengo",
-    config: RetargetConfig = RetargetConfig(),
+    config: RetargetConfig = DEFAULT_RETARGET,
 ) -> list[tuple[MotionClip, dict[str, Any]]]:
     """Retarget every take under ``data_dir`` (or its ``ai4animation_dog_keypoints``
     folder); returns (clip, quality) per take, sorted by file name."""

@@ -38,57 +38,16 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import torch
 
-from quadgen.utils.mapping import dataclass_from_mapping
-from quadgen.utils.schema import OpenFraction, PositiveInt
 
-TRAIN, VAL, TEST = "train", "val", "test"
-SPLITS = (TRAIN, VAL, TEST)
-#: the splits a training run never sees
-HELD_OUT = (VAL, TEST)
-
-
-@dataclass(frozen=True)
-class SplitConfig:
-    test_fraction: OpenFraction = 0.15
-    window_frames: PositiveInt = 61
-    guard_frames: int | None = None  # default: window_frames
-    min_part_frames: int | None = None  # default: window_frames
-    salt: str = "quadgen-split-v1"
-    #: fraction carved from the training side as a validation split (0: none)
-    validation_fraction: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.test_fraction < 1.0:
-            raise ValueError(f"split.test_fraction must be in (0, 1), got {self.test_fraction}")
-        if not 0.0 <= self.validation_fraction < 1.0 - self.test_fraction:
-            raise ValueError(f"split.validation_fraction must be in [0, 1 - test_fraction = "
-                             f"{1.0 - self.test_fraction:g}), got {self.validation_fraction}")
-        if self.window_frames < 1:
-            raise ValueError(f"split.window_frames must be >= 1, got {self.window_frames}")
-        for name in ("guard_frames", "min_part_frames"):
-            v = getattr(self, name)
-            if v is not None and v < 0:
-                raise ValueError(f"split.{name} must be >= 0 or null, got {v}")
-
-    @property
-    def guard(self) -> int:
-        return self.window_frames if self.guard_frames is None else self.guard_frames
-
-    @property
-    def min_part(self) -> int:
-        return self.window_frames if self.min_part_frames is None else self.min_part_frames
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any] | None) -> "SplitConfig":
-        return dataclass_from_mapping(cls, d, "split")
+from quadgen.data.config import HELD_OUT, SPLITS, TEST, TRAIN, VAL  # noqa: F401 (the split names, importable from here too)
+from quadgen.data.config import (  # noqa: F401 (moved to quadgen.data.config; importable from here too)
+    SplitConfig,
+)
 
 
 @dataclass(frozen=True)

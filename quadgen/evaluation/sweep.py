@@ -14,8 +14,10 @@ from dataclasses import dataclass
 
 import torch
 from torch import Tensor
-
-AXES = ("vx", "vy", "yaw_rate")
+from quadgen.evaluation.config import (  # noqa: F401 (moved to quadgen.evaluation.config; importable from here too)
+    AXES,
+    SweepConfig,
+)
 
 
 @dataclass
@@ -40,40 +42,6 @@ class CommandRanges:
 
     def axis(self, name: str) -> tuple[float, float]:
         return {"vx": self.lin_vel_x, "vy": self.lin_vel_y, "yaw_rate": self.yaw_rate}[name]
-
-
-@dataclass
-class SweepConfig:
-    #: Axes that vary; the others stay at their neutral value.
-    axes: tuple[str, ...] = ("vx", "vy", "yaw_rate")
-    vx_points: int = 5
-    vy_points: int = 3
-    yaw_points: int = 3
-    #: False: one axis at a time; True: every combination of the axes' points.
-    grid: bool = False
-    #: Episodes (parallel robots) per command.
-    episodes_per_command: int = 2
-    #: Length of every episode (s).
-    seconds: float = 10.0
-    #: Tracking and gait metrics ignore the first settle_s seconds.
-    settle_s: float = 2.0
-    seed: int = 0
-    #: At most this many robots are simulated at once; bigger sweeps run in chunks.
-    max_envs: int = 64
-
-    def __post_init__(self) -> None:
-        self.axes = tuple(self.axes)
-        bad = [a for a in self.axes if a not in AXES]
-        if bad or not self.axes:
-            raise ValueError(f"SweepConfig.axes: {bad or 'empty'}; choose from {AXES}")
-        for name in ("vx_points", "vy_points", "yaw_points", "episodes_per_command", "max_envs"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"SweepConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if not self.seconds > 0 or self.settle_s < 0:
-            raise ValueError(f"SweepConfig: seconds must be > 0 and settle_s >= 0, got {self.seconds}, {self.settle_s}")
-
-    def points(self, axis: str) -> int:
-        return {"vx": self.vx_points, "vy": self.vy_points, "yaw_rate": self.yaw_points}[axis]
 
 
 def _axis_values(lo: float, hi: float, n: int) -> Tensor:

@@ -55,7 +55,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -66,10 +65,12 @@ from quadgen.data.clip import MotionClip
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames, source_group
 from quadgen.metrics.spec import CI_METRICS, MARKDOWN_METRICS, METRIC_NAMES, POOLED
 from quadgen.models import state as st
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils.io import atomic_write_text
 from quadgen.utils.markdown import pipe_table
-from quadgen.utils.schema import NonNegativeInt, PositiveInt
+from quadgen.metrics.config import (  # noqa: F401 (moved to quadgen.metrics.config; importable from here too)
+    InbetweenBenchmarkConfig,
+)
 
 Model = Callable[[Tensor, Tensor, int, str], Tensor]
 
@@ -79,26 +80,6 @@ METRICS = METRIC_NAMES
 
 #: pass as the model to score the ground-truth windows themselves
 GROUND_TRUTH = None
-
-
-@dataclass
-class InbetweenBenchmarkConfig:
-    lengths: tuple[PositiveInt, ...] = (10, 20, 40)
-    context_frames: PositiveInt = 10
-    split: str = "test"
-    gaits: tuple[str, ...] | None = None  # None: every gait of the dataset
-    stride: PositiveInt = 5  # frames between the starts of consecutive test windows
-    max_sequences: PositiveInt = 512  # per (gait, length); evenly spaced subset beyond that
-    foot_height_threshold: float = 0.03
-    joint_limit_tolerance: float = 1e-6
-    batch_size: PositiveInt = 512
-    #: False: windows of augmented (synthetic) frames are left out of the test numbers
-    include_synthetic: bool = False
-    #: bootstrap resamples of the test windows for the confidence intervals (0: none)
-    bootstrap: NonNegativeInt = 1000
-    bootstrap_seed: int = 0
-    #: style accuracy: label the generated frames with the project's gait labeller
-    style_accuracy: bool = True
 
 
 # ----------------------------------------------------------------------------- test sequences

@@ -1,17 +1,9 @@
-"""Motion generator networks of the paper (PAE, CMoE decoder, sampler, phase predictor)."""
+"""Motion generator networks of the paper (PAE, CMoE decoder, sampler, phase predictor).
 
-from quadgen.models.cmoe import CMoE, CMoEConfig, CMoEDecoder, CMoEOutput
-from quadgen.models.pae import PAE, PAEConfig, PAEOutput, PeriodicAutoencoder, PhaseManifold, phase_vector
-from quadgen.models.phase_predictor import PhasePrediction, PhasePredictor, PhasePredictorConfig
-from quadgen.models.registry import build_model, checkpoint, from_checkpoint, model_config, register_model
-from quadgen.models.sampler import InBetweenSampler, Sampler, SamplerConfig, SamplerRollout
-from quadgen.models.state import STATE_DIM, VELOCITY_DIM, StateNormalizer, pack_state, unpack_state
-
-__all__ = [
-    "CMoE", "CMoEConfig", "CMoEDecoder", "CMoEOutput",
-    "PAE", "PAEConfig", "PAEOutput", "PeriodicAutoencoder", "PhaseManifold", "phase_vector",
-    "PhasePrediction", "PhasePredictor", "PhasePredictorConfig",
-    "build_model", "checkpoint", "from_checkpoint", "model_config", "register_model",
-    "InBetweenSampler", "Sampler", "SamplerConfig", "SamplerRollout",
-    "STATE_DIM", "VELOCITY_DIM", "StateNormalizer", "pack_state", "unpack_state",
-]
+Import the modules themselves: :mod:`quadgen.models.config` (the networks' config dataclasses,
+torch-free, read by the profile schema), :mod:`quadgen.models.state_layout` (the frame state's
+sizes), :mod:`quadgen.models.state`, :mod:`quadgen.models.pae`, :mod:`quadgen.models.cmoe`,
+:mod:`quadgen.models.sampler`, :mod:`quadgen.models.phase_predictor`,
+:mod:`quadgen.models.registry` (``build_model``, ``checkpoint``, ``from_checkpoint``). The package
+imports nothing, so loading a profile needs no torch.
+"""

@@ -8,7 +8,6 @@ Locomotion", Sec. "CMoEs Decoder"; network layout of RSMT's manifold CVAE
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple, Sequence
 
 import torch
@@ -18,7 +17,9 @@ from torch import Tensor, nn
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
 from quadgen.utils.mapping import config_with_overrides
-from quadgen.utils.schema import PositiveInt
+from quadgen.models.config import (  # noqa: F401 (moved to quadgen.models.config; importable from here too)
+    CMoEConfig,
+)
 
 _ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
 
@@ -115,24 +116,6 @@ class ExpertPool(nn.Module):
             if i < last:
                 h = F.elu(h)
         return h
-
-
-@dataclass
-class CMoEConfig:
-    state_dim: int = st.STATE_DIM
-    velocity_dim: int = st.VELOCITY_DIM
-    phase_dim: int = 10  # 2 x phase channels (the phase vector)
-    latent_dim: PositiveInt = 32
-    num_experts: PositiveInt = 8
-    encoder_hidden: tuple[PositiveInt, ...] = (512, 512, 512)
-    gate_hidden: tuple[PositiveInt, ...] = (128, 128)
-    expert_hidden: tuple[PositiveInt, ...] = (512, 512)
-    gate_uses_latent: bool = True  # RSMT: gate input = phase + z
-    latent_every_layer: bool = True
-    #: start the experts' output layer at zero, so the untrained decoder predicts the mean
-    #: delta: its autoregressive training rollouts then cannot blow up before the first step
-    #: (wide random experts fed their own output overflow within ~20 frames).
-    zero_init_output: bool = True
 
 
 class CMoEOutput(NamedTuple):

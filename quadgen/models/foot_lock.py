@@ -35,46 +35,17 @@ inference uses it; the networks are trained on the raw motion.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from typing import Any
 
 import torch
 from torch import Tensor
 
 from quadgen.models import state as st
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.robots.ik import solve_leg_ik
 from quadgen.utils import rotations as rot
-
-
-@dataclass(frozen=True)
-class FootLockConfig:
-    """Which toes count as planted and how the lock lets go."""
-
-    enabled: bool = False
-    #: a toe is planted below this height (m) of its sphere's lowest point; the data's contact
-    #: detector uses the same 3 cm (``quadgen.data.gait.ContactConfig.height_threshold``)
-    height_threshold: float = 0.03
-    #: frames over which a lifted toe blends from its anchor back to the generated path
-    release_frames: int = 3
-    #: the tether (m, horizontal): a stance anchor never lags the generated toe by more than this,
-    #: so the legs stay within reach of their goals
-    max_offset: float = 0.10
-    #: a leg whose IK misses its toe goal by more than this (m) keeps its generated angles
-    ik_tolerance: float = 0.01
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.height_threshold < 0.5:
-            raise ValueError(f"foot_lock.height_threshold must be in (0, 0.5) m, got {self.height_threshold}")
-        if not 0 <= self.release_frames <= 100:
-            raise ValueError(f"foot_lock.release_frames must be in [0, 100], got {self.release_frames}")
-        if not 0.0 < self.max_offset <= 1.0:
-            raise ValueError(f"foot_lock.max_offset must be in (0, 1] m, got {self.max_offset}")
-        if not 0.0 < self.ik_tolerance <= 0.1:
-            raise ValueError(f"foot_lock.ik_tolerance must be in (0, 0.1] m, got {self.ik_tolerance}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+from quadgen.models.config import (  # noqa: F401 (moved to quadgen.models.config; importable from here too)
+    FootLockConfig,
+)
 
 
 def _stance_offsets(toe: Tensor, planted: Tensor, radius: float, cfg: FootLockConfig) -> Tensor:

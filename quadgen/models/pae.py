@@ -9,7 +9,6 @@ and I = 5 latent phase channels.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
@@ -18,18 +17,9 @@ from torch import Tensor, nn
 
 from quadgen.models.state import StateNormalizer
 from quadgen.utils.mapping import config_with_overrides
-from quadgen.utils.schema import NonNegativeInt, PositiveFloat, PositiveInt
-
-
-@dataclass
-class PAEConfig:
-    input_channels: NonNegativeInt = 12  # joint angular velocities
-    phase_channels: PositiveInt = 5  # I in the paper
-    window: PositiveInt = 61  # frames (2 s at 30 fps)
-    fps: PositiveFloat = 30.0
-    hidden_channels: int | None = None  # default input_channels // 3
-    center_windows: bool = True  # subtract each window's per-channel mean
-    fft_eps: float = 1e-12
+from quadgen.models.config import (  # noqa: F401 (moved to quadgen.models.config; importable from here too)
+    PAEConfig,
+)
 
 
 class PhaseParameters(NamedTuple):

@@ -6,7 +6,6 @@ Locomotion", Table "Init Phase Prediction Network Architecture".
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
@@ -15,18 +14,9 @@ from torch import Tensor, nn
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
 from quadgen.utils.mapping import config_with_overrides
-from quadgen.utils.schema import DropoutRate, PositiveInt
-
-
-@dataclass
-class PhasePredictorConfig:
-    input_dim: int = st.STATE_DIM  # features of the start frame
-    phase_channels: int = 5  # PhaseDim
-    sequence_length: PositiveInt = 16  # copies of the start frame
-    channels: PositiveInt = 1024
-    kernel_sizes: tuple[PositiveInt, ...] = (5, 3, 3)
-    paddings: tuple[int, ...] = (2, 1, 1)
-    dropout: DropoutRate = 0.4  # after every conv block but the last
+from quadgen.models.config import (  # noqa: F401 (moved to quadgen.models.config; importable from here too)
+    PhasePredictorConfig,
+)
 
 
 class PhasePrediction(NamedTuple):

@@ -9,7 +9,6 @@ Harvey et al. 2020 ("Robust Motion In-betweening").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
@@ -19,10 +18,11 @@ from quadgen.models import state as st
 from quadgen.models.cmoe import mlp
 from quadgen.models.state import StateNormalizer
 from quadgen.utils.mapping import config_with_overrides
-from quadgen.utils.schema import DropoutRate, NonNegativeFloat, PositiveInt
-from quadgen.vocabulary import GAITS
-
-DEFAULT_STYLES = GAITS
+from quadgen.models.config import (  # noqa: F401 (moved to quadgen.models.config; importable from here too)
+    DEFAULT_STYLES,
+    SamplerConfig,
+    TARGET_CORRECTIONS,
+)
 
 
 class PLU(nn.Module):
@@ -48,9 +48,6 @@ def tta_encoding(tta: Tensor, dim: int, basis: float = 10000.0) -> Tensor:
     return torch.stack([torch.sin(ang), torch.cos(ang)], dim=-1).flatten(-2)[..., :dim]
 
 
-TARGET_CORRECTIONS = ("none", "linear")
-
-
 def target_correction(states: Tensor, target: Tensor, mode: str = "linear") -> Tensor:
     """Spread the last frame's miss of the target linearly back over the transition.
 
@@ -71,39 +68,6 @@ def target_correction(states: Tensor, target: Tensor, mode: str = "linear") -> T
     ramp = torch.arange(1, n + 1, device=states.device, dtype=states.dtype).div(n).view(1, n, 1)
     corrected = states + ramp * (target - states[:, -1]).unsqueeze(1)
     return st.orthonormalize_6d(corrected)
-
-
-@dataclass
-class SamplerConfig:
-    state_dim: int = st.STATE_DIM
-    velocity_dim: int = st.VELOCITY_DIM
-    phase_channels: int = 5
-    latent_dim: int = 32
-    encoder_hidden: PositiveInt = 512
-    embedding_dim: PositiveInt = 256
-    lstm_hidden: PositiveInt = 1024
-    decoder_hidden: tuple[PositiveInt, ...] = (512, 256)
-    activation: str = "plu"  # "plu" (Harvey / RSMT) or "elu"
-    target_noise_std: NonNegativeFloat = 0.5  # N(0, 0.5) on target/offset embeddings, training only
-    noise_tta_near: float = 5.0  # noise scale ramps 0 -> 1 between these tta (frames)
-    noise_tta_far: float = 30.0
-    tta_basis: float = 10000.0
-    max_tta: float | None = None  # clamp of the tta fed to the embedding (None: no clamp)
-    phase_blend: float = 0.5  # weight of the advanced phase vs the predicted one
-    dt: float = 1.0 / 30.0
-    style_names: tuple[str, ...] = DEFAULT_STYLES  # empty: no style conditioning
-    style_dim: PositiveInt = 16
-    style_dropout: DropoutRate = 0.0  # training: replace the label by "unspecified" with this prob.
-    #: "linear": the miss at the last frame is spread back over the transition (see
-    #: :func:`target_correction`), in training and at inference; "none": raw rollout (RSMT). The
-    #: default is every profile's, so a bare config behaves like the generator a user gets; RSMT's
-    #: own config pins "none" (docs/RSMT_DIFFERENCES.md, checked by tests/baselines/test_rsmt_differences.py).
-    target_correction: str = "linear"
-
-    def __post_init__(self) -> None:
-        if self.target_correction not in TARGET_CORRECTIONS:
-            raise ValueError(f"SamplerConfig.target_correction must be one of {TARGET_CORRECTIONS}, "
-                             f"got {self.target_correction!r}")
 
 
 class SamplerStep(NamedTuple):

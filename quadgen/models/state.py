@@ -40,15 +40,16 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from quadgen.models.state_layout import (  # noqa: F401 (the layout is read as st.STATE_DIM, st.JOINTS, ...)
+    DEFAULT_NUM_JOINTS,
+    JOINTS,
+    ROOT_DIM,
+    ROOT_POS,
+    ROOT_ROT6D,
+    STATE_DIM,
+    VELOCITY_DIM,
+)
 from quadgen.utils import rotations as rot
-
-ROOT_POS = slice(0, 3)
-ROOT_ROT6D = slice(3, 9)
-JOINTS = slice(9, None)
-ROOT_DIM = 9
-DEFAULT_NUM_JOINTS = 12
-STATE_DIM = ROOT_DIM + DEFAULT_NUM_JOINTS  # 21
-VELOCITY_DIM = 3  # (v_forward, v_left, yaw_rate)
 
 
 # --------------------------------------------------------------------------- packing

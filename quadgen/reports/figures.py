@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
 from quadgen.metrics.rollout import Rollout
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.utils.io import atomic_path
 from quadgen.vocabulary import ARMS, GAITS, LEG_NAMES, PART_NAMES
 

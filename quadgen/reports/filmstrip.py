@@ -35,7 +35,7 @@ import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from quadgen.robots import get_kinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.utils.io import atomic_path
 
 __all__ = [

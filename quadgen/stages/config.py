@@ -32,23 +32,18 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from quadgen.baselines.rsmt import RSMTConfig, rsmt_from_generator
-from quadgen.data.augment import TripodAugmentConfig
-from quadgen.data.dataset import DatasetConfig
-from quadgen.data.gait import GaitConfig
-from quadgen.data.retarget import RetargetConfig
-from quadgen.data.split import SplitConfig
+from quadgen.baselines.config import RSMTConfig, rsmt_from_generator
+from quadgen.data.config import DatasetConfig, GaitConfig, RetargetConfig, SplitConfig, TripodAugmentConfig
 from quadgen.errors import ConfigError
-from quadgen.evaluation.claims import ClaimsConfig
-from quadgen.evaluation.sweep import SweepConfig
+from quadgen.evaluation.config import ClaimsConfig, SweepConfig
 from quadgen.evaluation.targets import AmpTargets
-from quadgen.metrics.inbetween import InbetweenBenchmarkConfig
-from quadgen.models.foot_lock import FootLockConfig
+from quadgen.metrics.config import InbetweenBenchmarkConfig
+from quadgen.models.config import FootLockConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
 from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.stages.ops_config import ClusterConfig, Schedules, ServicesConfig
-from quadgen.training.generator import GeneratorConfig
+from quadgen.training.config import GeneratorConfig
 from quadgen.utils.mapping import deep_merge
 from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
 from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS, PROFILES, SIMULATORS

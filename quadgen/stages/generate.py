@@ -32,7 +32,7 @@ from quadgen.data.clip import MotionClip
 from quadgen.data.formats import to_jsonable, write_amp_json
 from quadgen.data.statistics import gait_velocity_ranges
 from quadgen.models import state as st
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.training.trained_generator import Generator, load_generator
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json

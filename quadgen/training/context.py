@@ -9,11 +9,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable, Protocol
 
-import torch
 from torch import nn
 
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.training.documents import load_model
+from quadgen.training.runtime import torch_device
 from quadgen.training.sequences import SegmentFrames, SequenceConfig
 from quadgen.training.trainer import TrainerConfig
 
@@ -36,12 +36,11 @@ class MethodConfig(Protocol):
     cmoe_loss_weights: dict[str, float]
     sampler_loss_weights: dict[str, float]
     foot_height_threshold: float
+    device: str
     threads: int | None
     progress: bool
 
     def resolved(self, fps: float, gaits: tuple[str, ...] | list[str]) -> MethodConfig: ...
-
-    def device_obj(self) -> torch.device: ...
 
 
 class TrainingContext:
@@ -51,7 +50,7 @@ class TrainingContext:
         self.dataset = dataset
         self.cfg = cfg.resolved(dataset.fps, dataset.gaits)
         self.out_dir = Path(out_dir)
-        self.device = self.cfg.device_obj()
+        self.device = torch_device(self.cfg.device)
         self.robot = dataset.robot
         spec = get_robot(dataset.robot)
         self.kin = get_kinematics(dataset.robot)

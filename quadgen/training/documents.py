@@ -7,7 +7,6 @@ a changed configuration (:func:`check_spec`), and a method's run document (``gen
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from dataclasses import asdict
 from pathlib import Path
@@ -19,32 +18,9 @@ from torch import nn
 from quadgen.models import registry
 from quadgen.training.trainer import CheckpointError
 from quadgen.utils.io import atomic_write_json, file_sha256, read_json_document
-
-
-def config_from_dict(cls, d: Mapping[str, Any], sub: Mapping[str, type]):
-    """``cls(**d)`` with the nested mappings of ``sub`` (key -> dataclass) built; unknown keys raise ``TypeError``."""
-    d = dict(d)
-    known = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(d) - known)
-    if unknown:
-        raise TypeError(f"{cls.__name__}: unknown keys {unknown}")
-    for key, klass in sub.items():
-        if key in d and isinstance(d[key], Mapping):
-            d[key] = _build_dataclass(klass, d[key], key)
-    return cls(**d)
-
-
-def _build_dataclass(klass, values: Mapping[str, Any], where: str):
-    fields = {f.name: f for f in dataclasses.fields(klass)}
-    unknown = sorted(set(values) - set(fields))
-    if unknown:
-        raise TypeError(f"GeneratorConfig.{where}: unknown keys {unknown}")
-    out = {}
-    for k, v in values.items():
-        if isinstance(v, list) and isinstance(fields[k].default, tuple):
-            v = tuple(v)
-        out[k] = v
-    return klass(**out)
+from quadgen.training.config import (  # noqa: F401 (moved to quadgen.training.config; importable from here too)
+    config_from_dict,
+)
 
 
 def jsonable(x: Any) -> Any:

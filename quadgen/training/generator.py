@@ -27,20 +27,17 @@ the upstream models); a rerun with anything different stops with
 
 from __future__ import annotations
 
-import copy
 import time
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Mapping
 
 import torch
 from torch import Tensor, nn
 
 from quadgen.models import state as st
-from quadgen.models.cmoe import CMoEConfig, CMoEDecoder
-from quadgen.models.pae import PAEConfig
-from quadgen.models.phase_predictor import PhasePredictor, PhasePredictorConfig
-from quadgen.models.sampler import InBetweenSampler, SamplerConfig
+from quadgen.models.cmoe import CMoEDecoder
+from quadgen.models.phase_predictor import PhasePredictor
+from quadgen.models.sampler import InBetweenSampler
 from quadgen.training import losses as L
 from quadgen.training.pipeline import (  # noqa: F401 (load_model, model_info, read_model_doc, PAELoss: re-exported)
     MetricsFn,
@@ -71,85 +68,18 @@ from quadgen.training.pipeline import (  # noqa: F401 (load_model, model_info, r
     train_pae_network,
     train_sampler_network,
 )
-from quadgen.training.sequences import SegmentFrames, SequenceConfig, lengths_needed, normalisation_stats, predictor_features
-from quadgen.training.trainer import TrainerConfig
+from quadgen.training.sequences import SegmentFrames, lengths_needed, normalisation_stats, predictor_features
 from quadgen.utils.io import atomic_write_json
-from quadgen.utils.schema import Device, DropoutRate, PositiveFloat
+from quadgen.training.config import (  # noqa: F401 (moved to quadgen.training.config; importable from here too)
+    DEFAULT_CMOE_WEIGHTS,
+    DEFAULT_PREDICTOR_WEIGHTS,
+    DEFAULT_SAMPLER_WEIGHTS,
+    GeneratorConfig,
+)
 
 NETWORKS = ("pae", "cmoe", "sampler", "phase_predictor")
 GENERATOR_FORMAT = "quadgen.generator"
 GENERATOR_VERSION = 1
-
-DEFAULT_CMOE_WEIGHTS = {"kl": 0.001, "foot": 0.1, "pos": 1.0, "rot": 1.0, "ori": 1.0, "root_pos": 1.0,
-                        "joint_limit": 1.0}
-DEFAULT_SAMPLER_WEIGHTS = {"pos": 1.0, "rot": 1.0, "ori": 1.0, "root_pos": 1.0, "last_frame_pos": 1.0,
-                           "last_frame": 1.0, "phase": 1.0, "amplitude": 0.1, "frequency": 0.1, "foot": 0.1,
-                           "joint_limit": 1.0}
-DEFAULT_PREDICTOR_WEIGHTS = {"phase": 1.0, "frequency": 0.1}
-
-
-# ============================================================================ config
-@dataclass
-class GeneratorConfig:
-    """Everything the four trainings need. Derived fields are synced by :meth:`resolved`."""
-
-    profile: str = "custom"
-    pae: PAEConfig = field(default_factory=PAEConfig)
-    cmoe: CMoEConfig = field(default_factory=CMoEConfig)
-    sampler: SamplerConfig = field(default_factory=SamplerConfig)
-    phase_predictor: PhasePredictorConfig = field(default_factory=PhasePredictorConfig)
-    pae_train: TrainerConfig = field(default_factory=TrainerConfig)
-    cmoe_train: TrainerConfig = field(default_factory=TrainerConfig)
-    sampler_train: TrainerConfig = field(default_factory=TrainerConfig)
-    phase_predictor_train: TrainerConfig = field(default_factory=TrainerConfig)
-    sequences: SequenceConfig = field(default_factory=SequenceConfig)
-    cmoe_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CMOE_WEIGHTS))
-    sampler_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_SAMPLER_WEIGHTS))
-    phase_predictor_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PREDICTOR_WEIGHTS))
-    #: L_foot counts a foot's horizontal speed while its contact point is below this height (m), delta in the paper.
-    foot_height_threshold: PositiveFloat = 0.03
-    #: distance of the sampler's state/position terms: RSMT uses L1.
-    sampler_distance: Literal["l1", "l2"] = "l1"
-    #: phase predictor input = state (+ one-hot of the style when True).
-    phase_predictor_style_input: bool = True
-    #: training: replace the predictor's style one-hot by "unspecified" (zeros) with this probability.
-    phase_predictor_style_dropout: DropoutRate = 0.1
-    #: "cpu", "cuda", "cuda:N", "auto" (cuda when available).
-    device: Device = "cpu"
-    #: torch CPU threads while training (None: leave torch's setting); restored afterwards.
-    threads: int | None = None
-    progress: bool = True
-
-    # ---------------------------------------------------------------- derived
-    def resolved(self, fps: float, gaits: tuple[str, ...] | list[str]) -> "GeneratorConfig":
-        """A copy whose shared fields agree: phase channels, latent size, fps / dt, styles, predictor input."""
-        c = copy.deepcopy(self)
-        n_ph = c.pae.phase_channels
-        c.pae.fps = float(fps)
-        c.cmoe.phase_dim = 2 * n_ph
-        c.sampler.phase_channels = n_ph
-        c.sampler.latent_dim = c.cmoe.latent_dim
-        c.sampler.dt = 1.0 / float(fps)
-        c.sampler.style_names = tuple(gaits)
-        c.phase_predictor.phase_channels = n_ph
-        c.phase_predictor.input_dim = st.STATE_DIM + (len(gaits) if c.phase_predictor_style_input else 0)
-        return c
-
-    def device_obj(self) -> torch.device:
-        if self.device == "auto":
-            return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-        return torch.device(self.device)
-
-    def to_dict(self) -> dict[str, Any]:
-        return jsonable(asdict(self))
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "GeneratorConfig":
-        """Inverse of :meth:`to_dict` (unknown keys raise ``TypeError`` naming them)."""
-        sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "phase_predictor": PhasePredictorConfig,
-               "pae_train": TrainerConfig, "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig,
-               "phase_predictor_train": TrainerConfig, "sequences": SequenceConfig}
-        return config_from_dict(cls, d, sub)
 
 
 # ============================================================================ losses (one callable per network)

@@ -13,6 +13,13 @@ import torch
 from torch import Tensor, nn
 
 
+def torch_device(name: str) -> torch.device:
+    """The device a config names: ``"cpu"``, ``"cuda"``, ``"cuda:N"``, or ``"auto"`` (CUDA when available)."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
 @contextlib.contextmanager
 def seeded(seed: int, device: torch.device):
     """Run a block with the global RNG seeded (reparameterisation, target noise, dropout) and restore it after."""

@@ -29,7 +29,6 @@ Segments too short for an example of a given length are counted by
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -37,50 +36,9 @@ import torch.nn.functional as F
 from torch import Tensor
 
 from quadgen.models import state as st
-from quadgen.utils.schema import PositiveInt
-
-
-@dataclass
-class SequenceConfig:
-    """How examples are cut from the segments (the PAE window is :attr:`PAEConfig.window`)."""
-
-    #: PAE windows centred on every frame, the segment ends padded by repeating the end
-    #: frames (as :meth:`PAE.sequence_manifold` does at inference). False: only windows
-    #: that fit inside a segment (segments shorter than the window are skipped).
-    pae_pad_edges: bool = True
-    crop_frames: PositiveInt = 25  # CMoE autoregressive crops (RSMT)
-    context_frames: PositiveInt = 10  # sampler context (RSMT)
-    transition_min: PositiveInt = 20  # sampler transition length: curriculum from min ...
-    transition_max: PositiveInt = 40  # ... up to max (RSMT: 20 -> 40)
-    #: fraction of the sampler's steps over which the longest length drawn grows from
-    #: ``transition_min`` to ``transition_max``; each batch then draws its length
-    #: uniformly in ``[transition_min, current max]``.
-    curriculum_fraction: float = 0.5
-    #: 0: sample starts in proportion to the frames; 1: every gait equally often.
-    gait_balance: float = 1.0
-    include_synthetic: bool = True
-
-    def __post_init__(self) -> None:
-        if self.crop_frames < 2:
-            raise ValueError(f"SequenceConfig.crop_frames must be >= 2, got {self.crop_frames}")
-        if self.context_frames < 1:
-            raise ValueError(f"SequenceConfig.context_frames must be >= 1, got {self.context_frames}")
-        if not (1 <= self.transition_min <= self.transition_max):
-            raise ValueError(
-                f"SequenceConfig: need 1 <= transition_min <= transition_max, got "
-                f"{self.transition_min}, {self.transition_max}")
-        if not (0.0 <= self.gait_balance <= 1.0):
-            raise ValueError(f"SequenceConfig.gait_balance must be in [0, 1], got {self.gait_balance}")
-        if not (0.0 <= self.curriculum_fraction <= 1.0):
-            raise ValueError(f"SequenceConfig.curriculum_fraction must be in [0, 1], got {self.curriculum_fraction}")
-
-    @property
-    def sampler_max_frames(self) -> int:
-        return self.context_frames + self.transition_max
-
-    @property
-    def sampler_min_frames(self) -> int:
-        return self.context_frames + self.transition_min
+from quadgen.training.config import (  # noqa: F401 (moved to quadgen.training.config; importable from here too)
+    SequenceConfig,
+)
 
 
 def transition_length(cfg: SequenceConfig, step: int, steps: int, gen: torch.Generator) -> int:

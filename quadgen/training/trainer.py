@@ -22,9 +22,9 @@ import math
 import statistics
 import time
 from collections import deque
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Callable, Literal
+from typing import Any, Callable
 
 import torch
 from torch import nn
@@ -33,7 +33,9 @@ from quadgen.errors import QuadgenError
 from quadgen.utils.interrupt import check as check_stop
 from quadgen.utils.io import atomic_path
 from quadgen.utils.progress import Progress
-from quadgen.utils.schema import NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt
+from quadgen.training.config import (  # noqa: F401 (moved to quadgen.training.config; importable from here too)
+    TrainerConfig,
+)
 
 
 class TrainingDiverged(QuadgenError):
@@ -42,36 +44,6 @@ class TrainingDiverged(QuadgenError):
 
 class CheckpointError(QuadgenError):
     pass
-
-
-@dataclass
-class TrainerConfig:
-    steps: PositiveInt = 1000
-    batch_size: PositiveInt = 32
-    lr: PositiveFloat = 1e-3
-    min_lr: NonNegativeFloat = 1e-5
-    weight_decay: NonNegativeFloat = 0.0
-    optimizer: Literal["adam", "adamw"] = "adam"
-    betas: tuple[float, float] = (0.9, 0.999)
-    amsgrad: bool = False
-    #: constant | linear (to min_lr) | cosine (to min_lr) | cosine_restarts (SGDR: period, then x2)
-    schedule: Literal["constant", "linear", "cosine", "cosine_restarts"] = "cosine"
-    restart_period: PositiveInt = 100
-    warmup_steps: NonNegativeInt = 0
-    grad_clip: NonNegativeFloat = 1.0
-    checkpoint_every: PositiveInt = 100
-    log_every: PositiveInt = 10
-    explode_factor: float = 1.0e4
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.steps < 1:
-            raise ValueError(f"steps must be >= 1, got {self.steps}")
-        if self.batch_size < 1:
-            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
-        if not (self.lr > 0):
-            raise ValueError(f"lr must be positive, got {self.lr}")
-        self.betas = tuple(self.betas)  # type: ignore[assignment]
 
 
 def lr_factor(cfg: TrainerConfig, step: int) -> float:

@@ -15,7 +15,7 @@ from quadgen.data.formats import read_clip
 from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, split_windows
 from quadgen.models import state as st
 from quadgen.models.pae import PeriodicAutoencoder
-from quadgen.robots import get_kinematics
+from quadgen.robots.spec import get_kinematics
 from quadgen.training import generator as G
 from quadgen.training.sequences import PAEWindows, SegmentFrames
 from quadgen.training.trainer import CheckpointError
@@ -68,7 +68,7 @@ def test_keypoint_velocity_is_root_frame_link_velocity(dataset):
 
 
 def test_pae_input_shape_is_keypoint_channels(dataset):
-    cfg = rsmt_profile("tiny").for_robot("a1").resolved(dataset.fps)
+    cfg = R.rsmt_for_robot(rsmt_profile("tiny"), "a1").resolved(dataset.fps)
     kin = get_kinematics("a1")
     assert cfg.pae.input_channels == 3 * kin.num_links == 66
     assert cfg.pae.phase_channels == 10 and cfg.cmoe.phase_dim == 20 and cfg.sampler.phase_channels == 10
@@ -83,7 +83,7 @@ def test_pae_input_shape_is_keypoint_channels(dataset):
     assert out.reconstruction.shape == (8, 66, 61) and out.latent.shape == (8, 10, 61)
     assert pae.phase_manifold(win).phase.shape == (8, 20)
     with pytest.raises(ValueError, match="channels"):
-        rsmt_profile("tiny", overrides={"pae": {"input_channels": 12}}).for_robot("a1")
+        R.rsmt_for_robot(rsmt_profile("tiny", overrides={"pae": {"input_channels": 12}}), "a1")
 
 
 def test_profiles_have_our_budget_and_rsmt_recipe():

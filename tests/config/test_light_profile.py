@@ -1,8 +1,9 @@
 """Loading a profile needs no torch: the schema composes the components' light config modules.
 
-Not true yet (issue 24 part A leaves it to after the merge of parts B and C, which are cutting the
-same library files): the chain that still loads torch is printed by the test. strict: once the
-profile loads without torch this test fails, and the marker must go.
+Each library package keeps its config dataclasses in a torch-free ``<pkg>/config.py`` (``data``,
+``models``, ``training``, ``baselines``, ``evaluation``, ``metrics``, ``sim``, ``rl``), and the packages
+whose modules the schema reads (``robots``, ``models``, ``baselines``) import nothing in their
+``__init__``. A fresh interpreter loads the three profiles and lists the heavy stacks it imported.
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ import os
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 CODE = """
@@ -40,7 +39,5 @@ def test_the_three_profiles_load_in_a_fresh_interpreter():
     assert "prefect" not in heavy_modules_after_loading() and "mlflow" not in heavy_modules_after_loading()
 
 
-@pytest.mark.xfail(strict=True, reason="the component configs still live beside torch code (data, models, "
-                                        "training, baselines, evaluation.claims/sweep, metrics, robots/__init__)")
 def test_loading_the_three_profiles_imports_no_torch():
     assert heavy_modules_after_loading() == ()

@@ -113,7 +113,7 @@ def trot_clip() -> MotionClip:
 
 @pytest.mark.parametrize("source_gait", ["trot", "walk"])
 def test_tripod_augmentation(source_gait):
-    from quadgen.robots import get_robot
+    from quadgen.robots.spec import get_robot
 
     clip = ideal_clip("aliengo", source_gait, 150, 30.0, name=f"ideal_{source_gait}")
     cfg = TripodAugmentConfig(lift_height=0.12, blend_s=0.2)
@@ -140,7 +140,7 @@ def test_tripod_augmentation(source_gait):
 
 def test_tripod_augmentation_on_real_a1_trot(mocap_dir):
     from quadgen.data.formats import read_clip
-    from quadgen.robots import get_robot
+    from quadgen.robots.spec import get_robot
 
     clip = read_clip(mocap_dir / "amp_a1" / "trot1.txt")
     aug, rep = augment_tripod(clip, TripodAugmentConfig(lift_height=0.1))

@@ -142,7 +142,7 @@ def test_hip_and_toe_lateral_signs(mocap_dir: Path) -> None:
     agree) and on the mean toe position (dogs put their feet under the body,
     so single toes may cross the midline).
     """
-    from quadgen.robots import get_kinematics
+    from quadgen.robots.spec import get_kinematics
 
     side = torch.tensor([-1.0, 1.0, -1.0, 1.0], dtype=torch.float64)  # FR, FL, RR, RL
     front = torch.tensor([1.0, 1.0, -1.0, -1.0], dtype=torch.float64)
@@ -248,7 +248,7 @@ def test_written_amp_velocities_are_forward_differences(tmp_path: Path) -> None:
 
 # ---------------------------------------------------------------- binary
 def _synthetic_clip(T: int, robot: str = "aliengo") -> MotionClip:
-    from quadgen.robots import get_robot
+    from quadgen.robots.spec import get_robot
 
     g = torch.Generator().manual_seed(0)
     t = torch.arange(T, dtype=torch.float64) / 50.0
@@ -301,7 +301,7 @@ def test_binary_round_trip_of_10k_frames(tmp_path: Path) -> None:
 # ---------------------------------------------------------- limit checks
 def test_check_limits_on_real_files(mocap_dir: Path) -> None:
     """Real retargeted files may exceed the URDF limits slightly; the check is opt-in."""
-    from quadgen.robots import get_robot
+    from quadgen.robots.spec import get_robot
 
     for path in iter_motion_files(mocap_dir):
         clip = read_clip(path)  # default: no limit check, always reads
@@ -326,7 +326,7 @@ def test_read_options_act_alike_in_every_format(tmp_path: Path, fmt: str) -> Non
     stores and a motion_imitation clip is named after its file; ``check_limits`` refuses a joint
     0.3 rad past the robot's limit unless ``limit_tolerance`` covers the excess.
     """
-    from quadgen.robots import get_robot
+    from quadgen.robots.spec import get_robot
 
     spec = get_robot("aliengo")
     lower = torch.as_tensor(spec.lower, dtype=torch.float64)

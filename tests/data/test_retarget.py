@@ -173,7 +173,7 @@ def test_smooth_rotations_unit_and_constant() -> None:
 # --------------------------------------------------------------- retarget
 @pytest.mark.parametrize("robot", ["aliengo", "a1"])
 def test_retarget_short_take(walk03: KeypointTake, robot: str) -> None:
-    from quadgen.robots import get_robot
+    from quadgen.robots.spec import get_robot
 
     take = walk03.slice(300, 500)
     clip, q = retarget_take(take, robot)
@@ -302,7 +302,7 @@ def test_matches_every_public_a1_clip(mocap_dir: Path) -> None:
     retargetings see the same keypoints and each removes up to that noise in its
     own way; angle = noise / the A1 calf length, measured per clip 0.03-0.07 rad
     against bounds 0.07-0.11)."""
-    from quadgen.robots import get_kinematics
+    from quadgen.robots.spec import get_kinematics
 
     kin = get_kinematics("a1")
     zero = kin.forward(torch.zeros(3, dtype=torch.float64), torch.tensor([1.0, 0, 0, 0], dtype=torch.float64),

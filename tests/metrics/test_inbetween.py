@@ -22,7 +22,7 @@ from quadgen.metrics.inbetween import (
     write_tables,
 )
 from quadgen.models import state as st
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 ROBOT = "aliengo"

@@ -16,7 +16,7 @@ from quadgen.metrics.locomotion import (
     reference_gait_pattern,
     tracking_rmse,
 )
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 
 DT = 0.02
 STRIDE = 40  # frames per stride (0.8 s): every phase below is a whole number of frames

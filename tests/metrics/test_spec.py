@@ -12,7 +12,7 @@ from quadgen.metrics.inbetween import _summarise, per_sequence_metrics
 from quadgen.models import state as st
 from quadgen.models.sampler import target_correction
 from quadgen.reports.table1 import PAPER_TABLE1
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.utils import rotations as rot
 from quadgen.vocabulary import METHOD_REGISTRY
 

@@ -7,7 +7,7 @@ import torch
 from quadgen.metrics.inbetween import penetration_depth, per_sequence_metrics, split_windows
 from quadgen.models import state as st
 from quadgen.models.foot_lock import FootLockConfig, lock_feet
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 ROBOT = "aliengo"

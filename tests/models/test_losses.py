@@ -128,7 +128,7 @@ def test_total_loss_weights_and_logging():
 
 
 def _real_robot():
-    from quadgen.robots import get_kinematics, get_robot
+    from quadgen.robots.spec import get_kinematics, get_robot
 
     return get_kinematics("aliengo"), get_robot("aliengo")
 

@@ -6,16 +6,11 @@ import pytest
 import torch
 from torch import nn
 
-from quadgen.models import (
-    CMoE,
-    PAE,
-    PhasePredictor,
-    Sampler,
-    build_model,
-    checkpoint,
-    from_checkpoint,
-    model_config,
-)
+from quadgen.models.cmoe import CMoE
+from quadgen.models.pae import PAE
+from quadgen.models.phase_predictor import PhasePredictor
+from quadgen.models.registry import build_model, checkpoint, from_checkpoint, model_config
+from quadgen.models.sampler import Sampler
 from quadgen.models import state as st
 from quadgen.models.cmoe import BlendedLinear
 from quadgen.models.pae import fft_parameters

@@ -8,7 +8,7 @@ from matplotlib.image import imread
 from quadgen.metrics.rollout import Rollout
 from quadgen.reports import figures as F
 from quadgen.reports import filmstrip as FS
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 
 T, N, DT = 100, 2, 0.02
 FALL_STEP = 70  # episode 1 falls here

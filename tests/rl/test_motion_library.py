@@ -6,7 +6,7 @@ import torch
 from quadgen.data.clip import MotionClip
 from quadgen.data.dataset import DatasetConfig, GaitDataset, Segment
 from quadgen.data.formats import read_clip
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.rl.motion_library import MotionLibrary, MotionLibraryError
 from quadgen.sim.backend import ReferenceSampler
 from quadgen.sim.observations import AMP_SLICES, clip_amp_observation

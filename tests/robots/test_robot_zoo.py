@@ -22,7 +22,8 @@ from quadgen import cli
 from quadgen.stages.config import DataConfig
 from quadgen.data import gait
 from quadgen.stages import data_prep as pipeline
-from quadgen.robots import ROBOT_NAMES, RobotSpec, get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot, RobotSpec
+from quadgen.robots.zoo import ROBOT_NAMES
 from quadgen.robots import zoo
 from quadgen.robots.spec import build_spec
 from quadgen.robots.zoo.description import RobotDescription

@@ -7,7 +7,7 @@ import pybullet as pb
 import pytest
 import torch
 
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.robots import mujoco_model as mjm
 from quadgen.robots.pybullet_body import load_robot
 from quadgen.utils import rotations as rot

@@ -3,7 +3,9 @@
 import pytest
 import torch
 
-from quadgen.robots import get_kinematics, get_robot, solve_leg_ik
+from quadgen.robots.ik import solve_leg_ik
+
+from quadgen.robots.spec import get_kinematics, get_robot
 
 ROBOTS = ["aliengo", "a1", "laikago"]
 

@@ -6,7 +6,13 @@ import math
 import pytest
 import torch
 
-from quadgen.robots import LEG_NAMES, ROBOT_NAMES, get_kinematics, get_robot, parse_urdf
+from quadgen.robots.spec import get_kinematics, get_robot
+
+from quadgen.robots.urdf import parse_urdf
+
+from quadgen.robots.zoo import ROBOT_NAMES
+
+from quadgen.vocabulary import LEG_NAMES
 from quadgen.robots.spec import ALIENGO_THIGH_LIMITS
 from quadgen.robots.urdf import parse_urdf_string
 from quadgen.utils import rotations as rot

@@ -50,7 +50,7 @@ class MovingSampler:
     0.1 m/s to its left and turning at 0.4 rad/s."""
 
     def sample_states(self, n, generator=None):
-        from quadgen.robots import get_robot
+        from quadgen.robots.spec import get_robot
 
         spec = get_robot("aliengo")
         quat = rot.yaw_quaternion(torch.full((n,), math.pi / 2))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.sim.commands import VelocityCommand
 from quadgen.sim.config import CommandConfig, RandomizationConfig
 from quadgen.sim.mujoco_backend import MujocoBackend

@@ -44,7 +44,7 @@ import mujoco
 import pytest
 import torch
 
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.sim.state import ReferenceState
 
 from quadgen.sim import mujoco_backend

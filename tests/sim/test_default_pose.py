@@ -15,7 +15,7 @@ import math
 import pytest
 import torch
 
-from quadgen.robots import get_robot
+from quadgen.robots.spec import get_robot
 from quadgen.sim.mujoco_backend import MujocoBackend
 from quadgen.sim.pybullet_backend import PybulletBackend
 

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.sim.backend import SimBackend
 from quadgen.sim.mujoco_backend import MujocoBackend
 from quadgen.sim.state import ReferenceState

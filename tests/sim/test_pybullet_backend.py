@@ -7,7 +7,7 @@ import pybullet as pb
 import pytest
 import torch
 
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.sim.backend import SimBackend
 from quadgen.sim.pybullet_backend import PybulletBackend
 from quadgen.sim.state import ReferenceState

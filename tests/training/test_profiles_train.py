@@ -77,7 +77,7 @@ def test_untrained_cmoe_training_rollout_stays_finite(profile, dataset):
     from quadgen.models.cmoe import CMoEDecoder
     from quadgen.training.generator import CMoELoss
     from quadgen.training.sequences import SegmentFrames
-    from quadgen.robots import get_kinematics, get_robot
+    from quadgen.robots.spec import get_kinematics, get_robot
 
     cfg = generator_profile(profile).resolved(dataset.fps, dataset.gaits)
     torch.manual_seed(0)

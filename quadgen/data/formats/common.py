@@ -168,7 +168,7 @@ def resolve_robot(path: str | os.PathLike[str], robot: str | None, stored: str |
             f"known source folder: {known})",
         )
     try:
-        from quadgen.robots import get_robot
+        from quadgen.robots.spec import get_robot
     except ImportError:  # robots package not built yet: accept the name as given
         return chosen
     try:
@@ -304,7 +304,7 @@ def check_physical_range(path: str | os.PathLike[str], clip: MotionClip) -> None
                                       f"{float(clip.root_pos[frame, axis]):.4g} m, beyond the plausible "
                                       f"+-{MAX_ABS_POSITION_M:g} m ({int(far.any(dim=-1).sum())} frames in all)")
     try:
-        from quadgen.robots import get_robot
+        from quadgen.robots.spec import get_robot
 
         spec = get_robot(clip.robot)
     except (ImportError, KeyError, ValueError):
@@ -520,7 +520,7 @@ def apply_limit_check(path: str | os.PathLike[str], clip: MotionClip, tolerance:
     Stages that feed a simulator ask for it.
     """
     try:
-        from quadgen.robots import get_robot
+        from quadgen.robots.spec import get_robot
     except ImportError as exc:
         raise MotionFormatError(path, f"check_limits=True needs quadgen.robots ({exc})") from exc
     spec = get_robot(clip.robot)

@@ -62,7 +62,7 @@ def urdf_base_rotation(robot: str) -> Tensor:
     """
     value = None
     try:
-        from quadgen.robots import get_robot
+        from quadgen.robots.spec import get_robot
     except ImportError:
         get_robot = None
     if get_robot is not None:

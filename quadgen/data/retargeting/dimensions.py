@@ -11,11 +11,9 @@ from typing import Any
 
 import torch
 
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 
-DOG_BODY_LENGTH = 0.435  # m, median hip-centre -> shoulder-centre distance while upright (walk/trot/run takes)
-DOG_LEG_LENGTH = 0.448   # m, hind leg bone chain hip -> knee -> hock -> toe (0.160 + 0.180 + 0.108)
-DOG_HIP_HEIGHT = 0.378   # m, median height of the hip keypoints (16, 20) while walking
+from quadgen.data.config import DOG_BODY_LENGTH, DOG_HIP_HEIGHT, DOG_LEG_LENGTH  # noqa: F401 (measured, importable from here too)
 
 
 def robot_dimensions(robot: str) -> dict[str, Any]:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from quadgen.robots import get_kinematics, solve_leg_ik
+from quadgen.robots.ik import solve_leg_ik
+
+from quadgen.robots.spec import get_kinematics
 from quadgen.utils import rotations as rot
 
 

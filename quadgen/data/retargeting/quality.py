@@ -9,7 +9,7 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.retargeting.dimensions import DOG_HIP_HEIGHT
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 
 
 def upright_frames(p: Tensor, height_shift: float, scale: float, hip_fraction: float) -> Tensor:
