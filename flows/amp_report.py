@@ -9,7 +9,7 @@ commit are in the report's provenance). Writes ``reports/<profile>/amp/``.
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
 
 from prefect import flow
 
@@ -20,19 +20,20 @@ from quadgen.stages.config import QuadgenConfig, load_config
 from quadgen.stages.locate import latest_policies
 from tasks import tracking
 from tasks.report import build_amp_report_task
+from tasks.results import AmpReportBuild, AmpRun
 
 
 @flow(name="amp_report", log_prints=True, validate_parameters=False)
 def amp_report_flow(cfg: QuadgenConfig | None = None, policies: str = "train",
-                    parent_run_id: str | None = None) -> dict[str, Any]:
+                    parent_run_id: str | None = None) -> AmpReportBuild:
     cfg = cfg or load_config("smoke")
     with tracking.parent_run(cfg, "amp_report", parent_run_id) as run_id:
         if policies == "latest":
             found = latest_policies(cfg)
-            dataset_dir = data_prep_flow(cfg, parent_run_id=run_id)["dataset_dir"]
-            amp = {"dataset_dir": dataset_dir, "generated_dir": None,
-                   "policies": {name: str(d) for name, d in found.items()}}
+            dataset_dir = data_prep_flow(cfg, parent_run_id=run_id).dataset_dir
+            amp = AmpRun(dataset_dir=dataset_dir, generator_dir=None, generated_dir=None,
+                         policies={name: str(d) for name, d in found.items()})
         else:
             amp = train_amp_flow(cfg, parent_run_id=run_id)
         evaluation = evaluate_flow(cfg, parent_run_id=run_id, amp=amp)
-        return build_amp_report_task(cfg, evaluation, run_id) | {"mlflow_parent_run_id": run_id}
+        return dataclasses.replace(build_amp_report_task(cfg, evaluation, run_id), mlflow_parent_run_id=run_id)

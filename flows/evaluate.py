@@ -21,24 +21,25 @@ from quadgen.stages.evaluation import comparison_rows
 from quadgen.utils.io import atomic_write_json, atomic_write_text
 from tasks import evaluate as e
 from tasks import tracking
+from tasks.results import AmpRun, EvaluationRun
 
 
 def evaluate_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None,
-                  amp: dict[str, Any] | None = None) -> dict[str, Any]:
+                  amp: AmpRun | None = None) -> EvaluationRun:
     cfg = cfg or load_config("smoke")
     runner = policy_task_runner(cfg, cfg.amp.max_workers)
     return _evaluate_flow.with_options(task_runner=runner)(cfg, parent_run_id, amp)
 
 
 @flow(name="evaluate", log_prints=True, validate_parameters=False)
-def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str, Any] | None) -> dict[str, Any]:
+def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: AmpRun | None) -> EvaluationRun:
     with tracking.parent_run(cfg, "evaluate", parent_run_id) as run_id:
         started = time.time()
         amp = amp or train_amp_flow(cfg, parent_run_id=run_id)
-        dataset_dir = amp["dataset_dir"]
+        dataset_dir = amp.dataset_dir
         submitted = [(name, sim, e.evaluate_policy_task.submit(
             cfg, e.evaluation_key(cfg, policy_dir, sim, dataset_dir), policy_dir, sim, dataset_dir, run_id))
-            for name, policy_dir in amp["policies"].items() for sim in cfg.policy_eval.simulators]
+            for name, policy_dir in amp.policies.items() for sim in cfg.policy_eval.simulators]
         results = [f.result() for _, _, f in submitted]
         rows = comparison_rows(results)
         out = cfg.stage_dir("evaluation")
@@ -52,8 +53,8 @@ def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: dict[str,
                                           for r in results}, "amp_comparison/evaluation_runs.json")
         seconds = round(time.time() - started, 2)
         tracking.log_metrics(run_id, {"evaluate_flow_seconds": seconds})
-        return {"results": results, "comparison_rows": rows, "comparison": {k: str(v) for k, v in paths.items()},
-                "comparison_run_id": table_run, "amp": amp, "mlflow_parent_run_id": run_id, "seconds": seconds}
+        return EvaluationRun(results=results, comparison_rows=rows, comparison={k: str(v) for k, v in paths.items()},
+                             comparison_run_id=table_run, amp=amp, mlflow_parent_run_id=run_id, seconds=seconds)
 
 
 def _arms(rows: list[dict[str, Any]]) -> list[str]:

@@ -15,8 +15,6 @@ per stage.
 from __future__ import annotations
 
 import time
-from typing import Any
-
 from prefect import flow
 
 from flows.data_prep import data_prep_flow
@@ -27,10 +25,11 @@ from quadgen.stages.config import QuadgenConfig, load_config
 from quadgen.utils.progress import StageProgress
 from tasks import tracking
 from tasks.report import build_report_task
+from tasks.results import PaperRun
 
 
 @flow(name="paper", log_prints=True, validate_parameters=False)
-def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> dict[str, Any]:
+def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None) -> PaperRun:
     cfg = cfg or load_config("smoke")
 
     previous = tracking.previous_stage_seconds(cfg, "paper")
@@ -44,12 +43,12 @@ def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = Non
             stamps[f"seconds.{stage}"] = progress.seconds[stage]
 
         data = data_prep_flow(cfg, parent_run_id=run_id)
-        check_gaits(cfg, data["dataset_dir"])  # fail before hours of training, not after
+        check_gaits(cfg, data.dataset_dir)  # fail before hours of training, not after
         mark("data_prep")
-        table1 = table1_flow(cfg, parent_run_id=run_id, dataset_dir=data["dataset_dir"])
+        table1 = table1_flow(cfg, parent_run_id=run_id, dataset_dir=data.dataset_dir)
         mark("table1")
-        amp = train_amp_flow(cfg, parent_run_id=run_id, generator_dir=table1["generator_dir"],
-                             dataset_dir=table1["dataset_dir"])
+        amp = train_amp_flow(cfg, parent_run_id=run_id, generator_dir=table1.generator_dir,
+                             dataset_dir=table1.dataset_dir)
         mark("amp")
         evaluation = evaluate_flow(cfg, parent_run_id=run_id, amp=amp)
         mark("evaluate")
@@ -57,9 +56,9 @@ def paper_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = Non
         mark("report")
         seconds = round(time.time() - started, 2)
         tracking.log_metrics(run_id, stamps | {"paper_flow_seconds": seconds})
-        return {"report": report, "table1": table1["table"], "comparison": evaluation["comparison"],
-                "evaluation_results": evaluation["results"],
-                "policies": amp["policies"], "mlflow_parent_run_id": run_id, "seconds": seconds}
+        return PaperRun(report=report, table1=table1.table, comparison=evaluation.comparison,
+                        evaluation_results=evaluation.results, policies=amp.policies, mlflow_parent_run_id=run_id,
+                        seconds=seconds)
 
 
 if __name__ == "__main__":

@@ -19,11 +19,12 @@ from quadgen.reports.table1 import build_table1, write_table1
 from quadgen.stages.config import QuadgenConfig, load_config
 from tasks import tracking
 from tasks.baselines import evaluate_baselines_task
+from tasks.results import Table1Run
 
 
 @flow(name="table1", log_prints=True, validate_parameters=False)
 def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None,
-                dataset_dir: str | None = None) -> dict[str, Any]:
+                dataset_dir: str | None = None) -> Table1Run:
     """``dataset_dir``: the dataset of a data prep the caller already ran; None runs data prep once
     here. Every seed's generator and RSMT train on that one dataset (data prep does not depend on
     the seed), so the flow never passes through data prep more than once."""
@@ -32,17 +33,17 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
         rows: dict[str, list[list[dict[str, Any]]]] = {"rsmt": [], "ours": []}
         runs: dict[str, list[str]] = {"rsmt": [], "ours": []}
         if dataset_dir is None:
-            dataset_dir = data_prep_flow(cfg, parent_run_id=parent_id)["dataset_dir"]
+            dataset_dir = data_prep_flow(cfg, parent_run_id=parent_id).dataset_dir
         generator_dirs: dict[int, str] = {}
         for seed in cfg.evaluation.table1_seeds:
             seeded = cfg.model_copy(update={"seed": seed})
             ours = train_generator_flow(seeded, parent_run_id=parent_id, dataset_dir=dataset_dir)
             rsmt = train_rsmt_flow(seeded, parent_run_id=parent_id, dataset_dir=dataset_dir)
-            rows["ours"].append(ours["evaluation_rows"])
-            rows["rsmt"].append(rsmt["evaluation_rows"])
-            runs["ours"].append(ours["evaluation_run_id"])
-            runs["rsmt"].append(rsmt["evaluation_run_id"])
-            generator_dirs[seed] = ours["generator_dir"]
+            rows["ours"].append(ours.evaluation_rows)
+            rows["rsmt"].append(rsmt.evaluation_rows)
+            runs["ours"].append(ours.evaluation_run_id)
+            runs["rsmt"].append(rsmt.evaluation_run_id)
+            generator_dirs[seed] = ours.generator_dir
         baselines = evaluate_baselines_task(cfg, dataset_dir, parent_id)
         for method in ("lerp", "hold"):
             rows[method] = [baselines[method].rows]
@@ -71,10 +72,10 @@ def table1_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = No
             tracking.log_table(run_id, table_rows(table), "tables/table1.json")
             for path in paths.values():
                 tracking.log_artifact(run_id, path, "table1")
-        return {"table": {k: str(v) for k, v in paths.items()}, "mlflow_run_id": run_id, "provenance": provenance,
-                "table_data": table, "dataset_dir": dataset_dir, "generator_dirs": generator_dirs,
-                # the generator the AMP flow uses: the profile's own seed when Table I trained it
-                "generator_dir": generator_dirs.get(cfg.seed, generator_dirs[cfg.evaluation.table1_seeds[0]])}
+        return Table1Run(table={k: str(v) for k, v in paths.items()}, mlflow_run_id=run_id, provenance=provenance,
+                         table_data=table, dataset_dir=dataset_dir, generator_dirs=generator_dirs,
+                         # the generator the AMP flow uses: the profile's own seed when Table I trained it
+                         generator_dir=generator_dirs.get(cfg.seed, generator_dirs[cfg.evaluation.table1_seeds[0]]))
 
 
 def table_metrics(table: dict[str, Any]) -> dict[str, float]:

@@ -12,8 +12,6 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
-
 from prefect import flow
 from prefect.task_runners import ThreadPoolTaskRunner
 
@@ -25,6 +23,7 @@ from tasks import amp as a
 from tasks import generator as g
 from tasks import tracking
 from tasks.generated import generated_dataset_task, generated_key
+from tasks.results import AmpRun
 from tasks.runners import task_runner
 
 
@@ -52,7 +51,7 @@ def check_gaits(cfg: QuadgenConfig, dataset_dir: str) -> None:
 
 
 def train_amp_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None = None,
-                   generator_dir: str | None = None, dataset_dir: str | None = None) -> dict[str, Any]:
+                   generator_dir: str | None = None, dataset_dir: str | None = None) -> AmpRun:
     cfg = cfg or load_config("smoke")
     runner = policy_task_runner(cfg, cfg.amp.max_workers)
     return _amp_flow.with_options(task_runner=runner)(cfg, parent_run_id, generator_dir, dataset_dir)
@@ -60,11 +59,11 @@ def train_amp_flow(cfg: QuadgenConfig | None = None, parent_run_id: str | None =
 
 @flow(name="amp", log_prints=True, validate_parameters=False)
 def _amp_flow(cfg: QuadgenConfig, parent_run_id: str | None, generator_dir: str | None,
-              dataset_dir: str | None) -> dict[str, Any]:
+              dataset_dir: str | None) -> AmpRun:
     with tracking.parent_run(cfg, "amp", parent_run_id) as run_id:
         started = time.time()
         if dataset_dir is None:
-            dataset_dir = data_prep_flow(cfg, parent_run_id=run_id)["dataset_dir"]
+            dataset_dir = data_prep_flow(cfg, parent_run_id=run_id).dataset_dir
         jobs = policy_jobs(cfg.amp)
         check_gaits(cfg, dataset_dir)
         generated_dir = None
@@ -80,8 +79,8 @@ def _amp_flow(cfg: QuadgenConfig, parent_run_id: str | None, generator_dir: str 
         policies = {j.name: f.result() for j, f in zip(jobs, futures)}
         seconds = round(time.time() - started, 2)
         tracking.log_metrics(run_id, {"amp_flow_seconds": seconds, "policies": len(policies)})
-        return {"dataset_dir": dataset_dir, "generator_dir": generator_dir, "generated_dir": generated_dir,
-                "policies": policies, "mlflow_parent_run_id": run_id, "seconds": seconds}
+        return AmpRun(dataset_dir=dataset_dir, generator_dir=generator_dir, generated_dir=generated_dir,
+                      policies=policies, mlflow_parent_run_id=run_id, seconds=seconds)
 
 
 if __name__ == "__main__":

@@ -135,21 +135,21 @@ def _dispatch_command(args: argparse.Namespace) -> int:
             from flows.report import report_flow
 
             result = report_flow(load_profile(args))
-            print(Path(result["markdown"]).read_text())
-            print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
+            print(Path(result.markdown).read_text())
+            print(json.dumps({k: result.summary()[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
             return 0
         if args.report_command == "amp":
             from flows.amp_report import amp_report_flow
 
             result = amp_report_flow(load_profile(args), policies=args.policies)
-            print(Path(result["markdown"]).read_text())
-            print(json.dumps({k: result[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
+            print(Path(result.markdown).read_text())
+            print(json.dumps({k: result.summary()[k] for k in ("markdown", "html", "mlflow_run_id")}, indent=2))
             return 0
         from flows.table1 import table1_flow
 
         result = table1_flow(load_profile(args))
-        print(Path(result["table"]["md"]).read_text())
-        print(json.dumps(result["table"], indent=2))
+        print(Path(result.table["md"]).read_text())
+        print(json.dumps(result.table, indent=2))
         return 0
     if args.command == "evaluate":
         return evaluate_command(args)
@@ -207,6 +207,7 @@ def _run_flow(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 3
     prefect_api = _report_to_services(cfg)
+    keep: tuple[str, ...] = ()  # the keys of the result printed (none named: all of them)
     if args.flow == "data_prep":
         from flows.data_prep import data_prep_flow
 
@@ -227,8 +228,8 @@ def _run_flow(args: argparse.Namespace) -> int:
         from flows.evaluate import evaluate_flow
 
         result = evaluate_flow(cfg)
-        result = {k: result[k] for k in ("comparison", "comparison_run_id", "mlflow_parent_run_id", "seconds")}
-        print(Path(result["comparison"]["md"]).read_text())
+        keep = ("comparison", "comparison_run_id", "mlflow_parent_run_id", "seconds")
+        print(Path(result.comparison["md"]).read_text())
     elif args.flow == "report":
         from flows.report import report_flow
 
@@ -237,11 +238,13 @@ def _run_flow(args: argparse.Namespace) -> int:
         from flows.paper import paper_flow
 
         result = paper_flow(cfg)
-        print(Path(result["report"]["markdown"]).read_text())
-    result.pop("evaluation_rows", None)
-    print(json.dumps(result, indent=2, default=str))
+        print(Path(result.report.markdown).read_text())
+    summary = result.summary()
+    summary = {k: summary[k] for k in keep} if keep else summary
+    summary.pop("evaluation_rows", None)
+    print(json.dumps(summary, indent=2, default=str))
     try:
-        _print_links(cfg, result, prefect_api)
+        _print_links(cfg, summary, prefect_api)
     except Exception as exc:  # the flow succeeded; a link that cannot be looked up must not fail it
         print(f"quadgen: note: no dashboard links ({type(exc).__name__}: {exc})", file=sys.stderr)
     return 0
@@ -258,7 +261,7 @@ def _data(args: argparse.Namespace) -> int:
         from flows.data_prep import data_prep_flow
 
         result = data_prep_flow(cfg, out_dir=args.out)
-        print(json.dumps(result, indent=2))
+        print(json.dumps(result.summary(), indent=2))
         return 0
     if args.data_command == "inspect":
         from quadgen.stages.data_prep import inspect_file

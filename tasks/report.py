@@ -19,16 +19,17 @@ from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_in
 from quadgen.reports.report import build_report
 from quadgen.stages.config import QuadgenConfig
 from tasks import stage, tracking
+from tasks.results import AmpReportBuild, EvaluationRun, ReportBuild, Table1Run
 
 
 @task(name="build_report", retries=1, retry_condition_fn=stage.retry_transient)
-def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluation: dict[str, Any],
-                      parent_run_id: str) -> dict[str, Any]:
-    amp = evaluation["amp"]
-    manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
+def build_report_task(cfg: QuadgenConfig, table1: Table1Run | None, evaluation: EvaluationRun,
+                      parent_run_id: str) -> ReportBuild:
+    amp = evaluation.amp
+    manifest = json.loads((Path(amp.dataset_dir) / "manifest.json").read_text())
     with tracking.stage_run(cfg, "report", "build_report", parent_run_id) as run_id:
         figure_dir = cfg.stage_dir("report") / "figures"
-        figures = make_figures(evaluation["results"], figure_dir, amp.get("generated_dir"), amp["policies"],
+        figures = make_figures(evaluation.results, figure_dir, amp.generated_dir, amp.policies,
                                filmstrip_gaits=cfg.report.filmstrip_gaits, filmstrip_method=cfg.report.filmstrip_method,
                                robot=cfg.data.robot)
         provenance = {
@@ -36,22 +37,22 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
             "config_hash": cfg.section_hash(), "profile": cfg.profile,
             "data_manifest_hash": manifest["content_hash"],
             "mlflow_parent_run": parent_run_id, "mlflow_report_run": run_id,
-            "mlflow_amp_comparison_run": evaluation["comparison_run_id"],
-            "mlflow_table1_run": (table1 or {}).get("mlflow_run_id"),
+            "mlflow_amp_comparison_run": evaluation.comparison_run_id,
+            "mlflow_table1_run": table1.mlflow_run_id if table1 else None,
             "mlflow_evaluation_runs": {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]
-                                       for r in evaluation["results"]},
-            "policies": amp["policies"],
+                                       for r in evaluation.results},
+            "policies": amp.policies,
         }
         notes = list(STANDING_NOTES)
         if cfg.profile == "smoke":
             notes.insert(0, "Smoke profile: every stage runs end to end on tiny budgets; the numbers show that the "
                             "pipeline works, not what the method achieves.")
-        inputs = report_inputs(cfg.profile, (table1 or {}).get("table_data"), evaluation["comparison_rows"],
+        inputs = report_inputs(cfg.profile, table1.table_data if table1 else None, evaluation.comparison_rows,
                                figures, manifest, provenance, notes, mlflow_ui_url=_mlflow_ui_url(cfg),
-                               evaluations=evaluation["results"])
+                               evaluations=evaluation.results)
         extra = {}
         for name in ("table1.md", "table1.csv", "table1.tex"):
-            src = Path((table1 or {}).get("table", {}).get(name.split(".")[1], ""))
+            src = Path((table1.table if table1 else {}).get(name.split(".")[1], ""))
             if src.is_file():
                 extra[name] = src
         result = build_report(inputs, cfg.reports_dir(), extra_files=extra)
@@ -60,8 +61,8 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
             tracking.log_table(run_id, rows, f"tables/{name}.json")
         tracking.log_dict(run_id, provenance, "report/provenance.json")
         tracking.log_metrics(run_id, {"figures": len(result.figures), "tables": len(result.tables)})
-    return {"markdown": str(result.markdown), "html": str(result.html), "json": str(result.json),
-            "figures": result.figures, "tables": list(result.tables), "mlflow_run_id": run_id}
+    return ReportBuild(markdown=str(result.markdown), html=str(result.html), json=str(result.json),
+                       figures=result.figures, tables=list(result.tables), mlflow_run_id=run_id)
 
 
 def _mlflow_ui_url(cfg: QuadgenConfig) -> str:
@@ -91,26 +92,26 @@ def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[s
 
 
 @task(name="build_amp_report", retries=1, retry_condition_fn=stage.retry_transient)
-def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent_run_id: str) -> dict[str, Any]:
+def build_amp_report_task(cfg: QuadgenConfig, evaluation: EvaluationRun, parent_run_id: str) -> AmpReportBuild:
     """``<reports_dir>/<profile>/amp/``: the mocap / generated / time-scaled comparison, the targets per
     policy, the per-command and perturbation tables, speed-tracking, gait-phase and learning-curve
     figures, provenance (:func:`quadgen.evaluation.amp_report.build_amp_report`)."""
-    amp, results = evaluation["amp"], evaluation["results"]
-    manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
+    amp, results = evaluation.amp, evaluation.results
+    manifest = json.loads((Path(amp.dataset_dir) / "manifest.json").read_text())
     with tracking.stage_run(cfg, "report", "build_amp_report", parent_run_id) as run_id:
         provenance = {
             "git_commit": tracking.git_commit(), "machine": tracking.machine_line(),
             "config_hash": cfg.section_hash(), "profile": cfg.profile,
             "data_manifest_hash": manifest["content_hash"], "mlflow_parent_run": parent_run_id,
-            "mlflow_report_run": run_id, "mlflow_amp_comparison_run": evaluation["comparison_run_id"],
+            "mlflow_report_run": run_id, "mlflow_amp_comparison_run": evaluation.comparison_run_id,
             "mlflow_evaluation_runs": {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]
                                        for r in results},
-            "policies": _training_provenance(cfg, amp["policies"]),
+            "policies": _training_provenance(cfg, amp.policies),
         }
         inputs = AmpReportInputs(profile=cfg.profile, targets=cfg.report.amp_targets,
-                                 comparison_rows=evaluation["comparison_rows"], manifest=manifest,
-                                 provenance=provenance, policies=amp["policies"],
-                                 generated_dir=amp.get("generated_dir"), robot=cfg.data.robot,
+                                 comparison_rows=evaluation.comparison_rows, manifest=manifest,
+                                 provenance=provenance, policies=amp.policies,
+                                 generated_dir=amp.generated_dir, robot=cfg.data.robot,
                                  mlflow_ui_url=_mlflow_ui_url(cfg))
         result, tables = build_amp_report(results, inputs, cfg.stage_dir("report") / "amp_figures",
                                           cfg.reports_dir() / "amp")
@@ -120,5 +121,5 @@ def build_amp_report_task(cfg: QuadgenConfig, evaluation: dict[str, Any], parent
         tracking.log_dict(run_id, provenance, "amp_report/provenance.json")
         met, known = tables.targets_met
         tracking.log_metrics(run_id, {"targets_met": met, "targets": known})
-    return {"markdown": str(result.markdown), "html": str(result.html), "tables": list(result.tables),
-            "figures": result.figures, "mlflow_run_id": run_id}
+    return AmpReportBuild(markdown=str(result.markdown), html=str(result.html), tables=list(result.tables),
+                          figures=result.figures, mlflow_run_id=run_id)

@@ -13,6 +13,7 @@ server only gets a temporary one that forgets deployments when it exits.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import datetime
 import importlib
 import os
@@ -85,7 +86,9 @@ def scheduled_run(flow: str, profile: str = "smoke", overrides: list[str] | None
 
 
 def _json_safe(value: Any) -> Any:
-    # Flow results hold paths and numbers; anything else is shown as text.
+    # Flow results (tasks.results records) hold paths and numbers; anything else is shown as text.
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return _json_safe(dataclasses.asdict(value))
     if isinstance(value, dict):
         return {str(k): _json_safe(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

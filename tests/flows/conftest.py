@@ -20,6 +20,6 @@ def paper_run(tmp_path_factory, mocap_dir, prefect_server):
     cfg = load_config("smoke", overrides=[f"paths.run_root={root / 'runs'}", f"paths.reports_dir={root / 'reports'}",
                                           f"paths.data_dir={mocap_dir}", *FAST])
     first = paper_flow(cfg)
-    stamps = {name: (Path(d) / "_SUCCESS").stat().st_mtime_ns for name, d in first["policies"].items()}
+    stamps = {name: (Path(d) / "_SUCCESS").stat().st_mtime_ns for name, d in first.policies.items()}
     second = paper_flow(cfg)
     return cfg, first, second, stamps

@@ -30,7 +30,7 @@ def read_csv(path):
 
 def test_latest_finds_the_paper_runs_policies_and_names_what_is_missing(paper_run):
     cfg, first, _, _ = paper_run
-    assert {k: str(v) for k, v in latest_policies(cfg).items()} == first["policies"]
+    assert {k: str(v) for k, v in latest_policies(cfg).items()} == first.policies
     more = cfg.model_copy(update={"amp": cfg.amp.model_copy(update={"seeds": [0, 7]})})
     with pytest.raises(NotFound, match="gallop-mocap-s7"):
         latest_policies(more)
@@ -39,25 +39,25 @@ def test_latest_finds_the_paper_runs_policies_and_names_what_is_missing(paper_ru
 def test_report_tables_and_figures(amp_reports):
     cfg, first, latest, trained = amp_reports
     out = cfg.reports_dir() / "amp"
-    assert Path(latest["markdown"]) == out / "report.md" == Path(trained["markdown"])
-    assert set(trained["tables"]) == {"amp_comparison", "targets", "verdicts", "per_command", "stability",
+    assert Path(latest.markdown) == out / "report.md" == Path(trained.markdown)
+    assert set(trained.tables) == {"amp_comparison", "targets", "verdicts", "per_command", "stability",
                                       "manifest", "provenance"}
     md = (out / "report.md").read_text()
     assert "Table I" not in md and "## Targets per policy" in md
-    for rel in trained["figures"]:
+    for rel in trained.figures:
         assert (out / rel).stat().st_size > 1000, rel
-    names = set(trained["figures"])
+    names = set(trained.figures)
     assert {"figures/speed_tracking_mujoco.png", "figures/speed_tracking_pybullet.png"} <= names
-    assert sum(n.startswith("figures/learning_") for n in names) == len(first["policies"])
+    assert sum(n.startswith("figures/learning_") for n in names) == len(first.policies)
 
 
 def test_target_values_are_the_evaluations_numbers(amp_reports):
     cfg, first, _, trained = amp_reports
     out = cfg.reports_dir() / "amp"
     runs = json.loads((out / "report.json").read_text())["tables"]
-    evaluations = {(r["gait"], r["arm"], r["simulator"]): r for r in first["evaluation_results"]}
+    evaluations = {(r["gait"], r["arm"], r["simulator"]): r for r in first.evaluation_results}
     gaps = [r for r in runs["targets"]["rows"] if r["target"].startswith("worst")]
-    assert len(gaps) == len(first["policies"])  # one per policy, in MuJoCo
+    assert len(gaps) == len(first.policies)  # one per policy, in MuJoCo
     for row in gaps:
         m = evaluations[(row["gait"], row["arm"], "mujoco")]["metrics"]
         if row["value"] is not None:
@@ -68,7 +68,7 @@ def test_target_values_are_the_evaluations_numbers(amp_reports):
         m = evaluations[(row["gait"], row["arm"], "pybullet")]["metrics"]
         assert row["value"] == pytest.approx(1.0 - m["claims_fall_rate"])
     per_command = read_csv(out / "per_command.csv")
-    assert len(per_command) == sum(len(r["tracking_table"]) for r in first["evaluation_results"])
+    assert len(per_command) == sum(len(r["tracking_table"]) for r in first.evaluation_results)
     assert all(math.isclose(float(r["gap"]), abs(float(r["mean_vx"]) - float(r["command_vx"])), abs_tol=1e-9)
                for r in per_command if r["gap"])
     verdicts = runs["verdicts"]["rows"]
@@ -80,7 +80,7 @@ def test_provenance_names_each_policys_training_run_and_commit(amp_reports):
     cfg, first, _, trained = amp_reports
     prov = {r["key"]: r["value"] for r in read_csv(cfg.reports_dir() / "amp" / "provenance.csv")}
     client = MlflowClient(tracking_uri=cfg.tracking_uri())
-    for name in first["policies"]:
+    for name in first.policies:
         run_id = prov[f"policies.{name}.mlflow_training_run"]
         run = client.get_run(run_id)
         assert run.data.tags["arm"] == name.split("-")[1]
@@ -90,5 +90,5 @@ def test_provenance_names_each_policys_training_run_and_commit(amp_reports):
         assert run.data.tags["quadgen.machine.cpu_model"] in line and "MuJoCo threads" in line
         assert run.data.tags["quadgen.machine.torch_cpu_capability"] in line
     assert prov["machine"] and prov["git_commit"]
-    report_run = client.get_run(trained["mlflow_run_id"])
+    report_run = client.get_run(trained.mlflow_run_id)
     assert report_run.data.metrics["targets"] > 0

@@ -24,7 +24,7 @@ def flow_runs(tmp_path_factory, mocap_dir, prefect_server):
     cfg = load_config("smoke", overrides=[f"paths.run_root={root}", f"paths.data_dir={mocap_dir}",
                                           f"data.takes={TAKES}"])
     first = data_prep_flow(cfg)
-    success = Path(first["dataset_dir"]) / "_SUCCESS"
+    success = Path(first.dataset_dir) / "_SUCCESS"
     stamp = success.stat().st_mtime_ns
     second = data_prep_flow(cfg, out_dir=str(root / "exported"))
     return cfg, first, second, stamp
@@ -32,8 +32,8 @@ def flow_runs(tmp_path_factory, mocap_dir, prefect_server):
 
 def test_outputs_are_written(flow_runs):
     cfg, first, _, _ = flow_runs
-    retarget = Path(first["retarget_dir"])
-    dataset = Path(first["dataset_dir"])
+    retarget = Path(first.retarget_dir)
+    dataset = Path(first.dataset_dir)
     assert retarget.parent == cfg.stage_dir("retarget") and dataset.parent == cfg.stage_dir("dataset")
     quality = json.loads((retarget / "quality.json").read_text())
     assert sorted(r["take"] for r in quality) == ["pace", "run02", "trot", "walk03"]
@@ -52,11 +52,11 @@ def test_outputs_are_written(flow_runs):
 
 def test_second_run_is_served_from_the_cache(flow_runs):
     _, first, second, stamp = flow_runs
-    assert second["dataset_dir"] == first["dataset_dir"]
-    assert second["retarget_dir"] == first["retarget_dir"]
-    assert (Path(second["dataset_dir"]) / "_SUCCESS").stat().st_mtime_ns == stamp
-    exported = Path(second["out_dir"])
-    assert (exported / "manifest.json").read_text() == (Path(first["dataset_dir"]) / "manifest.json").read_text()
+    assert second.dataset_dir == first.dataset_dir
+    assert second.retarget_dir == first.retarget_dir
+    assert (Path(second.dataset_dir) / "_SUCCESS").stat().st_mtime_ns == stamp
+    exported = Path(second.out_dir)
+    assert (exported / "manifest.json").read_text() == (Path(first.dataset_dir) / "manifest.json").read_text()
 
 
 def test_mlflow_records_every_run(flow_runs):
@@ -67,14 +67,14 @@ def test_mlflow_records_every_run(flow_runs):
     runs = client.search_runs([exp.experiment_id])
     assert len(runs) == 4  # two parents, two stage runs
     assert all(r.info.status == "FINISHED" for r in runs)
-    stage = client.get_run(first["mlflow_run_id"])
-    assert stage.data.tags["mlflow.parentRunId"] == first["mlflow_parent_run_id"]
+    stage = client.get_run(first.mlflow_run_id)
+    assert stage.data.tags["mlflow.parentRunId"] == first.mlflow_parent_run_id
     assert stage.data.tags["quadgen.profile"] == "smoke"
     assert stage.data.tags["prefect.flow_run_id"]
     assert stage.data.params["data.robot"] == "aliengo"
     artifacts = {a.path for a in client.list_artifacts(stage.info.run_id, "tables")}
     assert {"tables/retarget_quality.json", "tables/manifest.json", "tables/gait_labels.json"} <= artifacts
-    manifest = json.loads((Path(first["dataset_dir"]) / "manifest.json").read_text())
+    manifest = json.loads((Path(first.dataset_dir) / "manifest.json").read_text())
     logged = stage.data.metrics
     assert logged["pacing.train.frames"] == manifest["gaits"]["pacing"]["train"]["frames"]
 

@@ -28,34 +28,34 @@ def generator_run(tmp_path_factory, mocap_dir, prefect_server):
     cfg = load_config("smoke", overrides=[f"paths.run_root={root}", f"paths.data_dir={mocap_dir}",
                                           f"data.takes={TAKES}", *FAST])
     first = train_generator_flow(cfg)
-    stamp = (Path(first["generator_dir"]) / "_SUCCESS").stat().st_mtime_ns
+    stamp = (Path(first.generator_dir) / "_SUCCESS").stat().st_mtime_ns
     second = train_generator_flow(cfg)
     return cfg, first, second, stamp
 
 
 def test_all_four_networks_trained(generator_run):
     _, first, _, _ = generator_run
-    doc = json.loads((Path(first["generator_dir"]) / "generator.json").read_text())
+    doc = json.loads((Path(first.generator_dir) / "generator.json").read_text())
     assert set(doc["networks"]) == {"pae", "cmoe", "sampler", "phase_predictor"}
     for net in doc["networks"].values():
-        assert (Path(first["generator_dir"]) / net["path"]).exists()
+        assert (Path(first.generator_dir) / net["path"]).exists()
 
 
 def test_evaluation_table_per_gait(generator_run):
     _, first, _, _ = generator_run
-    md = Path(first["evaluation_markdown"]).read_text()
+    md = Path(first.evaluation_markdown).read_text()
     for gait in ("gallop", "tripod", "trotting", "pacing"):
         assert gait in md
     import csv
 
-    rows = list(csv.DictReader(open(first["evaluation_csv"])))
+    rows = list(csv.DictReader(open(first.evaluation_csv)))
     assert {r["length"] for r in rows} == {"10", "20", "40"}
 
 
 def test_second_run_is_cached(generator_run):
     _, first, second, stamp = generator_run
-    assert second["generator_dir"] == first["generator_dir"]
-    assert (Path(second["generator_dir"]) / "_SUCCESS").stat().st_mtime_ns == stamp
+    assert second.generator_dir == first.generator_dir
+    assert (Path(second.generator_dir) / "_SUCCESS").stat().st_mtime_ns == stamp
 
 
 def test_mlflow_has_losses_checkpoints_and_model(generator_run):
@@ -75,7 +75,7 @@ def test_mlflow_has_losses_checkpoints_and_model(generator_run):
     assert {a.path for a in client.list_artifacts(train.info.run_id, "networks")} >= {
         "networks/pae", "networks/cmoe", "networks/sampler", "networks/phase_predictor"}
     model = mlflow.pyfunc.load_model(f"runs:/{train.info.run_id}/generator")  # from code + state dicts
-    doc = json.loads((Path(first["generator_dir"]) / "generator.json").read_text())
+    doc = json.loads((Path(first.generator_dir) / "generator.json").read_text())
     packed = torch.zeros(1, 42 + len(doc["gaits"]))
     packed[0, 2] = packed[0, 23] = 0.4
     packed[0, [3, 7, 24, 28]] = 1.0

@@ -16,8 +16,8 @@ GAITS = ("gallop", "tripod", "trotting", "pacing")
 
 def test_all_eight_policies_trained_and_exported(paper_run):
     _, first, _, _ = paper_run
-    assert set(first["policies"]) == {f"{g}-{a}-s0" for g in GAITS for a in ("mocap", "generated", "timescaled")}
-    for name, d in first["policies"].items():
+    assert set(first.policies) == {f"{g}-{a}-s0" for g in GAITS for a in ("mocap", "generated", "timescaled")}
+    for name, d in first.policies.items():
         doc = json.loads((Path(d) / "policy.json").read_text())
         assert doc["iterations_done"] == 2, name
         assert (Path(d) / doc["export"]["torchscript"]).stat().st_size > 0
@@ -30,30 +30,30 @@ def test_all_eight_policies_trained_and_exported(paper_run):
 
 def test_report_names_only_files_that_exist(paper_run, mujoco_render_backend):
     cfg, first, _, _ = paper_run
-    report = first["report"]
-    md = Path(report["markdown"])
-    assert md == cfg.reports_dir() / "report.md" and Path(report["html"]).exists()
+    report = first.report
+    md = Path(report.markdown)
+    assert md == cfg.reports_dir() / "report.md" and Path(report.html).exists()
     text = md.read_text()
-    assert set(report["tables"]) == {"table1", "amp_comparison", "manifest", "provenance"}
-    for rel in report["figures"]:
+    assert set(report.tables) == {"table1", "amp_comparison", "manifest", "provenance"}
+    for rel in report.figures:
         assert (md.parent / rel).stat().st_size > 1000, rel
         assert f"({rel})" in text, rel
     for kind in ("tracking_trotting_mujoco", "tracking_trotting_pybullet", "gait_phase_mujoco",
                  "gait_phase_pybullet", "calf_gallop_mujoco", "calf_tripod_mujoco", "filmstrip_generated_trotting",
                  "filmstrip_policy_trotting", "learning_trotting-generated-s0"):
-        assert f"figures/{kind}.png" in report["figures"], kind
+        assert f"figures/{kind}.png" in report.figures, kind
     assert (md.parent / "table1.tex").exists()
     # the filmstrips are MuJoCo renderings where MuJoCo can render (always in CI), not the stick fallback
     if mujoco_render_backend is not None:
         for kind in ("filmstrip_generated_trotting", "filmstrip_policy_trotting"):
-            caption = report["figures"][f"figures/{kind}.png"]
+            caption = report.figures[f"figures/{kind}.png"]
             assert caption.endswith("(mujoco rendering)."), (kind, caption)
             assert f"{caption}*" in text, kind
 
 
 def test_report_numbers_equal_mlflow(paper_run):
     cfg, first, _, _ = paper_run
-    doc = json.loads(Path(first["report"]["json"]).read_text())
+    doc = json.loads(Path(first.report.json).read_text())
     client = MlflowClient(cfg.tracking_uri())
     prov = {r["key"]: r["value"] for r in doc["tables"]["provenance"]["rows"]}
     comparison = client.get_run(prov["mlflow_amp_comparison_run"]).data.metrics
@@ -84,7 +84,7 @@ def test_mlflow_parent_nested_tags_registry(paper_run):
     cfg, first, _, _ = paper_run
     mlflow.set_tracking_uri(cfg.tracking_uri())
     client = MlflowClient()
-    parent = client.get_run(first["mlflow_parent_run_id"])
+    parent = client.get_run(first.mlflow_parent_run_id)
     assert parent.info.status == "FINISHED"
     tags = parent.data.tags
     assert tags["quadgen.profile"] == "smoke" and tags["quadgen.config_hash"] and tags["quadgen.git_commit"]
@@ -123,8 +123,8 @@ def test_mlflow_parent_nested_tags_registry(paper_run):
 
 def test_second_run_is_served_from_cache(paper_run):
     _, first, second, stamps = paper_run
-    assert second["policies"] == first["policies"]
-    for name, d in second["policies"].items():
+    assert second.policies == first.policies
+    for name, d in second.policies.items():
         assert (Path(d) / "_SUCCESS").stat().st_mtime_ns == stamps[name], name
 
 
@@ -132,7 +132,7 @@ def test_evaluate_policy_command_line_holds_a_fixed_command(paper_run, tmp_path,
     from quadgen.cli import main
 
     cfg, first, _, _ = paper_run
-    policy = first["policies"]["trotting-generated-s0"]
+    policy = first.policies["trotting-generated-s0"]
     exported = str(Path(policy) / "export" / "policy.onnx")  # an exported file finds its policy directory
     rc = main(["evaluate", "policy", exported, "--command", "0.5,0,0", "--seconds", "1", "--episodes", "2",
                "--sim", "both", "--out", str(tmp_path), "--set", f"paths.run_root={cfg.paths.run_root}",
@@ -162,6 +162,6 @@ def test_one_paper_run_passes_through_data_prep_once(paper_run):
     cfg, first, second, _ = paper_run
     client = MlflowClient(cfg.tracking_uri())
     for result in (first, second):
-        runs = _data_prep_runs(client, result["mlflow_parent_run_id"])
+        runs = _data_prep_runs(client, result.mlflow_parent_run_id)
         assert len(runs) == 1, [r.info.run_id for r in runs]
         assert runs[0].info.status == "FINISHED"

@@ -23,7 +23,7 @@ def table1(paper_run):
 
 def test_table_files_and_structure(table1):
     cfg, result = table1
-    md = Path(result["table"]["md"])
+    md = Path(result.table["md"])
     assert md.parent == cfg.reports_dir() and md.name == "table1.md"
     text = md.read_text()
     for gait in ("gallop", "tripod", "trotting", "pacing"):
@@ -32,8 +32,8 @@ def test_table_files_and_structure(table1):
     assert "linear interpolation" in text and "hold last frame" in text and "ground truth" in text
     assert "style accuracy" in text and "Test windows per gait" in text
     assert "paper (reference, not measured here)" in text
-    assert Path(result["table"]["tex"]).read_text().count("\\\\") >= 4
-    rows = list(csv.DictReader(open(result["table"]["csv"])))
+    assert Path(result.table["tex"]).read_text().count("\\\\") >= 4
+    rows = list(csv.DictReader(open(result.table["csv"])))
     assert rows, "empty csv"
 
 
@@ -41,8 +41,8 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
     cfg, result = table1
     mlflow.set_tracking_uri(cfg.tracking_uri())
     client = MlflowClient()
-    logged = client.get_run(result["mlflow_run_id"]).data.metrics
-    prov = result["provenance"]
+    logged = client.get_run(result.mlflow_run_id).data.metrics
+    prov = result.provenance
     ours_eval = client.get_run(prov["mlflow_evaluation_runs_ours"][0]).data.metrics
     rsmt_eval = client.get_run(prov["mlflow_evaluation_runs_rsmt"][0]).data.metrics
     lerp_eval = client.get_run(prov["mlflow_evaluation_runs_lerp"][0]).data.metrics
@@ -61,8 +61,8 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
                 checked += 1
     assert checked >= 16
     # the files hold the same numbers
-    table_json = client.load_table(experiment_id=client.get_run(result["mlflow_run_id"]).info.experiment_id,
-                                   artifact_file="tables/table1.json", run_ids=[result["mlflow_run_id"]])
+    table_json = client.load_table(experiment_id=client.get_run(result.mlflow_run_id).info.experiment_id,
+                                   artifact_file="tables/table1.json", run_ids=[result.mlflow_run_id])
     for _, row in table_json.iterrows():
         if row["ours_mean"] == row["ours_mean"] and row["ours_mean"] is not None:
             # MLflow writes tables through pandas' JSON (10 decimal places): 5e-11 absolute rounding
@@ -71,7 +71,7 @@ def test_numbers_equal_the_logged_mlflow_metrics(table1):
 
 def test_provenance_is_complete(table1):
     _, result = table1
-    prov = result["provenance"]
+    prov = result.provenance
     assert prov["profile"] == "smoke" and prov["seeds"] == [0]
     assert prov["git_commit"] and prov["data_manifest_hash"]
     assert len(prov["mlflow_evaluation_runs_ours"]) == len(prov["mlflow_evaluation_runs_rsmt"]) == 1
@@ -82,9 +82,9 @@ def test_table1_passes_through_data_prep_once(table1):
     and RSMT flow (they used to re-enter data prep, one data-prep run each)."""
     cfg, result = table1
     client = MlflowClient(cfg.tracking_uri())
-    parent = result["provenance"]["mlflow_parent_run"]
+    parent = result.provenance["mlflow_parent_run"]
     runs = [r for r in client.search_runs([e.experiment_id for e in client.search_experiments()], max_results=1000)
             if r.data.tags.get("mlflow.parentRunId") == parent and r.data.tags.get("quadgen.stage") == "data_prep"]
     assert len(runs) == 1, [r.info.run_id for r in runs]
     logged = json.loads(Path(client.download_artifacts(runs[0].info.run_id, "manifest.json")).read_text())
-    assert logged["content_hash"] == result["provenance"]["data_manifest_hash"]
+    assert logged["content_hash"] == result.provenance["data_manifest_hash"]
