@@ -14,7 +14,7 @@ import copy
 import dataclasses
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Any, Callable, Literal, Mapping
 
 from quadgen.models.config import CMoEConfig, PAEConfig, PhasePredictorConfig, SamplerConfig
 from quadgen.models.state_layout import STATE_DIM
@@ -28,15 +28,16 @@ from quadgen.utils.schema import (
 )
 
 
-def config_json(x: Any) -> Any:
-    """A config's ``asdict`` as JSON values: tuples become lists, paths strings (no tensors in a config)."""
+def config_json(x: Any, leaf: Callable[[Any], Any] = lambda value: value) -> Any:
+    """A config's ``asdict`` as JSON values: tuples become lists, paths strings, every other leaf ``leaf(x)``
+    (a config holds no tensors; :func:`quadgen.training.documents.jsonable` passes the one that lists them)."""
     if isinstance(x, dict):
-        return {str(k): config_json(v) for k, v in x.items()}
+        return {str(k): config_json(v, leaf) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [config_json(v) for v in x]
+        return [config_json(v, leaf) for v in x]
     if isinstance(x, Path):
         return str(x)
-    return x
+    return leaf(x)
 
 
 def config_from_dict(cls, d: Mapping[str, Any], sub: Mapping[str, type]):

@@ -18,21 +18,19 @@ from torch import nn
 from quadgen.models import registry
 from quadgen.training.trainer import CheckpointError
 from quadgen.utils.io import atomic_write_json, file_sha256, read_json_document
-from quadgen.training.config import (  # noqa: F401 (moved to quadgen.training.config; importable from here too)
+from quadgen.training.config import (  # noqa: F401 (config_from_dict moved there; importable from here too)
     config_from_dict,
+    config_json,
 )
 
 
 def jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [jsonable(v) for v in x]
-    if isinstance(x, torch.Tensor):
-        return x.tolist()
-    if isinstance(x, Path):
-        return str(x)
-    return x
+    """``x`` (a record: dicts, lists, tensors, paths) as JSON values; tensors become nested lists."""
+    return config_json(x, _tensor_as_list)
+
+
+def _tensor_as_list(x: Any) -> Any:
+    return x.tolist() if isinstance(x, torch.Tensor) else x
 
 
 def config_dict(cfg) -> dict[str, Any]:
