@@ -1,10 +1,14 @@
-"""Settings of the statistics that decide the AMP claim (issue 22): intervals over policy seeds and threshold searches.
+"""Torch-free config dataclasses of the metrics package, so that the profile schema
+(:mod:`quadgen.stages.config`) loads without torch.
 
-Not yet part of the profile schema (``quadgen config show`` stays as it is until the
-seed grid's report reads it); built from a mapping with
-``quadgen.utils.schema.build_component(StatisticsConfig, values, "report.statistics")``,
-which checks the ranges given in the field types. ``__post_init__`` checks them again,
-with the cross-field rules, so a config made directly in code is held to the same rules.
+* :class:`InbetweenBenchmarkConfig`: the in-between benchmark (:mod:`quadgen.metrics.inbetween` runs it
+  and re-exports it).
+* :class:`StatisticsConfig`: the statistics that decide the AMP claim (issue 22), intervals over policy
+  seeds and threshold searches. Not yet part of the profile schema (``quadgen config show`` stays as it is
+  until the seed grid's report reads it); built from a mapping with
+  ``quadgen.utils.schema.build_component(StatisticsConfig, values, "report.statistics")``, which checks the
+  ranges given in the field types. ``__post_init__`` checks them again, with the cross-field rules, so a
+  config made directly in code is held to the same rules.
 """
 
 from __future__ import annotations
@@ -15,9 +19,30 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from quadgen.utils.schema import OpenFraction
+from quadgen.utils.schema import NonNegativeInt, OpenFraction, PositiveInt
 
-__all__ = ["StatisticsConfig", "MIN_TRIALS_PER_LEVEL"]
+__all__ = ["InbetweenBenchmarkConfig", "StatisticsConfig", "MIN_TRIALS_PER_LEVEL"]
+
+
+@dataclass
+class InbetweenBenchmarkConfig:
+    lengths: tuple[PositiveInt, ...] = (10, 20, 40)
+    context_frames: PositiveInt = 10
+    split: str = "test"
+    gaits: tuple[str, ...] | None = None  # None: every gait of the dataset
+    stride: PositiveInt = 5  # frames between the starts of consecutive test windows
+    max_sequences: PositiveInt = 512  # per (gait, length); evenly spaced subset beyond that
+    foot_height_threshold: float = 0.03
+    joint_limit_tolerance: float = 1e-6
+    batch_size: PositiveInt = 512
+    #: False: windows of augmented (synthetic) frames are left out of the test numbers
+    include_synthetic: bool = False
+    #: bootstrap resamples of the test windows for the confidence intervals (0: none)
+    bootstrap: NonNegativeInt = 1000
+    bootstrap_seed: int = 0
+    #: style accuracy: label the generated frames with the project's gait labeller
+    style_accuracy: bool = True
+
 
 #: fewest trials per tested level of a threshold search (issue 22: ">= 20 trials")
 MIN_TRIALS_PER_LEVEL = 20

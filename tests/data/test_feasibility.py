@@ -28,7 +28,8 @@ from quadgen.data.feasibility.support import segment_distance
 from quadgen.data.formats.dog_keypoints import read_dog_keypoints
 from quadgen.data.retarget import retarget_take
 from quadgen.errors import ConfigError
-from quadgen.robots import get_kinematics, get_robot, solve_leg_ik
+from quadgen.robots.ik import solve_leg_ik
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.robots.mujoco_model import build_mujoco_model, set_state
 from quadgen.stages import data_prep
 from quadgen.stages.config import load_config

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from quadgen.robots import RobotKinematics
+from quadgen.robots.kinematics import RobotKinematics
 from quadgen.utils import rotations as rot
 
 

@@ -40,7 +40,7 @@ from quadgen.data.feasibility.support import support_margin
 from quadgen.data.footfall import smooth_contacts
 from quadgen.data.gait import clip_contacts
 from quadgen.data.statistics import forward_speed
-from quadgen.robots import get_kinematics, get_robot
+from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils import rotations as rot
 
 
