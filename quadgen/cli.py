@@ -27,6 +27,8 @@ from quadgen.locate import completed_outputs, resolve_output
 from quadgen.ops.cli import register as register_ops
 from quadgen.robots.zoo import CONTROLLED_ROBOTS
 from quadgen.utils.interrupt import request_stop
+from quadgen.utils.safe_files import check_replaceable_dir, check_writable_dir
+from quadgen.utils.schema import MAX_SEED
 from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
@@ -35,6 +37,25 @@ IMPLEMENTED_FLOWS = FLOWS
 
 class UsageError(QuadgenError):
     """A command line that cannot work as given."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a bad command line as one line (``quadgen: error: ...``, exit 2), no usage block."""
+
+    def error(self, message: str):
+        where = "" if self.prog == "quadgen" else f"{self.prog.removeprefix('quadgen ')}: "
+        self.exit(2, f"quadgen: error: {where}{message} (see {self.prog} --help)\n")
+
+
+def seed_arg(text: str) -> int:
+    """``--seed``: an integer in [0, MAX_SEED] (the range of the config's ``seed``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{text} is outside [0, {MAX_SEED}]")
+    return value
 
 
 def _add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke") -> None:
@@ -55,7 +76,7 @@ def _load(args: argparse.Namespace, extra: list[str] | None = None):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadgen", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="quadgen", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a flow")
@@ -89,14 +110,14 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
     gen.add_argument("--frames", type=int, default=40)
     gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--seed", type=seed_arg, default=0)
     gen.add_argument("--out", help="output AMP JSON file")
     gsub = gen.add_subparsers(dest="generate_command")
     gds = gsub.add_parser("dataset", help="many in-between clips per gait (the AMP stage's generated data)")
     gds.add_argument("--per-gait", type=int, required=True)
     gds.add_argument("--out", dest="dataset_out", required=True)
     gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
-    gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
+    gds.add_argument("--seed", dest="dataset_seed", type=seed_arg, default=0)
 
     rep = sub.add_parser("report", help="regenerate the paper's tables")
     rsub = rep.add_subparsers(dest="report_command", required=True)
@@ -166,7 +187,11 @@ def _dispatch(args: argparse.Namespace) -> int:
     if _runs_flows(args):
         from quadgen.ops.prefect_server import flow_runtime
 
-        cfg = _load(args)  # a bad config is refused before any server starts
+        cfg = _load(args, _data_prep_overrides(args))  # a bad config is refused before any server starts
+        check_writable_dir(cfg.run_root(), "the run root (paths.run_root)")
+        from quadgen.data.download import check_data_folder
+
+        check_data_folder(cfg.data_dir())
         _report_to_services(cfg)  # the `services up` server when it answers, so no temporary one starts
         with flow_runtime(cfg.run_root()):
             return _dispatch_command(args)
@@ -299,14 +324,23 @@ def _run_flow(args: argparse.Namespace) -> int:
     return 0
 
 
+def _data_prep_overrides(args: argparse.Namespace) -> list[str]:
+    """``data prep --robot / --data-dir`` as config overrides (none for other commands)."""
+    if args.command != "data" or args.data_command != "prep":
+        return []
+    extra = []
+    if args.robot:
+        extra.append(f"data.robot={args.robot}")
+    if args.data_dir:
+        extra.append(f"paths.data_dir={Path(args.data_dir).resolve()}")
+    return extra
+
+
 def _data(args: argparse.Namespace) -> int:
     if args.data_command == "prep":
-        extra = []
-        if args.robot:
-            extra.append(f"data.robot={args.robot}")
-        if args.data_dir:
-            extra.append(f"paths.data_dir={Path(args.data_dir).resolve()}")
-        cfg = _load(args, extra)
+        cfg = _load(args, _data_prep_overrides(args))
+        if args.out:
+            check_replaceable_dir(Path(args.out))  # refused before any work, not after the dataset is built
         from flows.data_prep import data_prep_flow
 
         result = data_prep_flow(cfg, out_dir=args.out)

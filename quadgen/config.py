@@ -49,7 +49,8 @@ from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
 from quadgen.sim.config import EnvConfig, MjwarpConfig
 from quadgen.training.generator import GeneratorConfig
-from quadgen.utils.schema import Device, build_component, format_errors, overlay_model
+from quadgen.utils.safe_files import UnsafePathError, read_text_file
+from quadgen.utils.schema import Device, Seed, build_component, format_errors, overlay_model
 
 __all__ = ["ConfigError", "QuadgenConfig", "build_component", "generator_profile", "load_config", "rsmt_profile"]
 
@@ -122,7 +123,7 @@ class EvaluationConfig(Section):
     #: The in-between benchmark.
     inbetween: InbetweenBenchmarkConfig = Field(default_factory=InbetweenBenchmarkConfig)
     #: Seeds of the Table I comparison (each trains ours and RSMT once).
-    table1_seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
+    table1_seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1)
     #: Transition length of Table I; empty: the mean over the benchmark's lengths.
     table1_length: int | None = Field(default=None, ge=1)
 
@@ -149,7 +150,7 @@ class AmpConfig(Section):
     #: Playback speeds of the ``timescaled`` control: 0.5-1.2 x spans the generated arm's speeds
     #: (each gait's 10-90 % data speeds) from its mocap's interquartile speeds.
     timescale_factors: list[Annotated[float, Field(gt=0.0, le=4.0)]] = Field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.2], min_length=1)
-    seeds: list[Annotated[int, Field(ge=0)]] = Field(default_factory=lambda: [0], min_length=1)
+    seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1)
     num_envs: int = Field(default=16, ge=1)
     iterations: int = Field(default=3, ge=1)
     #: Checkpoint every this many iterations (the last good one is always kept).
@@ -215,7 +216,7 @@ class GenerateConfig(Section):
 
 class QuadgenConfig(Section):
     profile: Literal["smoke", "cpu", "paper"] = "smoke"
-    seed: int = 0
+    seed: Seed = 0
     paths: PathsConfig = PathsConfig()
     tracking: TrackingConfig = TrackingConfig()
     data: DataConfig = DataConfig()
@@ -308,13 +309,28 @@ def parse_override(text: str) -> dict[str, Any]:
     return out
 
 
+#: bytes a profile file may have (the shipped ones are under 20 kB)
+MAX_PROFILE_BYTES = 4 * 2**20
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """One line of a YAML error: the problem and where (PyYAML's own message spans 4-7 lines)."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    context = getattr(exc, "context", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return f"{problem}{where}{f' ({context})' if context else ''}"
+
+
 def _read_yaml(path: Path) -> dict[str, Any]:
     if not path.exists():
         raise ConfigError(f"{path}: profile file not found")
     try:
-        raw = yaml.safe_load(path.read_text()) or {}
+        raw = yaml.safe_load(read_text_file(path, MAX_PROFILE_BYTES, "profile file")) or {}
+    except UnsafePathError as exc:  # a FIFO, a device, too large, not UTF-8
+        raise ConfigError(str(exc)) from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        raise ConfigError(f"{path}: not valid YAML: {_yaml_problem(exc)}") from None
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: top level must be a mapping, got {type(raw).__name__}")
     return raw

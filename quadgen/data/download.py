@@ -75,6 +75,25 @@ def confined(data_dir: Path, relative: str) -> Path:
     return target
 
 
+class DataFolderError(QuadgenError):
+    """The data directory a flow would read is missing or holds no motion data."""
+
+
+def check_data_folder(data_dir: Path, key: str = "paths.data_dir") -> None:
+    """Refuse, before any work, a data directory the flows cannot read: missing, not a directory, or
+    without the raw dog takes that data prep retargets (``ai4animation_dog_keypoints/dog_*_joint_pos.txt``)."""
+    from quadgen.data.formats.dog_keypoints import iter_dog_takes
+
+    hint = "set paths.data_dir / --data-dir / $QUADGEN_DATA_DIR, or fetch it with quadgen data download"
+    if not data_dir.exists():
+        raise DataFolderError(f"{data_dir}: the motion data folder ({key}) does not exist ({hint})")
+    if not data_dir.is_dir():
+        raise DataFolderError(f"{data_dir}: the motion data folder ({key}) is not a directory ({hint})")
+    if not iter_dog_takes(data_dir):
+        raise DataFolderError(f"{data_dir}: not a motion data folder ({key}): no "
+                              f"ai4animation_dog_keypoints/dog_*_joint_pos.txt takes in it ({hint})")
+
+
 def verify(data_dir: Path, sources_file: Path = SOURCES_FILE) -> list[str]:
     """Problems with the data directory, one line each; empty when complete and intact."""
     _, files = registry(sources_file)

@@ -30,6 +30,7 @@ from quadgen.data.split import SplitConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, clip_folders
 from quadgen.utils.io import atomic_write_json, atomic_write_text
 from quadgen.utils.schema import build_component
+from quadgen.utils.safe_files import regular_file_problem
 
 if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
     from quadgen.config import QuadgenConfig
@@ -292,6 +293,8 @@ def looks_like_keypoint_take(path: Path) -> bool:
     """Whether ``path`` starts like a raw dog keypoint take: a first line of 81 comma-separated numbers."""
     from quadgen.data.formats.dog_keypoints import NUM_COLUMNS
 
+    if regular_file_problem(path) is not None:
+        return False  # a FIFO or device would block or never end here; read_clip names the problem
     try:
         with open(path, "rb") as fh:
             first = fh.readline(1 << 16)

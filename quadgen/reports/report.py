@@ -645,7 +645,7 @@ def build_report(inputs: ReportInputs, out_dir: str | Path, extra_files: Mapping
         "notes": list(inputs.notes), "figures": [{"path": rel, "caption": cap} for rel, cap in fig_list],
         "tables": {n: {"columns": list(t.columns), "rows": [dict(r) for r in t.rows]} for n, t in tables.items()},
     }
-    with atomic_dir(out_dir) as tmp:
+    with atomic_dir(out_dir, own_files=tuple(extra)) as tmp:
         for name, src in extra.items():
             shutil.copyfile(src, tmp / name)
         (tmp / "figures").mkdir()

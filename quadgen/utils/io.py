@@ -26,6 +26,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from quadgen.utils.safe_files import OUTPUT_MARKER, check_replaceable_dir
+
 __all__ = [
     "atomic_path",
     "atomic_dir",
@@ -155,7 +157,7 @@ def _fsync_tree(root: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_dir(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator[Path]:
+def atomic_dir(path: str | os.PathLike[str], *, fsync: bool = True, own_files: tuple[str, ...] = ()) -> Iterator[Path]:
     """Yield a fresh temporary directory that replaces ``path`` as a whole on success.
 
     Used for outputs made of several files (a dataset shard folder, a report)
@@ -165,13 +167,20 @@ def atomic_dir(path: str | os.PathLike[str], *, fsync: bool = True) -> Iterator[
     *exchange* of two directories, so there is a window of two renames in
     which ``path`` is absent, but never one in which it is partial. On error
     the temporary directory is deleted and the old ``path`` is untouched.
+
+    Only quadgen's own output is ever replaced: the new directory gets the marker
+    :data:`~quadgen.utils.safe_files.OUTPUT_MARKER`, and an existing non-empty directory
+    without it (nor a legacy success record or manifest, nor only ``own_files``) is
+    refused before anything is written (:func:`~quadgen.utils.safe_files.check_replaceable_dir`).
     """
     final = Path(path)
+    check_replaceable_dir(final, own_files)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temp_sibling(final)
     tmp.mkdir()
     try:
         yield tmp
+        (tmp / OUTPUT_MARKER).write_text("written by quadgen; this directory may be replaced by quadgen\n")
         if fsync:
             _fsync_tree(tmp)
         old: Path | None = None

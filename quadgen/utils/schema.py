@@ -36,6 +36,11 @@ Probability = typing.Annotated[float, Field(ge=0, le=1)]
 DropoutRate = typing.Annotated[float, Field(ge=0, lt=1)]
 #: A proper fraction of a whole: (0, 1).
 OpenFraction = typing.Annotated[float, Field(gt=0, lt=1)]
+#: The largest seed a user may give: trainers derive their seeds from it (``10 * seed + offset``,
+#: ``seed * 1_000_003 + step``) and torch takes seeds below 2**64.
+MAX_SEED = 2**31 - 1
+#: A random seed: [0, MAX_SEED].
+Seed = typing.Annotated[int, Field(ge=0, le=MAX_SEED)]
 
 
 def _device(value: str) -> str:

@@ -69,6 +69,7 @@ from quadgen.data.formats.motion_imitation import (
     mi_clip_from_table,
     read_motion_imitation,
 )
+from quadgen.utils.safe_files import regular_file_problem
 
 __all__ = [
     "MotionFormatError",
@@ -118,6 +119,9 @@ def detect_format(path: str | os.PathLike[str]) -> str:
 
 
 def _is_zip(path: Path) -> bool:
+    problem = regular_file_problem(path)  # stat only: a FIFO would block the open below
+    if problem is not None and problem != "is a directory" and problem != "file does not exist":
+        raise MotionFormatError(path, problem)
     try:
         with open(path, "rb") as fh:
             return fh.read(4) == b"PK\x03\x04"

@@ -33,6 +33,7 @@ from quadgen.data.formats.common import (
     to_jsonable,
 )
 from quadgen.utils.io import atomic_path
+from quadgen.utils.safe_files import UnsafePathError, read_npz
 
 __all__ = ["BINARY_SUFFIX", "BINARY_FORMAT", "BINARY_VERSION", "write_binary", "read_binary"]
 
@@ -109,17 +110,17 @@ def read_binary(path: str | os.PathLike[str], options: ReadOptions = DEFAULT_REA
         raise MotionFormatError(p, f"file is {size / 2**20:.1f} MiB, larger than the "
                                    f"{MAX_MOTION_FILE_BYTES / 2**20:.0f} MiB a motion file may be")
     try:
-        loaded = np.load(p, allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise MotionFormatError(p, f"holds a single .npy array, not a {BINARY_FORMAT} archive")
-        with loaded as archive:
-            missing = [k for k in (*_ARRAYS, "metadata") if k not in archive.files]
-            if missing:
-                raise MotionFormatError(p, f"archive lacks the entries {missing}")
-            metadata = _read_metadata(p, archive["metadata"])
-            arrays = {k: archive[k] for k in _ARRAYS}
+        # capped by the uncompressed size (zip central directory, bounded reads) before decompressing
+        archive = read_npz(p, MAX_MOTION_FILE_BYTES)
+        missing = [k for k in (*_ARRAYS, "metadata") if k not in archive]
+        if missing:
+            raise MotionFormatError(p, f"archive lacks the entries {missing}")
+        metadata = _read_metadata(p, archive["metadata"])
+        arrays = {k: archive[k] for k in _ARRAYS}
     except MotionFormatError:
         raise
+    except UnsafePathError as exc:
+        raise MotionFormatError(p, exc.problem) from None
     except FileNotFoundError:
         raise MotionFormatError(p, "file does not exist") from None
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as exc:

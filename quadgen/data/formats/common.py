@@ -21,6 +21,7 @@ from torch import Tensor
 
 from quadgen.data.clip import ClipError, MotionClip
 from quadgen.errors import QuadgenError
+from quadgen.utils.safe_files import UnsafePathError, read_regular_bytes
 
 FORMATS = ("amp_json", "motion_imitation", "binary")
 #: file name ending of quadgen's binary clips (:mod:`quadgen.data.formats.binary`).
@@ -265,7 +266,9 @@ def read_motion_bytes(p: Path, max_bytes: int = MAX_MOTION_FILE_BYTES) -> bytes:
         if size > max_bytes:
             raise MotionFormatError(p, f"file is {size / 2**20:.1f} MiB, larger than the {max_bytes / 2**20:.0f} MiB "
                                        "a motion file may be (the largest public clip is 3.2 MB)")
-        return p.read_bytes()
+        return read_regular_bytes(p, max_bytes, "motion file")  # FIFOs and devices refused, the read bounded
+    except UnsafePathError as exc:
+        raise MotionFormatError(p, exc.problem) from None
     except FileNotFoundError:
         raise MotionFormatError(p, "file does not exist") from None
     except OSError as exc:
