@@ -66,7 +66,9 @@ def comparison_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
     for r in rows:
         for arm in _arms(rows):
             if r.get(arm) is not None:
-                out[f"{r['gait']}.{r['simulator']}.{r['metric']}.{arm}"] = float(r[arm])
+                # `/`-grouped: one MLflow chart section per gait instead of ~800 flat keys (the whole
+                # table is also logged, tables/amp_comparison.json)
+                out[f"{r['gait']}/{r['simulator']}/{r['metric']}.{arm}"] = float(r[arm])
     return out
 
 

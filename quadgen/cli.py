@@ -105,8 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     gen = sub.add_parser("generate", help="generate in-between motions with a trained generator")
     _add_config_args(gen)
     gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
-    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
-    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
+    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under "
+                                                 "the data dir; a negative FRAME counts from the end, -1 the last)")
+    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME (a negative FRAME counts from the end)")
     gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
     gen.add_argument("--frames", type=int, default=40)
     gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")

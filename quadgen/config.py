@@ -151,7 +151,9 @@ class AmpConfig(Section):
     #: (each gait's 10-90 % data speeds) from its mocap's interquartile speeds.
     timescale_factors: list[Annotated[float, Field(gt=0.0, le=4.0)]] = Field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.2], min_length=1)
     seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1)
-    num_envs: int = Field(default=16, ge=1)
+    #: Robots simulated at once per policy: the one key for it (``amp.env.num_envs`` is refused; the
+    #: default is the environment's own, EnvConfig.num_envs).
+    num_envs: int = Field(default=EnvConfig.num_envs, ge=1)
     iterations: int = Field(default=3, ge=1)
     #: Checkpoint every this many iterations (the last good one is always kept).
     save_interval: int = Field(default=50, ge=1)
@@ -382,6 +384,11 @@ def _check_derived(cfg: QuadgenConfig, where: str, origins: dict[tuple[str, ...]
         return next((o for path, o in origins.items() if ".".join(path).startswith(section)), where)
 
     amp = cfg.amp
+    for section, owner in (("amp.env", "amp.num_envs"), ("policy_eval.env", "policy_eval.sweep (commands x episodes_per_command)")):
+        overlay = amp.env if section == "amp.env" else cfg.policy_eval.env
+        if "num_envs" in overlay.model_fields_set:  # silently replaced by the owner's value otherwise
+            raise ConfigError(f"{origin(section)}: key '{section}.num_envs': not used; {owner} sets the number "
+                              f"of robots (one value, one key)")
     build_component(EnvConfig, {**amp.env.model_dump(), "num_envs": amp.num_envs}, "amp.env", origin("amp.env"))
     build_component(RLTrainConfig, {**amp.algorithm.model_dump(), "max_iterations": amp.iterations,
                                     "save_interval": amp.save_interval, "seed": cfg.seed, "device": amp.device},

@@ -13,9 +13,10 @@ class NotFound(QuadgenError):
 
 
 def completed_outputs(cfg: QuadgenConfig, stage: str, marker: str) -> list[Path]:
-    """Finished stage directories holding ``marker``, newest first (every profile of the run root)."""
-    root = cfg.run_root()
-    found = [p.parent for p in root.glob(f"*/{stage}/*/{marker}") if (p.parent / "_SUCCESS").exists()]
+    """Finished stage directories holding ``marker``, newest first, of this profile only (``latest`` under
+    ``--profile cpu`` never means a smoke generator)."""
+    root = cfg.stage_dir(stage)
+    found = [p.parent for p in root.glob(f"*/{marker}") if (p.parent / "_SUCCESS").exists()]
     return sorted(found, key=lambda p: (p / "_SUCCESS").stat().st_mtime, reverse=True)
 
 
@@ -23,7 +24,8 @@ def resolve_output(cfg: QuadgenConfig, what: str, stage: str, marker: str) -> Pa
     if what == "latest":
         found = completed_outputs(cfg, stage, marker)
         if not found:
-            raise NotFound(f"no trained {stage} under {cfg.run_root()}: run 'quadgen run {stage}' first")
+            raise NotFound(f"no trained {stage} under {cfg.stage_dir(stage)}: run "
+                           f"'quadgen run {stage} --profile {cfg.profile}' first")
         return found[0]
     path = Path(what)
     if path.exists():

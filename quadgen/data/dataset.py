@@ -309,6 +309,8 @@ class GaitDataset:
         self.robot = robot
         self.fps = float(fps)
         self.report = report or {}
+        #: the folder this dataset was loaded from or saved to (None: built in memory only)
+        self.path: Path | None = None
         for s in self.segments:
             if s.clip.robot != robot or abs(s.clip.fps - self.fps) > 1e-6:
                 raise ClipError(f"{s.clip.name}: robot {s.clip.robot} at {s.clip.fps} fps in a {robot} dataset at {fps}")
@@ -502,6 +504,7 @@ class GaitDataset:
         got = ds.content_hash()
         if got != index["content_hash"]:
             raise ValueError(f"{index_path}: field 'content_hash' is {index['content_hash']}, but the segments hash to {got}")
+        ds.path = root.resolve()
         return ds
 
     # ------------------------------------------------------------ figures

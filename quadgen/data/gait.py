@@ -161,9 +161,10 @@ def source_group(clip_or_source: "MotionClip | str") -> str:
     """The top-level source folder of a clip, e.g. ``'amp_a1'`` for ``'amp_a1/trot0.txt'``.
 
     ``clip.meta['source_group']`` wins when set. Otherwise: a known source
-    folder anywhere in the path; else the first folder of a relative path, the
-    parent folder of an absolute one, ``'other'`` for a bare file name and
-    ``'unknown'`` for an empty source.
+    folder anywhere in a relative (data-folder) path; else the first folder of a
+    relative path, ``'external'`` for an absolute one (a file read from outside the
+    data folder: no folder's contact rules, whatever its parent folder is called),
+    ``'other'`` for a bare file name and ``'unknown'`` for an empty source.
     """
     if isinstance(clip_or_source, str):
         src = clip_or_source
@@ -173,6 +174,8 @@ def source_group(clip_or_source: "MotionClip | str") -> str:
         src = clip_or_source.source
     src = str(src or "").replace("\\", "/")
     parts = [p for p in src.split("/") if p]
+    if src.startswith("/"):
+        return "external"
     for p in parts:
         if p in KNOWN_SOURCES:
             return p
@@ -180,7 +183,7 @@ def source_group(clip_or_source: "MotionClip | str") -> str:
         return "unknown"
     if len(parts) == 1:
         return "other"
-    return parts[-2] if src.startswith("/") else parts[0]
+    return parts[0]
 
 
 def contact_config_for(robot: str, source: str | None = None) -> ContactConfig:

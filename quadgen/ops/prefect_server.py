@@ -11,7 +11,11 @@ finds ``PREFECT_API_URL`` set and uses that server instead of starting one.
 
 Task results that Prefect persists for its cache go under the run root
 (``<run_root>/prefect-results``), beside the outputs they point at, instead of
-``~/.prefect/storage``.
+``~/.prefect/storage``; so does the server's database (``<run_root>/prefect-server/prefect.db``,
+unless ``$PREFECT_API_DATABASE_CONNECTION_URL`` names one): a run never sees or serves the flow
+runs of other run roots from a shared ``~/.prefect/prefect.db``. The server checks the ``Host``
+header (:func:`quadgen.ops.prefect_service.temporary_app`, against DNS rebinding) and allows
+cross-origin reads from its own origin only (Prefect's default is ``*``).
 """
 
 from __future__ import annotations
@@ -54,33 +58,47 @@ def free_port() -> int:
 
 
 def server_command(port: int) -> list[str]:
-    """The command of Prefect's own temporary server (prefect.server.api.server.SubprocessASGIServer)."""
+    """The command of Prefect's own temporary server (prefect.server.api.server.SubprocessASGIServer),
+    its app behind a Host header check."""
     import prefect
 
     return [sys.executable, "-m", "uvicorn", "--app-dir", str(Path(prefect.__file__).parent.parent),
-            "--factory", "prefect.server.api.server:create_app", "--host", "127.0.0.1", "--port", str(port),
+            "--factory", "quadgen.ops.prefect_service:temporary_app", "--host", "127.0.0.1", "--port", str(port),
             "--log-level", "error", "--lifespan", "on"]
 
 
-def start_temporary_server(log: Path | None = None, timeout_s: float | None = None) -> tuple[subprocess.Popen, str]:
-    """Start a temporary Prefect API server bound to 127.0.0.1 that dies with this process; (process, api url)."""
+def server_database_url(run_root: Path) -> str:
+    """The temporary server's database: under the run root, unless the user configured one."""
+    own = os.environ.get("PREFECT_API_DATABASE_CONNECTION_URL") or os.environ.get("PREFECT_SERVER_DATABASE_CONNECTION_URL")
+    return own or f"sqlite+aiosqlite:///{Path(run_root) / 'prefect-server' / 'prefect.db'}"
+
+
+def start_temporary_server(log: Path | None = None, timeout_s: float | None = None,
+                           run_root: Path | None = None) -> tuple[subprocess.Popen, str]:
+    """Start a temporary Prefect API server bound to 127.0.0.1 that dies with this process; (process, api url).
+    ``run_root``: where its database lives (default: beside ``log``, else Prefect's home)."""
     if timeout_s is None:
         from prefect.settings import PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS
 
         timeout_s = max(float(PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS.value()), MIN_STARTUP_TIMEOUT_S)
-    with _startup_lock():
-        return _start(log, timeout_s)
+    if run_root is None and log is not None:
+        run_root = log.parent
+    with _startup_lock(run_root):
+        return _start(log, timeout_s, run_root)
 
 
 @contextlib.contextmanager
-def _startup_lock() -> Iterator[None]:
-    """One server at a time migrates the shared database of ``$PREFECT_HOME`` (two flows started at
-    once on a fresh home otherwise race in the migration and one fails)."""
+def _startup_lock(run_root: Path | None = None) -> Iterator[None]:
+    """One server at a time migrates the database of a run root (two flows started at once on a fresh
+    run root otherwise race in the migration and one fails)."""
     import fcntl
 
-    from prefect.settings import PREFECT_HOME
+    if run_root is None:
+        from prefect.settings import PREFECT_HOME
 
-    home = Path(PREFECT_HOME.value()).expanduser()
+        home = Path(PREFECT_HOME.value()).expanduser()
+    else:
+        home = Path(run_root) / "prefect-server"
     home.mkdir(parents=True, exist_ok=True)
     fd = os.open(home / ".quadgen-server-start.lock", os.O_RDWR | os.O_CREAT, 0o644)
     try:
@@ -90,12 +108,16 @@ def _startup_lock() -> Iterator[None]:
         os.close(fd)
 
 
-def _start(log: Path | None, timeout_s: float) -> tuple[subprocess.Popen, str]:
+def _start(log: Path | None, timeout_s: float, run_root: Path | None = None) -> tuple[subprocess.Popen, str]:
     import httpx
 
     port = free_port()
     env = os.environ | {"PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1",
-                        "PREFECT_SERVER_ANALYTICS_ENABLED": "false"}
+                        "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
+                        # no wildcard CORS: only the server's own origin may read its answers cross-origin
+                        "PREFECT_SERVER_CORS_ALLOWED_ORIGINS": f"http://127.0.0.1:{port}"}
+    if run_root is not None:
+        env["PREFECT_API_DATABASE_CONNECTION_URL"] = server_database_url(run_root)
     env.pop("PREFECT_API_URL", None)
     out = log.open("ab") if log else subprocess.DEVNULL
     parent = os.getpid()
@@ -148,7 +170,7 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
     try:
         if not api:
             Path(run_root).mkdir(parents=True, exist_ok=True)
-            proc, api = start_temporary_server(Path(run_root) / "prefect-temporary-server.log")
+            proc, api = start_temporary_server(Path(run_root) / "prefect-temporary-server.log", run_root=Path(run_root))
         # the environment for worker processes (process-pool task runner), the settings for this one
         os.environ["PREFECT_API_URL"] = api
         os.environ["PREFECT_RESULTS_LOCAL_STORAGE_PATH"] = storage

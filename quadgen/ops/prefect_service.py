@@ -30,6 +30,21 @@ def build_app(allowed_hosts: list[str]):
     return app
 
 
+#: Host header values the temporary server of a ``quadgen run`` accepts (it binds 127.0.0.1 only)
+LOOPBACK_HOSTS = ["127.0.0.1", "localhost"]
+
+
+def temporary_app():
+    """The temporary server of one ``quadgen run`` (uvicorn ``--factory``): Prefect's app, its UI and
+    services off through the environment :mod:`quadgen.ops.prefect_server` sets, behind the same Host check."""
+    from prefect.server.api.server import create_app
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+
+    app = create_app()
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS)
+    return app
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m quadgen.ops.prefect_service", description=__doc__.splitlines()[0])
     parser.add_argument("--host", required=True)

@@ -239,6 +239,25 @@ def _read_record(path: Path) -> dict[str, Any] | None:
     return record
 
 
+def host_problem(host: str) -> str | None:
+    """Why a server cannot listen on ``host`` here (not an address of this machine, unresolvable), or None."""
+    import errno
+
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        return f"host {host!r} cannot be resolved ({exc.strerror or exc})"
+    family, _type, _proto, _name, address = infos[0]
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.bind(address[:2] if family == socket.AF_INET else address)
+    except OSError as exc:
+        if exc.errno == errno.EADDRNOTAVAIL:
+            return f"host {host} is not an address of this machine"
+        return f"cannot listen on host {host} ({exc.strerror or exc})"
+    return None
+
+
 def _port_in_use(host: str, port: int) -> bool:
     try:
         with socket.create_connection((host, port), timeout=0.5):
@@ -272,7 +291,8 @@ def _status_of(spec: ServiceSpec, state: Path) -> ServiceStatus:
                              detail="tracking URI is a server; not started here")
     record = _read_record(state / f"{spec.name}.json")
     if record is None:
-        detail = f"port {spec.port} is in use by another program" if _port_in_use(spec.host, spec.port) else ""
+        detail = host_problem(spec.host) or (
+            f"port {spec.port} is in use by another program" if _port_in_use(spec.host, spec.port) else "")
         return ServiceStatus(spec.name, "stopped", spec.url, log=str(log), detail=detail)
     ours, why = _is_ours(record)
     if not ours:
@@ -363,6 +383,10 @@ def services_up(cfg, services: ServicesConfig | None = None,
             continue
         if current.state == "stale":
             (state / f"{name}.json").unlink(missing_ok=True)
+        problem = host_problem(spec.host)
+        if problem:
+            raise ServiceError(f"{name}: {problem} (services.host); use 127.0.0.1, 0.0.0.0 or one of this "
+                               "machine's own addresses")
         if _port_in_use(spec.host, spec.port):
             raise ServiceError(f"{name}: port {spec.port} on {spec.host} is in use by another program; "
                                f"stop it or choose another port (services.{name}_port)")

@@ -382,6 +382,9 @@ def train_generator(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metri
         "fps": float(dataset.fps),
         "gaits": list(dataset.gaits),
         "dataset_hash": dataset.content_hash(),
+        # where the dataset is, so a user need not scan manifests for the hash (None: built in memory)
+        "dataset": {"path": str(dataset.path) if getattr(dataset, "path", None) else None,
+                    "content_hash": dataset.content_hash()},
         "profile": c.profile,
         "networks": networks,
         "phase_predictor_style_input": c.phase_predictor_style_input,

@@ -30,9 +30,11 @@ from quadgen.errors import QuadgenError
 
 #: file that marks a directory as written by quadgen (and so safe for quadgen to replace)
 OUTPUT_MARKER = ".quadgen-output"
-#: what a directory written by the project before the marker existed holds (a stage's success record,
-#: a dataset's or a report's manifest): replacing such a directory loses nothing of the user's
-LEGACY_OUTPUT_FILES = ("_SUCCESS", "manifest.json", "report.md")
+#: what a directory written by the project before the marker existed holds, file -> a JSON field only
+#: quadgen writes there (a stage's success record, a report's summary, a dataset's manifest)
+#: (a generated dataset's manifest names its generator's hash)
+LEGACY_OUTPUT_RECORDS = (("_SUCCESS", "stage", None), ("report.json", "format", "quadgen-report"),
+                         ("index.json", "format", "quadgen.gait_dataset"), ("manifest.json", "generator_sha256", None))
 
 
 class UnsafePathError(QuadgenError):
@@ -148,8 +150,22 @@ def _npy_array(path, name: str, raw: bytes, np):
 
 
 def is_own_output(path: Path) -> bool:
-    """Whether the directory ``path`` was written by quadgen (its marker, or a legacy success record/manifest)."""
-    return (path / OUTPUT_MARKER).is_file() or any((path / name).is_file() for name in LEGACY_OUTPUT_FILES)
+    """Whether the directory ``path`` was written by quadgen: its marker, or (written before the marker
+    existed) one of :data:`LEGACY_OUTPUT_RECORDS` with its quadgen field."""
+    if (path / OUTPUT_MARKER).is_file():
+        return True
+    import json
+
+    for name, field, value in LEGACY_OUTPUT_RECORDS:
+        if regular_file_problem(path / name) is not None:
+            continue
+        try:
+            doc = json.loads(read_regular_bytes(path / name, 2**20, "record"))
+        except (UnsafePathError, ValueError):
+            continue
+        if isinstance(doc, dict) and field in doc and (value is None or doc[field] == value):
+            return True
+    return False
 
 
 def check_replaceable_dir(path: Path, own_files: tuple[str, ...] = ()) -> None:

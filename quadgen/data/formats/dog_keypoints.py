@@ -128,7 +128,9 @@ def _take_name(path: Path) -> str:
 
 
 def _source_of(path: Path) -> str:
-    return f"{path.parent.name}/{path.name}" if path.parent.name else path.name
+    """``ai4animation_dog_keypoints/<file>`` for a take of the data folder; the absolute path otherwise,
+    so a take elsewhere never borrows a source group (and its contact rules) from its parent folder's name."""
+    return f"{DOG_FOLDER}/{path.name}" if path.parent.name == DOG_FOLDER else os.path.abspath(path)
 
 
 def read_dog_keypoints(path: str | os.PathLike[str], fps: float = DOG_FPS) -> KeypointTake:
