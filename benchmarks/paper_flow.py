@@ -42,13 +42,16 @@ def main() -> None:
 
         client = MlflowClient(f"sqlite:///{work / 'runs' / 'mlflow.db'}")
         exp = client.get_experiment_by_name(f"quadgen-paper-{args.profile}")
-        first = client.search_runs([exp.experiment_id], order_by=["attributes.start_time ASC"], max_results=1)[0]
+        parents = [r for r in client.search_runs([exp.experiment_id], order_by=["attributes.start_time ASC"],
+                                                 max_results=1000) if "mlflow.parentRunId" not in r.data.tags]
+        first, second = parents[0], parents[-1]
         print(f"profile: {args.profile}")
         print(f"cold wall time: {cold:.1f} s (process start to exit)")
-        print(f"cached wall time: {cached:.1f} s")
-        for key, value in sorted(first.data.metrics.items()):
-            if key.startswith("seconds."):
-                print(f"  cold {key[8:]}: {value:.1f} s")
+        print(f"cached wall time: {cached:.1f} s (target <= 60 s on an idle machine)")
+        for label, parent in (("cold", first), ("cached", second)):
+            for key, value in sorted(parent.data.metrics.items()):
+                if key.startswith("seconds."):
+                    print(f"  {label} {key[8:]}: {value:.1f} s")
         print(f"report: {work / 'reports' / args.profile / 'report.md'}")
 
 

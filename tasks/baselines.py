@@ -8,12 +8,11 @@ like them (one run each), so every Table I row has a run id.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component
+from quadgen.config import QuadgenConfig
 from quadgen.vocabulary import METHOD_REGISTRY, UNTRAINED_METHODS
 from tasks import stage
 from tasks.generator import log_evaluation
@@ -28,18 +27,16 @@ def evaluate_baselines_task(cfg: QuadgenConfig, dataset_dir: str, parent_run_id:
     """``{method: {"rows", "mlflow_run_id", "csv"}}`` for lerp, hold and the ground truth."""
     from quadgen.baselines import interpolation
     from quadgen.data.pipeline import load_dataset
-    from quadgen.metrics.inbetween import GROUND_TRUTH, InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+    from quadgen.metrics.inbetween import GROUND_TRUTH, evaluate_inbetween
 
-    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
-    dataset = load_dataset(dataset_dir)
-    out_dir = cfg.run_root() / cfg.profile / "baselines" / Path(dataset_dir).name
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from tasks.inbetween_eval import cached_inbetween_evaluation
+
     results: dict[str, Any] = {}
     for method, fn in BASELINES.items():
         model = GROUND_TRUTH if fn is None else getattr(interpolation, fn)
-        rows = evaluate_inbetween(model, dataset, bcfg)
-        csv_path, md_path = write_tables(rows, out_dir, name=method, model_name=method)
-        run_id = log_evaluation(cfg, "baselines", f"evaluate_{method}", parent_run_id, rows, bcfg, str(out_dir),
-                                csv_path, md_path)
-        results[method] = {"rows": rows, "mlflow_run_id": run_id, "csv": str(csv_path)}
+        done = cached_inbetween_evaluation(  # cached and locked like every stage (issue 25)
+            cfg, "baselines", f"evaluate_{method}", str(dataset_dir), method, dataset_dir, parent_run_id,
+            lambda bcfg, model=model: evaluate_inbetween(model, load_dataset(dataset_dir), bcfg), method, method,
+            log_evaluation, code=("quadgen.baselines.interpolation",))
+        results[method] = {"rows": done["rows"], "mlflow_run_id": done["mlflow_run_id"], "csv": done["csv"]}
     return results

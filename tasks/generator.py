@@ -18,7 +18,7 @@ import mlflow
 import torch
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component, generator_config
+from quadgen.config import QuadgenConfig, generator_config
 from tasks import stage, training, tracking
 
 #: Entry modules of the generator stage: the training, and the export logged with it.
@@ -85,21 +85,19 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
     from quadgen.generate import load_generator
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+    from quadgen.metrics.inbetween import evaluate_inbetween
     from quadgen.data.pipeline import load_dataset
 
-    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
-    dataset = load_dataset(dataset_dir)
-    generator = load_generator(generator_dir)
+    from tasks.inbetween_eval import cached_inbetween_evaluation
+
     foot_lock = cfg.inference.foot_lock
-    rows = evaluate_inbetween(generator.as_model(foot_lock=foot_lock), dataset, bcfg)
-    out = Path(generator_dir) / "evaluation"
-    out.mkdir(exist_ok=True)
     variant = "_foot_lock" if foot_lock.enabled else ""
-    csv_path, md_path = write_tables(rows, out, name=f"inbetween{variant}", model_name=f"ours{variant}")
-    run_id = log_evaluation(cfg, "generator", "evaluate_generator", parent_run_id, rows, bcfg, generator_dir,
-                            csv_path, md_path, extra_params={"inference.foot_lock": json.dumps(foot_lock.to_dict())})
-    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+    return cached_inbetween_evaluation(  # cached and locked like every stage (issue 25)
+        cfg, "generator", "evaluate_generator", generator_dir, Path(generator_dir).name, dataset_dir, parent_run_id,
+        lambda bcfg: evaluate_inbetween(load_generator(generator_dir).as_model(foot_lock=foot_lock),
+                                        load_dataset(dataset_dir), bcfg),
+        f"inbetween{variant}", f"ours{variant}", log_evaluation, extra_params={"inference.foot_lock": json.dumps(foot_lock.to_dict())},
+        code=("quadgen.generate",))
 
 
 #: Table I's method name of each evaluation stage (the baselines' stages are ``evaluate_<method>``).

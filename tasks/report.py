@@ -25,6 +25,10 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
 
     amp = evaluation["amp"]
     manifest = json.loads((Path(amp["dataset_dir"]) / "manifest.json").read_text())
+    key = report_key(cfg, table1, evaluation, manifest["content_hash"])
+    cached = cached_report(cfg, key)
+    if cached is not None:  # the same inputs rendered before, and the report is still there unchanged
+        return cached
     with tracking.stage_run(cfg, "report", "build_report", parent_run_id) as run_id:
         figure_dir = cfg.stage_dir("report") / "figures"
         figures = make_figures(evaluation["results"], figure_dir, amp.get("generated_dir"), amp["policies"],
@@ -61,8 +65,58 @@ def build_report_task(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluat
             tracking.log_table(run_id, rows, f"tables/{name}.json")
         tracking.log_dict(run_id, provenance, "report/provenance.json")
         tracking.log_metrics(run_id, {"figures": len(result.figures), "tables": len(result.tables)})
-    return {"markdown": str(result.markdown), "html": str(result.html), "json": str(result.json),
-            "figures": result.figures, "tables": list(result.tables), "mlflow_run_id": run_id}
+    done = {"markdown": str(result.markdown), "html": str(result.html), "json": str(result.json),
+            "figures": {str(k): v for k, v in result.figures.items()}, "tables": list(result.tables),
+            "mlflow_run_id": run_id}
+    record_report(cfg, key, done)
+    return done
+
+
+#: code whose change re-renders the report (besides its inputs)
+REPORT_CODE = ("quadgen.reports.paper_report",)
+
+
+def report_key(cfg: QuadgenConfig, table1: dict[str, Any] | None, evaluation: dict[str, Any],
+               dataset_hash: str) -> str:
+    """What the report shows: the report settings, Table I (without the per-run parent id), the
+    evaluation's comparison and results, the policies and generated clips, the data and the code."""
+    table = dict((table1 or {}).get("table_data") or {})
+    table.pop("provenance", None)
+    amp = evaluation["amp"]
+    inputs = {
+        "table1": json.dumps(table, sort_keys=True, default=str),
+        "comparison": json.dumps(evaluation["comparison_rows"], sort_keys=True, default=str),
+        "results": json.dumps(sorted((r["gait"], r["arm"], r["seed"], r["simulator"], r["dir"], r["mlflow_run_id"])
+                                     for r in evaluation["results"]), default=str),
+        "policies": json.dumps(amp["policies"], sort_keys=True), "generated": str(amp.get("generated_dir")),
+        "dataset": dataset_hash, "reports_dir": str(cfg.reports_dir()),
+    }
+    return stage.stage_key(cfg, ("report", "profile", "data", "tracking", "services"), inputs,
+                           stage.code_fingerprint(*REPORT_CODE))
+
+
+def cached_report(cfg: QuadgenConfig, key: str) -> dict[str, Any] | None:
+    """The recorded result of the report rendered for ``key``, when its ``report.json`` is still the one written."""
+    from quadgen.utils.io import file_sha256
+
+    record = stage.stage_dir(cfg, "report_build", key) / stage.SUCCESS
+    if not record.is_file():
+        return None
+    doc = json.loads(record.read_text())
+    written = Path(doc["result"]["json"])
+    if not written.is_file() or file_sha256(written) != doc["report_json_sha256"]:
+        return None  # deleted or rebuilt from other inputs since: render again
+    print(f"[report] {Path(doc['result']['markdown']).parent}: cached (key {key})", flush=True)
+    return doc["result"]
+
+
+def record_report(cfg: QuadgenConfig, key: str, result: dict[str, Any]) -> None:
+    """Remember that ``key`` rendered ``result`` (a stage record: reruns with the same inputs reuse it)."""
+    from quadgen.utils.io import atomic_write_json, file_sha256
+
+    out = stage.stage_dir(cfg, "report_build", key)
+    atomic_write_json(out / stage.SUCCESS, {"stage": "report_build", "key": key, "result": result,
+                                            "report_json_sha256": file_sha256(result["json"])}, default=str)
 
 
 def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[str, dict[str, Any]]:

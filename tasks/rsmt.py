@@ -12,7 +12,7 @@ from typing import Any
 
 from prefect import task
 
-from quadgen.config import QuadgenConfig, build_component, rsmt_config
+from quadgen.config import QuadgenConfig, rsmt_config
 from tasks import stage, training, tracking
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
@@ -47,13 +47,11 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> dict[str, Any]:
     from quadgen.baselines.rsmt import load_rsmt
     from quadgen.data.pipeline import load_dataset
-    from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
+    from quadgen.metrics.inbetween import evaluate_inbetween
     from tasks.generator import log_evaluation
+    from tasks.inbetween_eval import cached_inbetween_evaluation
 
-    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
-    rows = evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg)
-    out = Path(rsmt_dir) / "evaluation"
-    out.mkdir(exist_ok=True)
-    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="RSMT")
-    run_id = log_evaluation(cfg, "rsmt", "evaluate_rsmt", parent_run_id, rows, bcfg, rsmt_dir, csv_path, md_path)
-    return {"rows": rows, "csv": str(csv_path), "markdown": str(md_path), "mlflow_run_id": run_id}
+    return cached_inbetween_evaluation(  # cached and locked like every stage (issue 25)
+        cfg, "rsmt", "evaluate_rsmt", rsmt_dir, Path(rsmt_dir).name, dataset_dir, parent_run_id,
+        lambda bcfg: evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg),
+        "inbetween", "RSMT", log_evaluation, code=("quadgen.baselines.rsmt",))
