@@ -137,11 +137,15 @@ def test_a_zip_bomb_is_refused_by_its_uncompressed_size(tmp_path):
     assert len(line) < 400
 
 
-def test_an_npy_header_claiming_more_than_it_holds_is_refused(tmp_path):
-    from quadgen.data.formats import MotionFormatError, read_binary
+def test_an_npy_header_claiming_more_than_it_holds_is_refused(tmp_path, mocap_dir):
+    from quadgen.data.formats import MotionFormatError, read_binary, read_clip, write_binary
 
-    path = tmp_path / "liar.qclip.npz"
-    with zipfile.ZipFile(path, "w") as zf:
+    good = write_binary(read_clip(mocap_dir / "amp_a1" / "trot0.txt"), tmp_path / "good.qclip.npz")
+    path = tmp_path / "liar.qclip.npz"  # a real clip whose root_pos header claims 24 TB in a few bytes
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(path, "w") as zf:
+        for member in src.infolist():
+            if member.filename != "root_pos.npy":
+                zf.writestr(member, src.read(member))
         with zf.open("root_pos.npy", "w") as fh:
             np.lib.format.write_array_header_1_0(fh, {"descr": "<f8", "fortran_order": False, "shape": (10**12, 3)})
     with pytest.raises(MotionFormatError, match="claims"):
