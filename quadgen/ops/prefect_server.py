@@ -6,7 +6,7 @@ hook. A process killed by SIGKILL or the out-of-memory killer runs no hook, so
 that server (about 230 MB and a port) outlived every killed flow. Here quadgen
 starts the same temporary server itself, before Prefect would, with the
 Linux parent-death signal (``prctl(PR_SET_PDEATHSIG)``): the kernel sends the
-server SIGTERM the moment the flow process dies, however it dies. Prefect then
+server SIGKILL the moment the flow process dies, however it dies. Prefect then
 finds ``PREFECT_API_URL`` set and uses that server instead of starting one.
 
 Task results that Prefect persists for its cache go under the run root
@@ -44,9 +44,11 @@ class PrefectServerError(QuadgenError):
 
 
 def _die_with_parent(parent_pid: int) -> None:
-    """``preexec_fn`` of the server: SIGTERM when the process that started it dies."""
+    """``preexec_fn`` of the server: SIGKILL when the process that started it dies. Not SIGTERM: uvicorn
+    catches that from the moment it starts and finishes its startup (database migrations, 10+ s) before
+    it exits; a server whose flow is gone has nothing to finish (its SQLite database is journaled)."""
     libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if os.getppid() != parent_pid:  # the parent died before prctl took effect
         os._exit(1)
 
