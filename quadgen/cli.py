@@ -23,20 +23,21 @@ from pathlib import Path
 
 import yaml
 
-from quadgen.commands.args import add_config_args, load_profile
+from quadgen.commands.args import OneLineParser, add_config_args, load_profile
 from quadgen.commands.generate import add_evaluate_parser, add_generate_parser, evaluate_command, generate_command
 from quadgen.errors import report_user_errors
 from quadgen.ops.cli import register as register_ops
 from quadgen.robots.zoo import CONTROLLED_ROBOTS
 from quadgen.stages.config import component_configs
 from quadgen.utils.interrupt import request_stop
+from quadgen.utils.safe_files import check_replaceable_dir, check_writable_dir
 
 FLOWS = ("data_prep", "generator", "rsmt", "amp", "evaluate", "report", "paper")
 IMPLEMENTED_FLOWS = FLOWS
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quadgen", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="quadgen", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a flow")
@@ -114,7 +115,11 @@ def _dispatch(args: argparse.Namespace) -> int:
     if _runs_flows(args):
         from quadgen.ops.prefect_server import flow_runtime
 
-        cfg = load_profile(args)  # a bad config is refused before any server starts
+        cfg = load_profile(args, _data_prep_overrides(args))  # a bad config is refused before any server starts
+        check_writable_dir(cfg.run_root(), "the run root (paths.run_root)")
+        from quadgen.data.download import check_data_folder
+
+        check_data_folder(cfg.data_dir())
         _report_to_services(cfg)  # the `services up` server when it answers, so no temporary one starts
         with flow_runtime(cfg.run_root()):
             return _dispatch_command(args)
@@ -250,14 +255,23 @@ def _run_flow(args: argparse.Namespace) -> int:
     return 0
 
 
+def _data_prep_overrides(args: argparse.Namespace) -> list[str]:
+    """``data prep --robot / --data-dir`` as config overrides (none for other commands)."""
+    if args.command != "data" or args.data_command != "prep":
+        return []
+    extra = []
+    if args.robot:
+        extra.append(f"data.robot={args.robot}")
+    if args.data_dir:
+        extra.append(f"paths.data_dir={Path(args.data_dir).resolve()}")
+    return extra
+
+
 def _data(args: argparse.Namespace) -> int:
     if args.data_command == "prep":
-        extra = []
-        if args.robot:
-            extra.append(f"data.robot={args.robot}")
-        if args.data_dir:
-            extra.append(f"paths.data_dir={Path(args.data_dir).resolve()}")
-        cfg = load_profile(args, extra)
+        cfg = load_profile(args, _data_prep_overrides(args))
+        if args.out:
+            check_replaceable_dir(Path(args.out))  # refused before any work, not after the dataset is built
         from flows.data_prep import data_prep_flow
 
         result = data_prep_flow(cfg, out_dir=args.out)

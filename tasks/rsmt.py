@@ -13,11 +13,12 @@ from typing import Any
 from prefect import task
 
 from quadgen.baselines.rsmt import load_rsmt, train_rsmt
-from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, write_tables
-from quadgen.stages.config import QuadgenConfig, build_component, rsmt_config
+from quadgen.metrics.inbetween import evaluate_inbetween
+from quadgen.stages.config import QuadgenConfig, rsmt_config
 from quadgen.stages.data_prep import load_dataset
 from tasks import stage, tracking, training
 from tasks.generator import log_evaluation
+from tasks.inbetween_eval import cached_inbetween_evaluation
 from tasks.results import BenchmarkRun
 
 #: Entry module of the RSMT stage (its import closure is the code in the key).
@@ -48,10 +49,9 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
 def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> BenchmarkRun:
-    bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")
-    rows = evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg)
-    out = Path(rsmt_dir) / "evaluation"
-    out.mkdir(exist_ok=True)
-    csv_path, md_path = write_tables(rows, out, name="inbetween", model_name="RSMT")
-    run_id = log_evaluation(cfg, "rsmt", "evaluate_rsmt", parent_run_id, rows, bcfg, rsmt_dir, csv_path, md_path)
-    return BenchmarkRun(rows=rows, csv=str(csv_path), markdown=str(md_path), mlflow_run_id=run_id)
+    done = cached_inbetween_evaluation(  # cached and locked like every stage (issue 25)
+        cfg, "rsmt", "evaluate_rsmt", rsmt_dir, Path(rsmt_dir).name, dataset_dir, parent_run_id,
+        lambda bcfg: evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg),
+        "inbetween", "RSMT", log_evaluation, code=("quadgen.baselines.rsmt",))
+    return BenchmarkRun(rows=done["rows"], csv=done["csv"], markdown=done["markdown"],
+                        mlflow_run_id=done["mlflow_run_id"])

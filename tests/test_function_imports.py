@@ -27,9 +27,13 @@ DEFERRED = {
     # the filmstrip worker process sets MUJOCO_GL first; mujoco picks its GL backend once, at import
     ("quadgen/reports/filmstrip.py", "mujoco"): "MUJOCO_GL",
     ("quadgen/reports/filmstrip.py", "quadgen.robots.mujoco_model"): "MUJOCO_GL",
+    # Prefect's server app is built only in the temporary server's uvicorn child (--factory), not in every
+    # quadgen process that imports the service module
+    ("quadgen/ops/prefect_service.py", "prefect.server.api.server"): "server child",
+    ("quadgen/ops/prefect_service.py", "starlette.middleware.trustedhost"): "server child",
 }
 #: files still being hoisted on a branch that has not merged (empty when none is)
-HOISTED_ELSEWHERE: set[str] = {"quadgen/data/formats/common.py", "quadgen/data/formats/motion_imitation.py"}
+HOISTED_ELSEWHERE: set[str] = set()
 
 
 def function_imports(path: Path) -> list[tuple[int, str]]:

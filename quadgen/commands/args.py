@@ -9,10 +9,30 @@ import yaml
 
 from quadgen.errors import QuadgenError
 from quadgen.stages.config import QuadgenConfig, load_config
+from quadgen.utils.schema import MAX_SEED
 
 
 class UsageError(QuadgenError):
     """A command line that cannot work as given."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a bad command line as one line (``quadgen: error: ...``, exit 2), no usage block."""
+
+    def error(self, message: str):
+        where = "" if self.prog == "quadgen" else f"{self.prog.removeprefix('quadgen ')}: "
+        self.exit(2, f"quadgen: error: {where}{message} (see {self.prog} --help)\n")
+
+
+def seed_arg(text: str) -> int:
+    """``--seed``: an integer in [0, MAX_SEED] (the range of the config's ``seed``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"{text} is outside [0, {MAX_SEED}]")
+    return value
 
 
 def add_config_args(p: argparse.ArgumentParser, default_profile: str = "smoke") -> None:

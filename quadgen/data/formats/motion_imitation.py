@@ -29,6 +29,7 @@ from quadgen.data.formats.common import (
     normalise_quaternions,
     resolve_robot,
 )
+from quadgen.robots.spec import get_robot
 from quadgen.utils import rotations as rot
 from quadgen.vocabulary import LEG_NAMES, PART_NAMES
 
@@ -60,13 +61,7 @@ def urdf_base_rotation(robot: str) -> Tensor:
     :mod:`quadgen.robots` provides it, so reader and kinematics cannot
     disagree; otherwise the documented Laikago value, identity for others.
     """
-    value = None
-    try:
-        from quadgen.robots.spec import get_robot
-    except ImportError:
-        get_robot = None
-    if get_robot is not None:
-        value = getattr(get_robot(robot), "urdf_base_rotation", None)
+    value = getattr(get_robot(robot), "urdf_base_rotation", None)
     if value is None:
         if robot != "laikago":
             return torch.tensor([1.0, 0.0, 0.0, 0.0], dtype=torch.float64)
