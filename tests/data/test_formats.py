@@ -27,6 +27,7 @@ from quadgen.data.formats.amp_json import AMP_BLOCKS, AMP_JOINT_PERM
 from quadgen.data.formats.motion_imitation import urdf_base_rotation
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_path, atomic_write_json, atomic_write_text
+from quadgen.utils.safe_files import OUTPUT_MARKER
 
 EXPECTED_COUNTS = {"amp_a1": 13, "arclab_aliengo": 2, "motion_imitation_laikago": 10}
 
@@ -463,7 +464,8 @@ def test_atomic_dir(tmp_path: Path) -> None:
     # A successful rewrite replaces it entirely (no stale files survive).
     with atomic_dir(target) as d:
         (d / "c.txt").write_text("3")
-    assert sorted(p.name for p in target.iterdir()) == ["c.txt"]
+    # (and it carries the marker that says quadgen wrote it: only such a directory is ever replaced)
+    assert sorted(p.name for p in target.iterdir()) == sorted([OUTPUT_MARKER, "c.txt"])
     assert _no_temporaries(tmp_path)
     (tmp_path / "file").write_text("x")
     with pytest.raises(FileExistsError):
