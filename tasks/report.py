@@ -18,6 +18,7 @@ from quadgen.evaluation.amp_report import AmpReportInputs, build_amp_report
 from quadgen.reports.paper_report import STANDING_NOTES, make_figures, report_inputs
 from quadgen.reports.report import build_report
 from quadgen.stages.config import QuadgenConfig
+from quadgen.utils.io import atomic_write_json, file_sha256
 from tasks import stage, tracking
 from tasks.results import AmpReportBuild, EvaluationRun, ReportBuild, Table1Run
 
@@ -27,6 +28,10 @@ def build_report_task(cfg: QuadgenConfig, table1: Table1Run | None, evaluation: 
                       parent_run_id: str) -> ReportBuild:
     amp = evaluation.amp
     manifest = json.loads((Path(amp.dataset_dir) / "manifest.json").read_text())
+    key = report_key(cfg, table1, evaluation, manifest["content_hash"])
+    cached = cached_report(cfg, key)
+    if cached is not None:  # the same inputs rendered before, and the report is still there unchanged
+        return cached
     with tracking.stage_run(cfg, "report", "build_report", parent_run_id) as run_id:
         figure_dir = cfg.stage_dir("report") / "figures"
         figures = make_figures(evaluation.results, figure_dir, amp.generated_dir, amp.policies,
@@ -61,14 +66,59 @@ def build_report_task(cfg: QuadgenConfig, table1: Table1Run | None, evaluation: 
             tracking.log_table(run_id, rows, f"tables/{name}.json")
         tracking.log_dict(run_id, provenance, "report/provenance.json")
         tracking.log_metrics(run_id, {"figures": len(result.figures), "tables": len(result.tables)})
-    return ReportBuild(markdown=str(result.markdown), html=str(result.html), json=str(result.json),
-                       figures=result.figures, tables=list(result.tables), mlflow_run_id=run_id)
+    done = ReportBuild(markdown=str(result.markdown), html=str(result.html), json=str(result.json),
+                       figures={str(k): v for k, v in result.figures.items()}, tables=list(result.tables),
+                       mlflow_run_id=run_id)
+    record_report(cfg, key, done)
+    return done
 
 
 def _mlflow_ui_url(cfg: QuadgenConfig) -> str:
     """Run ids link to the tracking server, or to the one ``quadgen services up`` serves the local store with."""
     uri = cfg.tracking_uri()
     return uri.rstrip("/") if uri.startswith(("http://", "https://")) else cfg.services.mlflow_url()
+
+
+#: code whose change re-renders the report (besides its inputs)
+REPORT_CODE = ("quadgen.reports.paper_report",)
+
+
+def report_key(cfg: QuadgenConfig, table1: Table1Run | None, evaluation: EvaluationRun, dataset_hash: str) -> str:
+    """What the report shows: the report settings, Table I (without the per-run parent id), the
+    evaluation's comparison and results, the policies and generated clips, the data and the code."""
+    table = dict(table1.table_data if table1 is not None else {})
+    table.pop("provenance", None)
+    amp = evaluation.amp
+    inputs = {
+        "table1": json.dumps(table, sort_keys=True, default=str),
+        "comparison": json.dumps(evaluation.comparison_rows, sort_keys=True, default=str),
+        "results": json.dumps(sorted((r["gait"], r["arm"], r["seed"], r["simulator"], r["dir"], r["mlflow_run_id"])
+                                     for r in evaluation.results), default=str),
+        "policies": json.dumps(amp.policies, sort_keys=True), "generated": str(amp.generated_dir),
+        "dataset": dataset_hash, "reports_dir": str(cfg.reports_dir()),
+    }
+    return stage.stage_key(cfg, ("report", "profile", "data", "tracking", "services"), inputs,
+                           stage.code_fingerprint(*REPORT_CODE))
+
+
+def cached_report(cfg: QuadgenConfig, key: str) -> ReportBuild | None:
+    """The recorded result of the report rendered for ``key``, when its ``report.json`` is still the one written."""
+    record = stage.stage_dir(cfg, "report_build", key) / stage.SUCCESS
+    if not record.is_file():
+        return None
+    doc = json.loads(record.read_text())
+    written = Path(doc["result"]["json"])
+    if not written.is_file() or file_sha256(written) != doc["report_json_sha256"]:
+        return None  # deleted or rebuilt from other inputs since: render again
+    print(f"[report] {Path(doc['result']['markdown']).parent}: cached (key {key})", flush=True)
+    return ReportBuild(**doc["result"])
+
+
+def record_report(cfg: QuadgenConfig, key: str, result: ReportBuild) -> None:
+    """Remember that ``key`` rendered ``result`` (a stage record: reruns with the same inputs reuse it)."""
+    out = stage.stage_dir(cfg, "report_build", key)
+    atomic_write_json(out / stage.SUCCESS, {"stage": "report_build", "key": key, "result": result.summary(),
+                                            "report_json_sha256": file_sha256(result.json)}, default=str)
 
 
 def _training_provenance(cfg: QuadgenConfig, policies: dict[str, str]) -> dict[str, dict[str, Any]]:

@@ -10,7 +10,7 @@ import os
 import sys
 from pathlib import Path
 
-from quadgen.commands.args import UsageError, add_config_args, load_profile
+from quadgen.commands.args import UsageError, add_config_args, load_profile, seed_arg
 from quadgen.stages.config import build_component
 from quadgen.vocabulary import GAITS, OURS, SIMULATORS
 
@@ -20,19 +20,20 @@ def add_generate_parser(sub) -> None:
     gen = sub.add_parser("generate", help="generate in-between motions with a trained generator")
     add_config_args(gen)
     gen.add_argument("--generator", default="latest", help="generator dir, generator.json, MLflow run id or 'latest'")
-    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under the data dir)")
-    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME")
+    gen.add_argument("--from", dest="start", help="start state CLIP:FRAME (a clip file; relative paths may be under "
+                                                 "the data dir; a negative FRAME counts from the end, -1 the last)")
+    gen.add_argument("--to", dest="target", help="target state CLIP:FRAME (a negative FRAME counts from the end)")
     gen.add_argument("--style", default=None, help=f"{' | '.join(GAITS)} (default: unspecified)")
     gen.add_argument("--frames", type=int, default=40)
     gen.add_argument("--context", type=int, default=0, help="context frames of the start clip before FRAME (0: phase predictor)")
-    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--seed", type=seed_arg, default=0)
     gen.add_argument("--out", help="output AMP JSON file")
     gsub = gen.add_subparsers(dest="generate_command")
     gds = gsub.add_parser("dataset", help="many in-between clips per gait (the AMP stage's generated data)")
     gds.add_argument("--per-gait", type=int, required=True)
     gds.add_argument("--out", dest="dataset_out", required=True)
     gds.add_argument("--dataset", default="latest", help="dataset stage dir or 'latest'")
-    gds.add_argument("--seed", dest="dataset_seed", type=int, default=0)
+    gds.add_argument("--seed", dest="dataset_seed", type=seed_arg, default=0)
 
 
 def add_evaluate_parser(sub) -> None:
