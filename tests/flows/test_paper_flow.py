@@ -63,7 +63,7 @@ def test_report_numbers_equal_mlflow(paper_run):
     for r in rows:
         for arm in ("mocap", "generated", "timescaled"):
             if r[arm] is not None:
-                key = f"{r['gait']}.{r['simulator']}.{r['metric']}.{arm}"
+                key = f"{r['gait']}/{r['simulator']}/{r['metric']}.{arm}"  # /-grouped (flows.evaluate)
                 assert math.isclose(r[arm], comparison[key], rel_tol=1e-9), key
                 checked += 1
     assert checked >= 12 * 2 * 5

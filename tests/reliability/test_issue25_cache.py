@@ -34,8 +34,8 @@ def test_baseline_evaluations_are_served_from_the_stage_cache(tmp_path, dataset_
         second = evaluate_baselines_task.fn(cfg, str(dataset_stage), parent)
     assert set(first) == {"lerp", "hold", "ground_truth"}
     for method in first:
-        assert second[method]["mlflow_run_id"] == first[method]["mlflow_run_id"], method
-        assert json.dumps(second[method]["rows"], default=str) == json.dumps(first[method]["rows"], default=str)
+        assert second[method].mlflow_run_id == first[method].mlflow_run_id, method
+        assert json.dumps(second[method].rows, default=str) == json.dumps(first[method].rows, default=str)
     assert len(mtimes) == 3 and all((p / "_SUCCESS").stat().st_mtime_ns == t for p, t in mtimes.items())
     client = MlflowClient(cfg.tracking_uri())
     exp = client.get_experiment_by_name("quadgen-table1-smoke")
