@@ -35,9 +35,8 @@ from quadgen.baselines.interpolation import hold_last_frame, linear_interpolatio
 from quadgen.stages.config import generator_profile, rsmt_profile
 from quadgen.data.dataset_build import build_dataset
 from quadgen.data.formats import read_clip
-from quadgen.stages.generate import inbetween
 from quadgen.training.trained_generator import load_generator
-from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween, split_windows
+from quadgen.metrics.inbetween import InbetweenBenchmarkConfig, evaluate_inbetween
 from quadgen.models.pae import PeriodicAutoencoder
 from quadgen.rl.config import rl_train_config
 from quadgen.rl.discriminator import Discriminator
@@ -265,21 +264,6 @@ def _against_hold(model, dataset, cfg: InbetweenBenchmarkConfig) -> dict[str, fl
     return out
 
 
-def _reach_ratio(gen, dataset, context: int, n: int = 10) -> float:
-    """Last-frame root error over the start-target distance (hold-last scores 1), test split."""
-    err, dist = [], []
-    for gait in dataset.gaits:
-        w = split_windows(dataset, gait, context + n, "test", stride=2)
-        if not len(w):
-            continue
-        ctx = w[:, :context] if context > 1 else None
-        clips = inbetween(list(w[:, context - 1]), w[:, -1], gait, n, gen, context=ctx)
-        last = torch.stack([c.root_pos[-1] for c in clips])
-        err.append((last - w[:, -1, :3]).norm(dim=-1))
-        dist.append((w[:, context - 1, :3] - w[:, -1, :3]).norm(dim=-1))
-    return float(torch.cat(err).sum() / torch.cat(dist).sum())
-
-
 #: the control of a learning statistic: the same networks after one gradient step of each trainer, i.e.
 #: what the statistic reads when nothing was learnt (the target correction and the data are the same)
 UNTRAINED = {name: {"steps": 1, "checkpoint_every": 1, "log_every": 1}
@@ -288,14 +272,12 @@ UNTRAINED = {name: {"steps": 1, "checkpoint_every": 1, "log_every": 1}
 
 def generator_scores(dataset, seed: int, work: Path, untrained: bool = False) -> dict[str, float]:
     """The tiny generator (``configs/tiny.yaml`` at ``seed``; ``untrained``: one step per network, the
-    control) against hold-last and the lerp, and its target reach through the PAE context (3 frames) and
-    through the first-frame phase predictor (1 frame)."""
+    control) against hold-last and the lerp (target reach on both phase paths is a by-construction check
+    of tests/test_generate.py)."""
     cfg = generator_profile("tiny", seed=seed, overrides=UNTRAINED if untrained else None)
     generator_training.train_generator(dataset, cfg, work)
     gen = load_generator(work)
     out = _against_hold(gen.as_model(), dataset, GENERATOR_WINDOWS)
-    out["reach_context"] = _reach_ratio(gen, dataset, 3)
-    out["reach_predictor"] = _reach_ratio(gen, dataset, 1)
     # the networks' own output, before the target correction that makes hold-last into the lerp
     gen.sampler.cfg.target_correction = "none"
     raw = _against_hold(gen.as_model(), dataset, GENERATOR_WINDOWS)

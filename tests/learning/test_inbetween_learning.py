@@ -59,7 +59,7 @@ def test_tiny_generator_learns(dataset):
         _median_and_worst(table[f"{net}_loss_last_over_first"], median_below, every_below, net)
     _median_and_worst(table["whole_vs_lerp"], 1.05, 1.1, "whole transition / lerp")
     # by construction of the target correction (not learning): the last frame is the target
-    assert max(table["last_vs_hold"]) < 1e-5 and max(table["reach_predictor"]) < 1e-5, table["last_vs_hold"]
+    assert max(table["last_vs_hold"]) < 1e-5, table["last_vs_hold"]
 
 
 def test_tiny_rsmt_learns(dataset):
