@@ -147,6 +147,9 @@ class AmpConfig(Section):
     #: (each gait's 10-90 % data speeds) from its mocap's interquartile speeds.
     timescale_factors: list[Annotated[float, Field(gt=0.0, le=4.0)]] = Field(default_factory=lambda: [0.5, 0.6, 0.7, 0.8, 0.9, 1.1, 1.2], min_length=1)
     seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1)
+    #: Per-gait seed lists that replace ``seeds`` for the gaits named (issue 22's grid: more seeds where
+    #: the arm gaps are small, e.g. 5 for trotting and pacing, 3 for gallop and tripod).
+    seeds_by_gait: dict[Gait, Annotated[list[Seed], Field(min_length=1)]] = Field(default_factory=dict)
     #: Robots simulated at once per policy: the one key for it (``amp.env.num_envs`` is refused; the
     #: default is the environment's own, EnvConfig.num_envs).
     num_envs: int = Field(default=EnvConfig.num_envs, ge=1)
@@ -177,6 +180,10 @@ class AmpConfig(Section):
     env: overlay_model(EnvConfig) = Field(default_factory=overlay_model(EnvConfig))
     #: Overrides of PPO + AMP (RLTrainConfig); iterations, save interval, seed and device come from above.
     algorithm: overlay_model(RLTrainConfig) = Field(default_factory=overlay_model(RLTrainConfig))
+
+    def gait_seeds(self, gait: str) -> list[int]:
+        """The policy seeds trained for ``gait``."""
+        return list(self.seeds_by_gait.get(gait, self.seeds))
 
 
 class PolicyEvalConfig(Section):

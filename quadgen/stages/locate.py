@@ -48,7 +48,7 @@ def resolve_output(cfg: QuadgenConfig, what: str, stage: str, marker: str) -> Pa
 
 
 def latest_policies(cfg: QuadgenConfig) -> dict[str, Path]:
-    """The newest finished policy of every (gait, arm, seed) of ``amp.gaits x amp.arms x amp.seeds``
+    """The newest finished policy of every (gait, arm, seed) of ``amp.gaits x amp.arms x amp.gait_seeds(gait)``
     under this profile's run folder, whatever code version trained it (``<gait>-<arm>-s<seed>`` -> dir).
     Refuses when one is missing, naming it."""
     folder = cfg.run_root() / cfg.profile / "amp"
@@ -57,7 +57,7 @@ def latest_policies(cfg: QuadgenConfig) -> dict[str, Path]:
     for d in sorted(done, key=lambda p: (p / "_SUCCESS").stat().st_mtime, reverse=True):
         doc = json.loads((d / "policy.json").read_text())
         newest.setdefault(f"{doc['gait']}-{doc['arm']}-s{doc['seed']}", d)
-    wanted = [f"{g}-{a}-s{s}" for g in cfg.amp.gaits for a in cfg.amp.arms for s in cfg.amp.seeds]
+    wanted = [f"{g}-{a}-s{s}" for g in cfg.amp.gaits for a in cfg.amp.arms for s in cfg.amp.gait_seeds(g)]
     missing = [w for w in wanted if w not in newest]
     if missing:
         raise NotFound(f"no finished policy under {folder} for {', '.join(missing)}: "

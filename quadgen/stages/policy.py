@@ -60,7 +60,7 @@ class PolicyJob:
 
 
 def policy_jobs(amp: AmpConfig) -> list[PolicyJob]:
-    return [PolicyJob(g, a, s) for g in amp.gaits for a in amp.arms for s in amp.seeds]
+    return [PolicyJob(g, a, s) for g in amp.gaits for a in amp.arms for s in amp.gait_seeds(g)]
 
 
 def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, float]:
