@@ -5,7 +5,10 @@ One policy step of the loop = actor inference (MLP [512, 256, 128] ELU on the
 terminations, resets), and the AMP style reward (discriminator MLP
 [1024, 512] -> 1 on the 86-dim (s, s') pair). The ceiling is the same MuJoCo
 model stepped by ``mujoco.batch.Batch.rollout`` on every core, with no task
-code at all: physics steps/s / decimation = policy steps/s equivalent.
+code at all: physics steps/s / decimation = policy steps/s equivalent. Since issue 22 the
+ceiling is a *replay*: the env's own recorded joint targets, resets and randomisation, applied to
+the same robots through ``Batch.rollout`` (the same contacts, the same falls); the standing-robot
+rollout is printed beside it.
 
     .venv/bin/python benchmarks/sim_throughput.py [--steps 100] [--envs 16 64 256]
 
@@ -13,7 +16,7 @@ Prints one line per size and ``ratio: X`` (environment / ceiling at 64 envs),
 then the end-to-end figure: policy steps/s of whole training iterations
 (rollout, style reward, PPO, discriminator, logging) at the cpu profile's size
 against the env-only rate at that size, ``training ratio: Y`` (goals: X >= 0.5,
-Y >= 0.6; issue 13).
+Y >= 0.6; issues 13 and 22).
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ from torch import nn
 from quadgen.robots.spec import get_robot
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
-from quadgen.sim.mujoco_backend import build_locomotion_model
+from quadgen.sim.mujoco_backend import MujocoBackend, build_locomotion_model
+from quadgen.sim.registry import make_backend
 from quadgen.sim.observations import AMP_OBS_DIM, POLICY_OBS_DIM, amp_observation
 
 
@@ -69,6 +73,7 @@ def env_steps_per_s(num_envs: int, steps: int, threads: int, rollout_steps: int 
         rollout_steps = 1
     cfg = EnvConfig(num_envs=num_envs, num_threads=threads)
     env = LocomotionEnv(cfg, seed=0)
+    torch.manual_seed(0)  # the replay ceiling re-runs this loop: the same actor gives the same trajectory
     actor = _mlp([POLICY_OBS_DIM, 512, 256, 128, 12], nn.ELU)
     disc = _discriminator()
     pairs_s, pairs_next, rewards = [], [], []
@@ -135,6 +140,79 @@ def training_vs_env_steps_per_s(profile: str = "cpu", iterations: int = 3, threa
     return train_rate, env_rate
 
 
+#: The backend calls that change the simulated state or model between physics steps (resets and the
+#: domain randomisation): the replay applies them again at the same step.
+STATE_CHANGING_CALLS = ("reset_to", "set_friction", "set_added_base_mass", "set_pd_gains", "push")
+
+
+def record_env_physics(num_envs: int, steps: int, threads: int) -> tuple[list[np.ndarray], list[list], np.ndarray]:
+    """Run the env loop of :func:`env_steps_per_s` (same seed, same actor) untimed and record what its
+    MuJoCo backend was asked to do: the joint targets of every policy step, the resets and randomisation
+    calls before each step, and the final qpos (to check that the replay is the same physics)."""
+    cfg = EnvConfig(num_envs=num_envs, num_threads=threads)
+    backend = make_backend("mujoco", cfg)  # wrapped before the env's first resets
+    targets: list[np.ndarray] = []
+    events: list[list] = [[]]
+
+    def recording(name):
+        inner = getattr(backend, name)
+
+        def call(*args):
+            events[-1].append((name, tuple(a.clone() if isinstance(a, torch.Tensor) else a for a in args)))
+            return inner(*args)
+        return call
+
+    inner_step = backend.step
+
+    def step(joint_targets, decimation):
+        targets.append(joint_targets.detach().to("cpu", torch.float64).numpy().copy())
+        events.append([])
+        return inner_step(joint_targets, decimation)
+
+    for name in STATE_CHANGING_CALLS:
+        setattr(backend, name, recording(name))
+    backend.step = step
+    env = LocomotionEnv(cfg, backend=backend, seed=0)
+    torch.manual_seed(0)
+    actor = _mlp([POLICY_OBS_DIM, 512, 256, 128, 12], nn.ELU)
+    with torch.inference_mode():
+        obs = env.get_observations()
+        for _ in range(steps + 10):
+            obs, _, _, _ = env.step(actor(obs["policy"]))
+    final_qpos = np.array(backend.batch.bind("qpos"), copy=True)
+    env.close()
+    return targets, events, final_qpos
+
+
+def replay_ceiling_steps_per_s(num_envs: int, steps: int, decimation: int, threads: int) -> tuple[float, float]:
+    """Policy-step equivalents per second of MuJoCo's batched rollout replaying the env's own recorded
+    joint targets, resets and randomisation on the same robots (issue 22's like-for-like ceiling: the same
+    contacts and the same flailing and falling as the env, minus every line of task code).
+
+    Returns (rate, max |qpos difference| at the end against the env's own run): a difference near zero
+    says the replay was the same physics."""
+    targets, events, final_qpos = record_env_physics(num_envs, steps, threads)
+    replay = MujocoBackend(EnvConfig().robot, num_envs, EnvConfig().physics_dt, num_threads=threads,
+                           randomize_per_env=True)
+    replay.batch.reset()
+    ctrl = replay.batch.bind("ctrl")
+    warmup = len(targets) - steps
+    start = time.perf_counter()
+    for k, target in enumerate(targets):
+        if k == warmup:
+            start = time.perf_counter()
+        for name, args in events[k]:
+            getattr(replay, name)(*args)
+        ctrl[:] = target
+        replay.batch.rollout(nstep=decimation, record=())
+    elapsed = time.perf_counter() - start
+    for name, args in events[len(targets)]:  # the resets after the last step, as in the env's run
+        getattr(replay, name)(*args)
+    difference = float(np.abs(np.array(replay.batch.bind("qpos")) - final_qpos).max())
+    replay.close()
+    return steps * num_envs / elapsed, difference
+
+
 def ceiling_steps_per_s(num_envs: int, steps: int, decimation: int, threads: int) -> float:
     """Policy-step equivalents per second of bare stepping (standing robots)."""
     robot = get_robot("aliengo")
@@ -187,7 +265,7 @@ def main() -> None:
     parser.add_argument("--baseline", action="store_true",
                         help="also time the env loop as it was before issue 13 (style scored every step)")
     parser.add_argument("--profile", default="cpu", help="profile whose AMP size the training figure uses")
-    parser.add_argument("--training-iterations", type=int, default=3,
+    parser.add_argument("--training-iterations", type=int, default=20,
                         help="timed training iterations of the end-to-end figure (0 skips it)")
     args = parser.parse_args()
     torch.set_num_threads(args.torch_threads)
@@ -196,19 +274,20 @@ def main() -> None:
           f"decimation {decimation}, best of {args.repeats}")
     ratios = {}
     for n in args.envs:
-        env_rate = batch = rollout = before = 0.0
+        env_rate = batch = replay = before = 0.0
+        difference = float("nan")
         for _ in range(args.repeats):
             env_rate = max(env_rate, env_steps_per_s(n, args.steps, args.threads))
             if args.baseline:
                 before = max(before, env_steps_per_s(n, args.steps, args.threads, per_step_style=True))
+            rate, difference = replay_ceiling_steps_per_s(n, args.steps, decimation, args.threads)
+            replay = max(replay, rate)
             batch = max(batch, ceiling_steps_per_s(n, args.steps, decimation, args.threads))
-            rollout = max(rollout, rollout_ceiling_steps_per_s(n, args.steps, decimation, args.threads))
-        ceiling = max(batch, rollout)  # the stricter of the two bare-stepping ceilings
-        ratios[n] = env_rate / ceiling
-        print(f"envs {n:4d}: env loop {env_rate:9.0f} policy steps/s | ceiling mujoco.rollout "
-              f"{rollout * decimation:9.0f} / mujoco.batch {batch * decimation:9.0f} physics steps/s "
-              f"(= {ceiling:8.0f} policy steps/s) | env/ceiling {ratios[n]:.2f}"
-              + (f" | per-step style (before) {before:.0f} = {before / ceiling:.2f}" if args.baseline else ""),
+        ratios[n] = env_rate / replay
+        print(f"envs {n:4d}: env loop {env_rate:9.0f} policy steps/s | ceiling: replay of the env's targets "
+              f"{replay:8.0f} policy steps/s (final qpos differs by {difference:.1e}) | standing robots "
+              f"{batch:8.0f} | env/ceiling {ratios[n]:.2f} (env/standing {env_rate / batch:.2f})"
+              + (f" | per-step style (before) {before:.0f} = {before / replay:.2f}" if args.baseline else ""),
               flush=True)
     if 64 in ratios:
         print(f"ratio: {ratios[64]:.2f}")
