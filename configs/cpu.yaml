@@ -50,3 +50,22 @@ generator:
 rsmt:
   pae: {input_channels: 0, phase_channels: 10}
   sequences: {context_frames: 10, transition_min: 20, transition_max: 40}
+# Data (quadgen.data): the synthetic tripods' three-legged wave gait (quadgen/data/tripod_synthesis.py),
+# one clip per speed; ranges in quadgen.data.config.TripodAugmentConfig.
+data:
+  augment:
+    train_speeds: [0.25, 0.35, 0.45, 0.55]
+    test_speeds: [0.3, 0.5]
+    yaw_rates: [0.0, 0.15, -0.15]
+    duration_s: 3.0
+    duty_factor: 0.8
+    stride_length_m: 0.3
+    max_stride_hz: 2.0
+    step_height_m: 0.07
+    lift_height_m: 0.12
+    tuck_back_m: 0.04
+    front_foot_inset_m: 0.06
+    support_margin_fraction: 0.3
+    max_shift_m: 0.08
+    height_offset_m: -0.02
+    max_residual_m: 0.005

@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field
 
 from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.utils.schema import OpenFraction, PositiveInt
@@ -209,29 +211,48 @@ class SplitConfig:
 
 @dataclass(frozen=True)
 class TripodAugmentConfig:
+    """The synthetic tripods' wave gait (:mod:`quadgen.data.tripod_synthesis`, whose docstring gives the method)."""
+
     enabled: bool = True
     lifted_foot: str = "FL"  # the paper's tripod keeps the left forefoot up
-    lift_height: float = 0.12  # m, toe above the ground while held
-    tuck_back: float = 0.04  # m, held toe moved rearward from its mean place
-    blend_s: float = 0.2  # s, smoothstep in (and out)
-    blend_out: bool = True
-    shift_fraction: float = 0.5  # of the trunk's offset to the support-triangle centroid
-    ground_quantile: float = 0.1
-    source_labels: tuple[str, ...] = ("trot", "walk")  # raw gait labels used as sources
-    max_residual: float = 0.01  # m: the dataset builder drops results whose support residual exceeds it
-    shift_fallbacks: tuple[float, ...] = (0.25,)  # smaller shift fractions the builder tries before dropping
-    min_source_s: float = 1.0  # s: shorter source segments are not augmented
+    #: forward speeds (m/s) of the clips put in the training split, one clip each
+    train_speeds: tuple[Annotated[float, Field(ge=0.05, le=1.5)], ...] = (0.25, 0.35, 0.45, 0.55)
+    #: forward speeds (m/s) of the clips put in the test split
+    test_speeds: tuple[Annotated[float, Field(ge=0.05, le=1.5)], ...] = (0.3, 0.5)
+    #: yaw rates (rad/s), cycled over the clips in plan order (train, then test)
+    yaw_rates: tuple[Annotated[float, Field(ge=-1.0, le=1.0)], ...] = (0.0, 0.15, -0.15)
+    duration_s: Annotated[float, Field(ge=0.5, le=60.0)] = 3.0  # s per clip
+    #: share of the cycle each support leg is down; >= 2/3 so that two legs never swing together
+    duty_factor: Annotated[float, Field(ge=0.67, lt=1.0)] = 0.8
+    stride_length_m: Annotated[float, Field(gt=0.05, le=0.6)] = 0.3  # m the trunk travels per cycle
+    max_stride_hz: Annotated[float, Field(gt=0.1, le=5.0)] = 2.0  # cycles per second, at most
+    step_height_m: Annotated[float, Field(ge=0.02, le=0.2)] = 0.07  # swing toe apex above the ground
+    lift_height_m: Annotated[float, Field(ge=0.05, le=0.3)] = 0.12  # held toe above the ground
+    tuck_back_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.04  # held toe behind its standing place
+    #: the front support foot moved this far toward the midline (the support triangle holds the trunk)
+    front_foot_inset_m: Annotated[float, Field(ge=0.0, le=0.12)] = 0.06
+    #: per swing, the sway target from the remaining feet's segment toward the triangle's centroid
+    support_margin_fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    max_shift_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.08  # m, the trunk's sway at most
+    height_offset_m: Annotated[float, Field(ge=-0.15, le=0.05)] = -0.02  # m, trunk height from standing
+    max_residual_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.005  # m, leg-IK toe error allowed
+
+    def __post_init__(self) -> None:
+        if self.lifted_foot not in FOOT_NAMES:
+            raise ValueError(f"augment.lifted_foot must be one of {FOOT_NAMES}, got {self.lifted_foot!r}")
+        if not self.yaw_rates:
+            raise ValueError("augment.yaw_rates: give at least one yaw rate (0.0 for straight clips)")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        d["source_labels"] = list(self.source_labels)
-        d["shift_fallbacks"] = list(self.shift_fallbacks)
+        for key in ("train_speeds", "test_speeds", "yaw_rates"):
+            d[key] = list(d[key])
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "TripodAugmentConfig":
         d = dict(d or {})
-        for key in ("source_labels", "shift_fallbacks"):
+        for key in ("train_speeds", "test_speeds", "yaw_rates"):
             if key in d:
                 d[key] = tuple(d[key])
         return dataclass_from_mapping(cls, d, "augment")

@@ -8,29 +8,25 @@
    is cut into runs of one label; runs shorter than ``min_segment_s`` are
    dropped; a real tripod lifting the other front foot than
    ``cfg.tripod_lifted_foot`` is replaced by its left-right mirror;
-3. runs of the paper's four gaits (gallop, tripod, trotting, pacing), plus the
-   runs used as augmentation sources (trot, walk) when augmentation is on, are
+3. runs of the paper's four gaits (gallop, tripod, trotting, pacing) are
    split train/test by :func:`quadgen.data.split.plan_split` (tail of each
    long run to test with a guard gap, short runs by a name hash, every gait
    gets test data, guard across neighbouring runs);
-4. with ``cfg.augment.enabled``, every split part of a trot or walk run of at
-   least ``augment.min_source_s`` becomes a synthetic tripod
-   (:func:`quadgen.data.augment.augment_tripod`); results whose support-toe IK
-   residual exceeds ``augment.max_residual`` are rejected; the result is
-   labelled like real data and its tripod runs are kept, in the split of the
-   part they came from (so synthetic frames never mix train and test time);
+4. with ``cfg.augment.enabled``, synthetic tripods are added
+   (:func:`quadgen.data.augment.synthetic_tripods`: a three-legged wave gait made
+   kinematically, one clip per configured speed, in the split the config gives
+   it); each is labelled like real data and its tripod runs are kept;
 5. :class:`~quadgen.data.dataset.GaitDataset` holds the segments (MotionClips) per gait and split.
 """
 
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import replace
 from typing import Any
 
 import torch
 
-from quadgen.data.augment import augment_tripod
+from quadgen.data.augment import synthetic_tripods
 from quadgen.data.clip import ClipError, MotionClip
 from quadgen.data.dataset import DatasetConfig, GaitDataset, Segment
 from quadgen.data.gait import (
@@ -45,7 +41,7 @@ from quadgen.data.gait import (
 )
 from quadgen.data.mirror import mirror_clip
 from quadgen.data.resample import resample
-from quadgen.data.split import SPLITS, LabelledRange, SplitPart, plan_split
+from quadgen.data.split import SPLITS, LabelledRange, plan_split
 from quadgen.vocabulary import STYLE_OF_LABEL
 
 
@@ -68,7 +64,6 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
 
     fps = float(cfg.fps)
     min_frames = max(2, int(round(cfg.min_segment_s * fps)))
-    aug_labels = set(cfg.augment.source_labels) if cfg.augment.enabled else set()
     by_name: dict[str, MotionClip] = {}
     ranges: list[LabelledRange] = []
     report: dict[str, Any] = {"clips": {}, "augmentation": {"made": [], "rejected": []}}
@@ -92,7 +87,7 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
             gait = dataset_gait(label)
             if e - s < min_frames:
                 continue
-            if (gait is not None and gait in cfg.gaits) or label in aug_labels:
+            if gait is not None and gait in cfg.gaits:
                 ranges.append(LabelledRange(c.name, s, e, label))
 
     ensure = {lab for lab in STYLE_OF_LABEL if dataset_gait(lab) in cfg.gaits}
@@ -107,13 +102,8 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
         gait = dataset_gait(p.label)
         if gait is not None and gait in cfg.gaits:
             segments.append(Segment(sub, gait, p.split, p.origin, p.start, p.end, p.rule))
-        if (
-            p.label in aug_labels
-            and "tripod" in cfg.gaits
-            and p.split in cfg.augment_splits
-            and p.end - p.start >= int(round(cfg.augment.min_source_s * fps))
-        ):
-            segments.extend(_augment_part(sub, p, cfg, min_frames, report["augmentation"]))
+    if cfg.augment.enabled and "tripod" in cfg.gaits:
+        segments.extend(synthetic_tripods(robots[0], cfg, min_frames, report["augmentation"]))
 
     order = {g: i for i, g in enumerate(cfg.gaits)}
     segments.sort(key=lambda s: (order[s.gait], SPLITS.index(s.split), s.origin, s.start, s.synthetic_frames > 0))
@@ -139,46 +129,3 @@ def _mirror_tripod(clip: MotionClip, labels: list[str], cfg: DatasetConfig) -> M
     mirrored = mirror_clip(clip)
     mirrored.meta["source_group"] = source_group(clip)  # contacts are read with the source's rule
     return mirrored
-
-
-def _augment_part(sub: MotionClip, p: SplitPart, cfg: DatasetConfig, min_frames: int, log: dict[str, Any]) -> list[Segment]:
-    """Synthetic tripod from one split part; tries ``shift_fallbacks`` when the IK residual is too big."""
-    aug = rep = None
-    tried = []
-    for frac in (cfg.augment.shift_fraction, *cfg.augment.shift_fallbacks):
-        try:
-            aug, rep = augment_tripod(sub, replace(cfg.augment, shift_fraction=frac))
-        except ValueError as exc:
-            log["rejected"].append({"source": sub.name, "reason": str(exc)})
-            return []
-        tried.append((frac, rep["support_residual_max_m"]))
-        if rep["support_residual_max_m"] <= cfg.augment.max_residual:
-            break
-    else:
-        log["rejected"].append({
-            "source": sub.name,
-            "reason": "support IK residual above {} m at every shift fraction: {}".format(
-                cfg.augment.max_residual, ", ".join(f"{f:g} -> {r:.4f} m" for f, r in tried)),
-        })
-        return []
-    out: list[Segment] = []
-    labels = label_clip(aug, cfg.gait)
-    kept = 0
-    for s, e, label in segments_from_labels(labels):
-        if label != "tripod" or e - s < min_frames:
-            continue
-        piece = aug.slice(s, e, name=f"{aug.name}[{s}:{e}]")
-        piece.meta["gait_label"] = "tripod"
-        out.append(Segment(piece, "tripod", p.split, p.origin, p.start + s, p.start + e, f"augmented:{p.rule}"))
-        kept += e - s
-    log["made"].append({
-        "source": sub.name,
-        "split": p.split,
-        "frames": aug.num_frames,
-        "tripod_frames_kept": kept,
-        "shift_fraction": rep["shift_fraction"],
-        "support_residual_max_m": rep["support_residual_max_m"],
-        "held_lift_mean_m": rep["held_lift_mean_m"],
-    })
-    return out
-

@@ -8,11 +8,11 @@ import random
 import pytest
 import torch
 
-from quadgen.data.augment import TripodAugmentConfig, augment_tripod
+from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.clip import MotionClip
 from quadgen.data.dataset import DatasetConfig, GaitDataset
 from quadgen.data.dataset_build import build_dataset
-from quadgen.data.gait import DATASET_GAITS, clip_contacts, clip_gait, ideal_clip
+from quadgen.data.gait import DATASET_GAITS, clip_contacts, ideal_clip
 from quadgen.data.gait_diagram import plot_gait_diagram, plot_gait_diagrams
 from quadgen.data.split import (
     TEST,
@@ -111,46 +111,6 @@ def trot_clip() -> MotionClip:
     return ideal_clip("aliengo", "trot", 150, 30.0, name="ideal_trot", source="synthetic/ideal_trot")
 
 
-@pytest.mark.parametrize("source_gait", ["trot", "walk"])
-def test_tripod_augmentation(source_gait):
-    from quadgen.robots.spec import get_robot
-
-    clip = ideal_clip("aliengo", source_gait, 150, 30.0, name=f"ideal_{source_gait}")
-    cfg = TripodAugmentConfig(lift_height=0.12, blend_s=0.2)
-    aug, rep = augment_tripod(clip, cfg)
-    assert bool(aug.synthetic.all()) and aug.num_frames == clip.num_frames
-    assert aug.meta["augmentation"]["type"] == "synthetic_tripod"
-    assert aug.meta["augmentation"]["lifted_foot"] == "FL"
-    held = slice(int(0.2 * 30) + 1, clip.num_frames - int(0.2 * 30) - 1)
-    ground = clip.foot_height.min()
-    lift = aug.foot_height[held, 1] - ground
-    assert torch.allclose(lift, torch.full_like(lift, 0.12), atol=0.005)
-    support = [0, 2, 3]
-    err = (aug.foot_pos_world[:, support] - clip.foot_pos_world[:, support]).norm(dim=-1)
-    assert float(err.max()) < 0.01
-    assert rep["support_residual_max_m"] == pytest.approx(float(err.max()), abs=1e-9)
-    spec = get_robot("aliengo")
-    aug.check_joint_limits(spec.lower, spec.upper)
-    # trunk moved rearward and to the right (toward FR, RR, RL), not up
-    shift = aug.root_pos[held] - clip.root_pos[held]
-    assert float(shift[:, 0].mean()) < -0.01 and float(shift[:, 1].mean()) < -0.005
-    assert float(shift[:, 2].abs().max()) < 1e-9
-    assert clip_gait(aug) == "tripod"
-
-
-def test_tripod_augmentation_on_real_a1_trot(mocap_dir):
-    from quadgen.data.formats import read_clip
-    from quadgen.robots.spec import get_robot
-
-    clip = read_clip(mocap_dir / "amp_a1" / "trot1.txt")
-    aug, rep = augment_tripod(clip, TripodAugmentConfig(lift_height=0.1))
-    assert rep["support_residual_max_m"] < 0.01
-    assert abs(rep["held_lift_mean_m"] - 0.1) < 0.005
-    spec = get_robot("a1")
-    aug.check_joint_limits(spec.lower, spec.upper)
-    assert clip_gait(aug) == "tripod"
-
-
 # ----------------------------------------------------------------- dataset
 @pytest.fixture(scope="module")
 def dataset() -> GaitDataset:
@@ -242,7 +202,7 @@ def test_manifest_adds_up(dataset):
     assert m["gaits"]["tripod"]["train"]["synthetic"]["frames"] > 0
     assert m["gaits"]["gallop"]["speed"]["forward_mps"]["median"] == pytest.approx(2.5, abs=0.1)
     assert m["robot"] == "aliengo" and m["fps"] == 30.0 and len(m["content_hash"]) == 64
-    assert set(m["sources"]) == {"synthetic_a", "synthetic_b"}
+    assert set(m["sources"]) == {"synthetic_a", "synthetic_b", "synthetic"}  # synthetic/tripod_wave
 
 
 def test_save_load_roundtrip(dataset, tmp_path):

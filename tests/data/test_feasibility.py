@@ -246,22 +246,21 @@ def aliengo_dataset(mocap_dir):
 TRIPOD_CHECKS = {"support3", "lifted_foot", "com_support", "speed"}
 
 
-def test_todays_synthetic_tripods_fail_the_gate(aliengo_dataset):
-    """Issue 21's finding: the synthetic tripods keep the step timing of their trot and walk sources.
-
-    When the synthetic tripods are rebuilt (issue 21, 'tripod expert data that passes the gate'),
-    flip this test: every synthetic tripod must then pass."""
+def test_synthetic_tripods_pass_the_gate(aliengo_dataset):
+    """Issue 21: the synthetic tripods walk a three-legged wave gait of their own
+    (quadgen.data.tripod_synthesis), so every one passes every check of the gate, the tripod
+    checks (three feet down, centre of mass over the support triangle, FL up, speed) included.
+    The clips they replaced (trot and walk timing with FL deleted) failed a tripod check each."""
     results = gate_dataset(aliengo_dataset)
     synthetic = [r for r in results if r.gait == "tripod" and r.synthetic]
-    assert len(synthetic) >= 4
-    assert not any(r.passed for r in synthetic), [(r.clip, r.failed) for r in synthetic if r.passed]
-    # the four training clips (the issue's 5.5 s) are no tripod gait: each fails a tripod check
-    train = [r for r in synthetic if r.split == "train"]
-    assert len(train) >= 4 and all(TRIPOD_CHECKS & set(r.failed) for r in train), [(r.clip, r.failed) for r in train]
+    assert len([r for r in synthetic if r.split == "train"]) >= 4
+    assert all(r.passed for r in synthetic), [(r.clip, r.failed) for r in synthetic if not r.passed]
+    assert all(TRIPOD_CHECKS <= set(r.checked) for r in synthetic)
     frames = sum(r.frames for r in synthetic)
     support3 = sum(r.figures["support3_share"] * r.frames for r in synthetic) / frames
-    assert support3 < FeasibilityConfig().checks["tripod"].min_support3_share
-    # and the gate is not one that fails everything: real clips of every other gait pass it
+    assert support3 >= FeasibilityConfig().checks["tripod"].min_support3_share
+    # and the gate is not one that passes everything: some real clips fail it
+    assert any(not r.passed for r in results if not r.synthetic)
     for gait in ("gallop", "trotting", "pacing"):
         assert any(r.passed for r in results if r.gait == gait and not r.synthetic), gait
 

@@ -37,7 +37,8 @@ def test_dataset_tripod_holds_the_left_front_foot_up(limp, mocap_dir):
     assert real and all(s.clip.name.startswith("limp_tripod~mirror") for s in real)
     assert all(lifted_front_foot(s.clip, ds.config) == "FL" for s in real)
     kept = build_dataset([limp], DatasetConfig(tripod_lifted_foot=None))
-    assert all(lifted_front_foot(s.clip, kept.config) == "FR" for s in kept.segments_for("tripod"))
+    assert all(lifted_front_foot(s.clip, kept.config) == "FR" for s in kept.segments_for("tripod")
+               if not bool(s.clip.synthetic.any()))
     with pytest.raises(ValueError, match="tripod_lifted_foot"):
         DatasetConfig(tripod_lifted_foot="left")
 
