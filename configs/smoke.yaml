@@ -60,3 +60,7 @@ data:
     max_shift_m: 0.08
     height_offset_m: -0.02
     max_residual_m: 0.005
+  # the video-extracted clips' ground contact repaired before labelling (quadgen/data/contact_fix.py)
+  dataset:
+    contact_fix: {sources: [arclab_aliengo], smooth_s: 0.05, held_clearance_m: 0.08, max_residual_m: 0.01}
+    expert_real_test_gaits: [tripod]

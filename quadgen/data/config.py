@@ -259,6 +259,25 @@ class TripodAugmentConfig:
 
 
 @dataclass(frozen=True)
+class ContactFixConfig:
+    """Ground-contact repair of the clips of some source folders (:mod:`quadgen.data.contact_fix`)."""
+
+    enabled: bool = True
+    #: source folders (``quadgen.data.gait.source_group``) whose clips are repaired
+    sources: tuple[str, ...] = ("arclab_aliengo",)
+    #: running majority over this many seconds on the contacts before runs are locked
+    smooth_s: Annotated[float, Field(ge=0.0, le=0.5)] = 0.05
+    #: a foot never in contact (a held-up paw) is raised until its lowest point is this high (m)
+    held_clearance_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.08
+    max_residual_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.01  # m, leg-IK toe error allowed
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["sources"] = list(self.sources)
+        return d
+
+
+@dataclass(frozen=True)
 class DatasetConfig:
     fps: float = 30.0
     gaits: tuple[str, ...] = DATASET_GAITS
@@ -271,6 +290,11 @@ class DatasetConfig:
     #: another front foot is replaced by its left-right mirror (:mod:`quadgen.data.mirror`).
     #: None keeps every clip as recorded.
     tripod_lifted_foot: str | None = "FL"
+    #: ground-contact repair of the clips of some source folders, before labelling (:mod:`quadgen.data.contact_fix`)
+    contact_fix: ContactFixConfig = field(default_factory=ContactFixConfig)
+    #: gaits whose real test clips also join the AMP expert data (AMP is scored on command tracking,
+    #: not on clips; the generator's split is untouched): the tripod's one real clip is in its test split
+    expert_real_test_gaits: tuple[str, ...] = ("tripod",)
 
     def __post_init__(self) -> None:
         if self.tripod_lifted_foot is not None and self.tripod_lifted_foot not in FOOT_NAMES:
@@ -280,6 +304,9 @@ class DatasetConfig:
                 and self.augment.lifted_foot != self.tripod_lifted_foot:
             raise ValueError(f"dataset.tripod_lifted_foot {self.tripod_lifted_foot!r} and augment.lifted_foot "
                              f"{self.augment.lifted_foot!r} differ: real and synthetic tripods would lift other feet")
+        unknown = sorted(set(self.expert_real_test_gaits) - set(GAITS))
+        if unknown:
+            raise ValueError(f"dataset.expert_real_test_gaits: unknown gait(s) {unknown}; the gaits are {list(GAITS)}")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -291,6 +318,8 @@ class DatasetConfig:
             "augment": self.augment.to_dict(),
             "augment_splits": list(self.augment_splits),
             "tripod_lifted_foot": self.tripod_lifted_foot,
+            "contact_fix": self.contact_fix.to_dict(),
+            "expert_real_test_gaits": list(self.expert_real_test_gaits),
         }
 
     @classmethod
@@ -306,7 +335,8 @@ class DatasetConfig:
         ``augment`` and ``dataset`` dicts (``dataset`` may set ``gaits``,
         ``min_segment_s``, ``augment_splits``)."""
         extra = dict(dataset or {})
-        known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot"}
+        known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot", "contact_fix",
+                 "expert_real_test_gaits"}
         unknown = sorted(set(extra) - known)
         if unknown:
             raise ValueError(f"dataset: unknown key(s) {unknown}; known keys: {sorted(known)}")
@@ -324,4 +354,6 @@ class DatasetConfig:
             augment=TripodAugmentConfig.from_dict(d.get("augment")),
             augment_splits=tuple(d.get("augment_splits", (TRAIN, TEST))),
             tripod_lifted_foot=d.get("tripod_lifted_foot", "FL"),
+            contact_fix=dataclass_from_mapping(ContactFixConfig, d.get("contact_fix") or {}, "dataset.contact_fix"),
+            expert_real_test_gaits=tuple(d.get("expert_real_test_gaits", ("tripod",))),
         )

@@ -5,7 +5,8 @@
 1. every clip is resampled to ``cfg.fps`` (default 30) when it is at another
    rate (:func:`quadgen.data.resample.resample`);
 2. every frame is labelled by :func:`quadgen.data.gait.label_clip` and the clip
-   is cut into runs of one label; runs shorter than ``min_segment_s`` are
+   is cut into runs of one label (a clip of a source in ``cfg.contact_fix.sources`` first has its
+   ground contact repaired: :func:`quadgen.data.contact_fix.fix_ground_contact`); runs shorter than ``min_segment_s`` are
    dropped; a real tripod lifting the other front foot than
    ``cfg.tripod_lifted_foot`` is replaced by its left-right mirror;
 3. runs of the paper's four gaits (gallop, tripod, trotting, pacing) are
@@ -28,6 +29,7 @@ import torch
 
 from quadgen.data.augment import synthetic_tripods
 from quadgen.data.clip import ClipError, MotionClip
+from quadgen.data.contact_fix import fix_ground_contact
 from quadgen.data.dataset import DatasetConfig, GaitDataset, Segment
 from quadgen.data.gait import (
     DATASET_GAITS,
@@ -69,6 +71,9 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
     report: dict[str, Any] = {"clips": {}, "augmentation": {"made": [], "rejected": []}}
     for clip in clips:
         c = clip if abs(clip.fps - fps) < 1e-9 else resample(clip, fps)
+        if cfg.contact_fix.enabled and source_group(c) in cfg.contact_fix.sources:
+            c, fixed = fix_ground_contact(c, cfg.contact_fix)
+            report.setdefault("contact_fix", []).append({k: v for k, v in fixed.items() if k != "config"})
         labels = label_clip(c, cfg.gait)
         mirrored = _mirror_tripod(c, labels, cfg)
         if mirrored is not None:

@@ -105,7 +105,7 @@ __all__ = [
     "LABELS", "DATASET_GAITS", "GAIT_MAP", "FOOT_NAMES", "dataset_gait",
     # contacts of a clip
     "ROBOT_CONTACT", "SOURCE_CONTACT", "KNOWN_SOURCES", "source_group", "contact_config_for",
-    "clip_contacts", "tucked_feet", "clip_speed",
+    "contact_ground", "clip_contacts", "tucked_feet", "clip_speed",
     # labelling
     "label_windows", "label_frames", "label_clip", "dominant_label", "clip_gait", "segments_from_labels",
     # the footfall features (quadgen.data.footfall) and ideal patterns (quadgen.data.ideal_gaits) the rule
@@ -179,17 +179,26 @@ class WindowLabel(NamedTuple):
 
 
 # ----------------------------------------------------------------- contacts
+def contact_ground(clip: "MotionClip", cfg: ContactConfig | None = None) -> Tensor:
+    """The ground height (m) a contact rule measures toe heights from, broadcastable to (T, 4):
+    0 (``'zero'``), one level per clip (``'clip'``) or one per foot (``'foot'``); see :class:`ContactConfig`."""
+    if cfg is None:
+        cfg = contact_config_for(clip.robot, source_group(clip))
+    height = clip.foot_height
+    if cfg.ground == "clip":
+        return torch.quantile(height.min(dim=1).values, cfg.ground_quantile).reshape(1, 1)
+    if cfg.ground == "foot":
+        return torch.quantile(height, cfg.ground_quantile, dim=0, keepdim=True)
+    return height.new_zeros(1, 1)
+
+
 def clip_contacts(clip: "MotionClip", cfg: ContactConfig | GaitConfig | None = None) -> Tensor:
     """(T, 4) bool contacts of a clip; thresholds per source/robot unless ``cfg`` sets them."""
     if isinstance(cfg, GaitConfig):
         cfg = cfg.contact
     if cfg is None:
         cfg = contact_config_for(clip.robot, source_group(clip))
-    height = clip.foot_height
-    if cfg.ground == "clip":
-        height = height - torch.quantile(height.min(dim=1).values, cfg.ground_quantile)
-    elif cfg.ground == "foot":
-        height = height - torch.quantile(height, cfg.ground_quantile, dim=0, keepdim=True)
+    height = clip.foot_height - contact_ground(clip, cfg)
     contact = height < cfg.height_threshold
     if cfg.speed_threshold is not None:
         contact = contact & (clip.foot_vel_world[..., :2].norm(dim=-1) < cfg.speed_threshold)

@@ -56,6 +56,9 @@ def dataset_config(cfg: QuadgenConfig) -> DatasetConfig:
         split=build_component(SplitConfig, cfg.data.split, "data.split"),
         augment=build_component(TripodAugmentConfig, cfg.data.augment, "data.augment"),
         augment_splits=base.augment_splits,
+        tripod_lifted_foot=base.tripod_lifted_foot,
+        contact_fix=base.contact_fix,
+        expert_real_test_gaits=base.expert_real_test_gaits,
     )
 
 
