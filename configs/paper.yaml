@@ -67,3 +67,14 @@ data:
   dataset:
     contact_fix: {sources: [arclab_aliengo], smooth_s: 0.05, held_clearance_m: 0.08, max_residual_m: 0.01}
     expert_real_test_gaits: [tripod]
+  # The feasibility gate of the AMP expert clips (quadgen/data/feasibility/config.py says how each was chosen);
+  # each gait's yaw-rate command is amp.env.commands.yaw_rate unless `commands` sets it.
+  feasibility:
+    checks:
+      gallop: {max_yaw_outside_share: 0.5, max_skating_mps: 0.2, max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+      trotting: {max_yaw_outside_share: 0.5, max_skating_mps: 0.2, max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+      pacing: {max_yaw_outside_share: 0.5, max_skating_mps: 0.2, max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+      tripod: {min_support3_share: 0.3, max_lifted_contact_share: 0.05, min_com_inside_share: 0.3,
+               min_median_forward_speed: 0.2, max_yaw_outside_share: 0.5, max_skating_mps: 0.2,
+               max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+    smooth_s: 0.05

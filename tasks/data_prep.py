@@ -30,6 +30,8 @@ def dataset_key(cfg: QuadgenConfig, retarget_dir: str) -> str:
     inputs = {
         "retarget": Path(retarget_dir).name,
         "robot_clips": pipeline.fingerprint(pipeline.robot_clip_files(cfg)),
+        # the gate reads its yaw range from amp.env, outside the data section
+        "feasibility": pipeline.feasibility_config(cfg).to_mapping(),
     }
     return stage.stage_key(cfg, ("data",), inputs, stage.code_fingerprint(*DATA_CODE))
 
@@ -63,7 +65,13 @@ def log_data_prep_task(cfg: QuadgenConfig, parent_run_id: str, retarget_dir: str
         tracking.log_table(run_id, pipeline.manifest_rows(manifest), "tables/manifest.json")
         tracking.log_table(run_id, gait_table, "tables/gait_labels.json")
         tracking.log_dict(run_id, manifest, "manifest.json")
-        tracking.log_metrics(run_id, pipeline.manifest_metrics(manifest) | pipeline.quality_metrics(quality))
+        gate = json.loads((dataset_dir_p / "feasibility_gate.json").read_text())
+        tracking.log_table(run_id, gate["clips"], "tables/feasibility_gate.json")
+        tracking.log_dict(run_id, gate, "feasibility_gate.json")
+        tracking.log_artifact(run_id, dataset_dir_p / "feasibility_gate.csv", "tables")
+        tracking.log_artifact(run_id, dataset_dir_p / "feasibility_gate.md", "tables")
+        tracking.log_metrics(run_id, pipeline.manifest_metrics(manifest) | pipeline.quality_metrics(quality)
+                             | gate["metrics"])
         for figure in sorted((dataset_dir_p / "figures").glob("*.png")):
             tracking.log_artifact(run_id, figure, "figures")
         tracking.log_artifact(run_id, retarget_dir_p / "a1_comparison.json", "tables")

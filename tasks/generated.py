@@ -55,6 +55,9 @@ def generated_dataset_task(cfg: QuadgenConfig, key: str, generator_dir: str, dat
                 metrics[f"{gait}.frames"] = row["frames"]
                 if "joint_limit_violation_rate" in row:
                     metrics[f"{gait}.joint_limit_violation_rate"] = row["joint_limit_violation_rate"]
+                if row.get("feasibility"):  # how many generated clips pass the data's feasibility gate
+                    metrics[f"{gait}.feasibility.passed"] = row["feasibility"]["passed"]
+                    metrics[f"{gait}.feasibility.clips"] = row["feasibility"]["clips"]
             tracking.log_metrics(run_id, metrics)
             tracking.log_artifact(run_id, manifest_path, "generated")
         return {"mlflow_run_id": run_id, "clips": manifest["totals"]["clips"]}

@@ -25,7 +25,8 @@ from torch import Tensor
 from quadgen.data.clip import ClipError, MotionClip
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, to_jsonable, write_binary
 from quadgen.data.gait import source_group
-from quadgen.data.split import SPLITS, TRAIN
+from quadgen.data.feasibility.config import FeasibilityConfig
+from quadgen.data.split import SPLITS, TEST, TRAIN
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json, read_json_document
 from quadgen.data.config import (  # noqa: F401 (moved to quadgen.data.config; importable from here too)
@@ -106,6 +107,42 @@ class GaitDataset:
 
     def clips(self, gait: str, split: str) -> list[MotionClip]:
         return [s.clip for s in self.segments_for(gait, split)]
+
+    # ------------------------------------------------------ feasibility
+    def set_feasibility(self, results, cfg_mapping: dict[str, Any]) -> None:
+        """Keep the feasibility gate's verdict per segment (``GateResult`` of :mod:`quadgen.data.feasibility`)
+        and the gate's settings, saved with the dataset (``index.json``'s report)."""
+        self.report["feasibility"] = {
+            "config": cfg_mapping,
+            "clips": {r.clip: {"passed": r.passed, "failed": list(r.failed)} for r in results},
+        }
+
+    def feasibility_config(self) -> FeasibilityConfig | None:
+        """The gate's settings data prep used, or None for a dataset never gated."""
+        entry = self.report.get("feasibility")
+        if not entry:
+            return None
+        return FeasibilityConfig.from_mapping(entry["config"], "dataset feasibility")
+
+    def feasible(self, clip_name: str) -> bool:
+        """Whether the gate passed the segment ``clip_name`` (True for a dataset never gated)."""
+        verdicts = self.report.get("feasibility", {}).get("clips", {})
+        return bool(verdicts.get(clip_name, {"passed": True})["passed"])
+
+    def expert_segments(self, gait: str) -> list[Segment]:
+        """The segments of ``gait`` that an AMP policy imitates: its training segments, plus its real test
+        segments when the gait is in ``config.expert_real_test_gaits``, less those the gate failed."""
+        test = self.config.expert_real_test_gaits
+        chosen = [s for s in self.segments_for(gait)
+                  if s.split == TRAIN or (s.split == TEST and gait in test and s.synthetic_frames == 0)]
+        return [s for s in chosen if self.feasible(s.clip.name)]
+
+    def expert_clips(self, gait: str) -> list[MotionClip]:
+        return [s.clip for s in self.expert_segments(gait)]
+
+    def expert_left_out(self, gait: str) -> list[str]:
+        """Names of the segments of ``gait`` the gate failed (whatever their split)."""
+        return [s.clip.name for s in self.segments_for(gait) if not self.feasible(s.clip.name)]
 
     def __repr__(self) -> str:
         counts = {g: {sp: sum(s.num_frames for s in self.segments_for(g, sp)) for sp in SPLITS} for g in self.gaits}

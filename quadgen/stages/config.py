@@ -34,6 +34,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 
 from quadgen.baselines.config import RSMTConfig, rsmt_from_generator
 from quadgen.data.config import DatasetConfig, GaitConfig, RetargetConfig, SplitConfig, TripodAugmentConfig
+from quadgen.data.feasibility.config import FeasibilityConfig
 from quadgen.errors import ConfigError
 from quadgen.evaluation.config import ClaimsConfig, SweepConfig
 from quadgen.evaluation.targets import AmpTargets
@@ -96,6 +97,12 @@ class DownloadConfig(Section):
     retries: int = Field(default=3, ge=0)
 
 
+def _feasibility_section(value: dict[str, Any]) -> dict[str, Any]:
+    """``data.feasibility``: checked by building the gate's config (each value against its range)."""
+    FeasibilityConfig.from_mapping(value, "data.feasibility")
+    return value
+
+
 class DataConfig(Section):
     #: a robot of the zoo that quadgen trains for (quadgen.robots.zoo.CONTROLLED_ROBOTS).
     robot: Literal[CONTROLLED_ROBOTS] = DEFAULT_ROBOT
@@ -109,6 +116,10 @@ class DataConfig(Section):
     split: SplitConfig = Field(default_factory=SplitConfig)
     augment: TripodAugmentConfig = Field(default_factory=TripodAugmentConfig)
     dataset: DatasetConfig = Field(default_factory=DatasetConfig)
+    #: The feasibility gate of the AMP expert clips (quadgen.data.feasibility.FeasibilityConfig: ``checks``
+    #: per gait, ``commands`` per gait, ``lifted_foot``, ``smooth_s``, ``joint_limit_tolerance``); keys not
+    #: given keep the defaults, and each gait's yaw-rate command is ``amp.env.commands.yaw_rate`` unless set.
+    feasibility: Annotated[dict[str, Any], AfterValidator(_feasibility_section)] = Field(default_factory=dict)
     download: DownloadConfig = DownloadConfig()
 
 

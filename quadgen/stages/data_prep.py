@@ -4,8 +4,13 @@
    clips, the per-take quality table and the comparison of our A1 retarget
    with the public A1 clips cut from the same take frames;
 2. :func:`dataset_stage` gathers the retargeted takes and the robot's own
-   clips, labels gaits, splits, augments tripod, and writes the dataset with
-   ``manifest.json``, the gait-label table and one gait diagram per gait.
+   clips, labels gaits, splits, augments tripod, runs every segment through the
+   feasibility gate (:mod:`quadgen.data.feasibility`, thresholds of
+   :func:`feasibility_config`; the verdicts are kept in the dataset, and the AMP
+   stage leaves failed clips out of every arm's expert data while the
+   generator's split keeps them), and writes the dataset with
+   ``manifest.json``, the gate's report (``feasibility_gate.csv``/``.md``/``.json``),
+   the gait-label table and one gait diagram per gait.
 
 Both write into a directory they are given (the caller makes it atomic) and
 return a small JSON summary.
@@ -16,6 +21,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
+import math
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
@@ -23,6 +29,8 @@ from typing import TYPE_CHECKING, Any, Callable
 from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset
 from quadgen.data.dataset_build import build_dataset
+from quadgen.data.feasibility import FeasibilityConfig, gate_dataset, gate_metrics, write_gate_report
+from quadgen.data.feasibility.report import summary_rows
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
 from quadgen.data.formats.dog_keypoints import NUM_COLUMNS, iter_dog_takes, read_dog_keypoints
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_gait, dataset_gait, label_frames
@@ -30,10 +38,11 @@ from quadgen.data.gait_diagram import plot_gait_diagrams
 from quadgen.data.retarget import PUBLIC_A1_SEGMENTS, RetargetConfig, compare_with_reference, retarget_take
 from quadgen.data.split import SplitConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, clip_folders
+from quadgen.sim.config import EnvConfig
 from quadgen.utils.io import atomic_write_json, atomic_write_text
 from quadgen.utils.schema import build_component
 from quadgen.utils.safe_files import regular_file_problem
-from quadgen.vocabulary import LABEL_COLUMNS
+from quadgen.vocabulary import GAITS, LABEL_COLUMNS
 
 if TYPE_CHECKING:  # the profile schema composes the data configs; annotations only, no import cycle
     from quadgen.stages.config import QuadgenConfig
@@ -60,6 +69,22 @@ def dataset_config(cfg: QuadgenConfig) -> DatasetConfig:
         contact_fix=base.contact_fix,
         expert_real_test_gaits=base.expert_real_test_gaits,
     )
+
+
+def feasibility_config(cfg: QuadgenConfig) -> FeasibilityConfig:
+    """The gate's thresholds: ``data.feasibility``, each gait's yaw-rate command from ``amp.env.commands.yaw_rate``
+    (the range the policies are trained on; EnvConfig's default when the profile sets none) unless the section
+    gives it, and the lifted foot of ``data.dataset.tripod_lifted_foot`` unless given."""
+    values = dict(cfg.data.feasibility)
+    given = cfg.amp.env.model_dump(mode="json").get("commands", {}).get("yaw_rate")
+    yaw = list(given) if given is not None else list(EnvConfig().commands.yaw_rate)
+    commands = {g: dict(v) for g, v in dict(values.get("commands") or {}).items()}
+    for gait in GAITS:
+        commands.setdefault(gait, {}).setdefault("yaw_rate", yaw)
+    values["commands"] = commands
+    if cfg.data.dataset.tripod_lifted_foot is not None:
+        values.setdefault("lifted_foot", cfg.data.dataset.tripod_lifted_foot)
+    return FeasibilityConfig.from_mapping(values, "data.feasibility")
 
 
 # ------------------------------------------------------------------ inputs
@@ -157,8 +182,13 @@ def dataset_stage(cfg: QuadgenConfig, retarget_dir: Path, out: Path) -> dict[str
     clips = [read_binary(p) for p in sorted((retarget_dir / "clips").glob(f"*{BINARY_SUFFIX}"))]
     clips += load_robot_clips(cfg)
     dcfg = dataset_config(cfg)
+    fcfg = feasibility_config(cfg)
     dataset = build_dataset(clips, dcfg)
+    gate = gate_dataset(dataset, fcfg)
+    dataset.set_feasibility(gate, fcfg.to_mapping())
     dataset.save(out / "dataset")
+    write_gate_report(gate, out, "feasibility_gate", title=f"Feasibility gate of the {cfg.data.robot} dataset")
+    atomic_write_json(out / "feasibility_gate.json", feasibility_document(gate, fcfg, dataset))
     manifest = dataset.manifest()
     atomic_write_json(out / "manifest.json", manifest)
     atomic_write_text(out / "manifest.md", markdown_table(manifest_rows(manifest), MANIFEST_COLUMNS))
@@ -172,7 +202,22 @@ def dataset_stage(cfg: QuadgenConfig, retarget_dir: Path, out: Path) -> dict[str
         "segments": len(dataset.segments),
         "frames": dataset.num_frames,
         "content_hash": manifest["content_hash"],
+        "feasibility": {r["gait"] + "." + r["kind"]: f"{r['passed']}/{r['clips']}" for r in summary_rows(gate)},
         "figures": sorted(str(p.relative_to(out)) for p in figures.values()),
+    }
+
+
+def feasibility_document(gate: list, fcfg: FeasibilityConfig, dataset: GaitDataset) -> dict[str, Any]:
+    """``feasibility_gate.json``: the settings, the summary per gait, every clip's row, and per gait the
+    expert clips of the AMP stage and the clips left out (the generator's split keeps them all)."""
+    return {
+        "config": fcfg.to_mapping(),
+        "summary": summary_rows(gate),
+        "metrics": gate_metrics(gate),
+        "clips": [{k: None if isinstance(v, float) and not math.isfinite(v) else v for k, v in r.row().items()}
+                  for r in gate],  # an undefined figure (no pair of frames, no stance) as null
+        "amp_expert": {g: {"clips": [c.name for c in dataset.expert_clips(g)], "left_out": dataset.expert_left_out(g)}
+                       for g in dataset.gaits},
     }
 
 

@@ -29,6 +29,7 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
+from quadgen.data.feasibility import FeasibilityConfig, gate_clip
 from quadgen.data.formats import to_jsonable, write_amp_json
 from quadgen.data.statistics import gait_velocity_ranges
 from quadgen.models import state as st
@@ -321,7 +322,7 @@ def generate_dataset(generator: Generator | str | Path, dataset, per_gait: int, 
                 manifest["gaits"][g] = {"clips": 0, "frames": 0, "reason": f"no segment of {C}+ frames in {list(splits)}"}
                 continue
             manifest["gaits"][g] = _gait_clips(gen, g, segs, vranges[g], per_gait, C, rng, heading_range, (lo_n, hi_n),
-                                               seed, batch_size, clamp_joint_limits, tmp)
+                                               seed, batch_size, clamp_joint_limits, tmp, dataset.feasibility_config())
         tot_clips = sum(v["clips"] for v in manifest["gaits"].values())
         manifest["totals"] = {"clips": tot_clips, "frames": sum(v["frames"] for v in manifest["gaits"].values())}
         atomic_write_json(tmp / "manifest.json", to_jsonable(manifest), fsync=False)
@@ -330,9 +331,13 @@ def generate_dataset(generator: Generator | str | Path, dataset, per_gait: int, 
 
 def _gait_clips(gen: Generator, g: str, segs: list, vrange: tuple[float, float], per_gait: int, C: int,
                 rng: torch.Generator, heading_range: tuple[float, float], n_range: tuple[int, int], seed: int,
-                batch_size: int, clamp_joint_limits: bool, out: Path) -> dict[str, Any]:
+                batch_size: int, clamp_joint_limits: bool, out: Path,
+                feasibility: FeasibilityConfig | None = None) -> dict[str, Any]:
     """:func:`generate_dataset` for one gait: draw ``per_gait`` starts, target poses, speeds, headings and
-    lengths from ``rng``, write the clips under ``out/<g>/`` and return the gait's manifest entry."""
+    lengths from ``rng``, write the clips under ``out/<g>/`` and return the gait's manifest entry.
+
+    With ``feasibility`` (the gate data prep ran with) every clip is gated as an expert clip of ``g``; all
+    are written, the entry says how many passed and which failed (the AMP stage leaves those out)."""
     lens = torch.tensor([s.num_frames - (C - 1) for s in segs], dtype=torch.float64)
     pose_lens = torch.tensor([s.num_frames for s in segs], dtype=torch.float64)
     vmin, vmax = vrange
@@ -350,6 +355,7 @@ def _gait_clips(gen: Generator, g: str, segs: list, vrange: tuple[float, float],
     targets = displaced_targets(start_states, poses, speed, heading, lengths, gen.fps)
     frames_total = viol_frames = gen_frames = 0
     achieved = []
+    gated: list = []
     written = 0
     for n in sorted(set(lengths.tolist())):
         idx = (lengths == n).nonzero().squeeze(1).tolist()
@@ -364,6 +370,8 @@ def _gait_clips(gen: Generator, g: str, segs: list, vrange: tuple[float, float],
                                   "target_heading_change_rad": float(heading[i]),
                                   "target_pose": {"clip": segs[pose_s[i]].clip.name, "frame": pose_f[i]}})
                 write_amp_json(clip, out / g / f"{g}_{i:05d}.json")
+                if feasibility is not None:
+                    gated.append(gate_clip(clip, g, feasibility))
                 written += 1
                 frames_total += clip.num_frames
                 jl = clip.meta["joint_limits"]
@@ -372,8 +380,14 @@ def _gait_clips(gen: Generator, g: str, segs: list, vrange: tuple[float, float],
                 disp = (clip.root_pos[-1, :2] - clip.root_pos[0, :2]).norm()
                 achieved.append(float(disp) * gen.fps / n)
     ach = torch.tensor(achieved)
+    gate = None if feasibility is None else {
+        "clips": len(gated), "passed": sum(r.passed for r in gated),
+        "failed_checks": {c: sum(c in r.failed for r in gated) for c in sorted({c for r in gated for c in r.failed})},
+        "failed": {r.clip: r.failed for r in gated if not r.passed},
+    }
     return {
         "clips": written,
+        "feasibility": gate,
         "frames": frames_total,
         "velocity_range_mps": [vmin, vmax],
         "joint_limit_violation_rate": viol_frames / max(gen_frames, 1),

@@ -10,8 +10,9 @@ only adds caching and MLflow. A policy's directory holds::
     export/policy.onnx     the same actor as ONNX
     history.json           per-iteration scalars (learning curves)
 
-Data arms (the paper's comparison): ``mocap`` uses the gait's real training
-clips only; ``generated`` adds the generator's in-between clips of the gait;
+Data arms (the paper's comparison): ``mocap`` uses the gait's expert clips
+only (its training clips, plus the tripod's real test clip, less every clip the
+feasibility gate of data prep failed; every arm's added clips pass the same gate); ``generated`` adds the generator's in-between clips of the gait;
 the controls ``timescaled`` (the mocap replayed faster and slower) and
 ``lerp`` (linear in-betweens between the generated clips' ends) add as many
 speeds without a generator (:mod:`quadgen.data.controls`).
@@ -29,12 +30,13 @@ from typing import Any, Callable
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.controls import linear_inbetween, time_scaled_clips
+from quadgen.data.feasibility import gate_clips
 from quadgen.data.formats import read_clip
 from quadgen.data.statistics import gait_velocity_ranges
 from quadgen.metrics.locomotion import mean_swing_time
 from quadgen.rl.config import rl_train_config
 from quadgen.rl.export import export_policy, load_policy
-from quadgen.rl.motion_library import MotionLibrary
+from quadgen.rl.motion_library import MotionLibrary, group_share_weights
 from quadgen.rl.runner import MemoryLogWriter, make_runner, train
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
@@ -115,30 +117,57 @@ def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> 
     return [read_clip(f, robot=robot) for f in files]
 
 
+def _gated(clips: list[MotionClip], dataset, job: PolicyJob, what: str) -> list[MotionClip]:
+    """``clips`` that pass the feasibility gate data prep ran with (all of them for a dataset never gated)."""
+    cfg = dataset.feasibility_config()
+    if cfg is None or not clips:
+        return clips
+    kept, results = gate_clips(clips, job.gait, cfg)
+    failed = [r for r in results if not r.passed]
+    if failed:
+        print(f"[amp] {job.name}: {len(kept)} of {len(clips)} {what} clips pass the feasibility gate; left out: "
+              + ", ".join(f"{r.clip} ({';'.join(r.failed)})" for r in failed[:5])
+              + (f" and {len(failed) - 5} more" if len(failed) > 5 else ""), flush=True)
+    return kept
+
+
 def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float,
               amp: AmpConfig | None = None) -> list[MotionClip]:
-    """The clips ``job.arm`` adds to the gait's training mocap (none for ``mocap``)."""
+    """The clips ``job.arm`` adds to the gait's expert mocap (none for ``mocap``), those that pass the
+    feasibility gate (data prep's thresholds: :meth:`GaitDataset.feasibility_config`)."""
     min_duration = 2 * policy_dt  # a clip must hold one (s, s') pair
     if job.arm == "mocap":
         return []
     if job.arm == "timescaled":
         factors = amp.timescale_factors if amp is not None else AmpConfig().timescale_factors
-        return time_scaled_clips(dataset.clips(job.gait, "train"), factors, min_duration_s=min_duration)
+        scaled = time_scaled_clips(dataset.expert_clips(job.gait), factors, min_duration_s=min_duration)
+        return _gated(scaled, dataset, job, "time-scaled")
     if job.arm not in ARMS_FROM_GENERATED:
         raise ValueError(f"{job.name}: unknown data arm {job.arm!r}")
     extra = [c for c in generated_clips(generated_dir, job.gait, dataset.robot) if c.duration >= min_duration]
     if not extra:
         raise ValueError(f"{job.name}: the {job.arm} arm needs generated clips of {job.gait!r} in {generated_dir}")
-    return [linear_inbetween(c) for c in extra] if job.arm == "lerp" else extra
+    extra = [linear_inbetween(c) for c in extra] if job.arm == "lerp" else extra
+    kept = _gated(extra, dataset, job, job.arm)
+    if not kept:
+        raise ValueError(f"{job.name}: none of the {len(extra)} {job.arm} clips of {job.gait!r} in {generated_dir} "
+                         "passes the feasibility gate (data.feasibility)")
+    return kept
 
 
 def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu",
                    amp: AmpConfig | None = None):
-    """The expert data of ``job``: the gait's training mocap plus the arm's clips, those at
-    ``amp.added_clip_share`` of the samples. Returns (library, number of added clips)."""
+    """The expert data of ``job``: the gait's expert mocap (:meth:`GaitDataset.expert_clips`: its training
+    clips, plus its real test clips for the gaits of ``data.dataset.expert_real_test_gaits``, less those the
+    feasibility gate failed) plus the arm's clips, those at ``amp.added_clip_share`` of the samples.
+    Returns (library, number of added clips); ``library.clip_names`` lists every clip used."""
+    mocap = dataset.expert_clips(job.gait)
+    if not mocap:
+        raise ValueError(f"{job.name}: no expert clip of {job.gait!r} passes the feasibility gate "
+                         f"(left out: {dataset.expert_left_out(job.gait)}); see feasibility_gate.md beside the dataset")
     extra = arm_clips(dataset, job, generated_dir, policy_dt, amp)
-    return MotionLibrary.from_dataset(dataset, job.gait, "train", extra_clips=extra, policy_dt=policy_dt,
-                                      device=device, extra_share=None if amp is None else amp.added_clip_share), len(extra)
+    weights = group_share_weights(mocap, extra, amp.added_clip_share) if amp is not None and extra else None
+    return MotionLibrary(mocap + extra, policy_dt, weights=weights, device=device), len(extra)
 
 
 def _recording_writer(inner=None):
@@ -195,7 +224,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
         "format": POLICY_FORMAT,
         "gait": job.gait, "arm": job.arm, "seed": job.seed, "robot": ecfg.robot,
         "simulator": {"backend": backend, "device": device},
-        "expert": {"clips": library.num_clips, "added_clips": n_generated,
+        "expert": {"clips": library.num_clips, "clip_names": list(library.clip_names), "added_clips": n_generated,
                    "generated_clips": n_generated if job.arm == "generated" else 0,
                    "added_clip_share": amp.added_clip_share if n_generated else 0.0,
                    "seconds": round(float(library.total_duration), 3)},

@@ -88,3 +88,21 @@ def test_cli_rejects_bad_config_before_work(tmp_path):
     assert out.returncode == 2
     assert "unknown key 'data.fsp'" in out.stderr
     assert not any(tmp_path.iterdir())
+
+
+def test_the_feasibility_gate_is_logged_with_the_dataset(flow_runs):
+    """Issue 21: the gate's per-clip report beside the dataset and in the data-prep run (artifact + per-gait counts)."""
+    cfg, first, _, _ = flow_runs
+    dataset = Path(first.dataset_dir)
+    gate = json.loads((dataset / "feasibility_gate.json").read_text())
+    assert (dataset / "feasibility_gate.csv").exists() and (dataset / "feasibility_gate.md").exists()
+    mlflow.set_tracking_uri(cfg.tracking_uri())
+    client = MlflowClient()
+    stage = client.get_run(first.mlflow_run_id)
+    artifacts = {a.path for a in client.list_artifacts(stage.info.run_id, "tables")}
+    assert {"tables/feasibility_gate.json", "tables/feasibility_gate.csv", "tables/feasibility_gate.md"} <= artifacts
+    for gait in ("gallop", "tripod", "trotting", "pacing"):
+        rows = [r for r in gate["clips"] if r["gait"] == gait]
+        assert stage.data.metrics[f"feasibility.{gait}.clips"] == len(rows)
+        assert stage.data.metrics[f"feasibility.{gait}.passed"] == sum(r["passed"] for r in rows)
+    assert gate["amp_expert"]["tripod"]["clips"], "the tripod's AMP expert data is empty"

@@ -11,7 +11,9 @@ from quadgen.stages.policy import PolicyJob, motion_library
 
 def _dataset():
     mocap = [ideal_clip("aliengo", "trot", 61, name="trot_a"), ideal_clip("aliengo", "trot", 91, name="trot_b")]
-    return SimpleNamespace(robot="aliengo", clips=lambda gait, split: list(mocap)), mocap
+    # a dataset never gated: every clip is expert data (GaitDataset.expert_clips, .feasibility_config)
+    return SimpleNamespace(robot="aliengo", clips=lambda gait, split: list(mocap), expert_clips=lambda gait: list(mocap),
+                           feasibility_config=lambda: None, expert_left_out=lambda gait: []), mocap
 
 
 def test_timescaled_arm_adds_every_mocap_clip_at_every_factor_with_the_added_share():

@@ -1,9 +1,10 @@
 """Thresholds of the feasibility gate: which expert clips a robot can be asked to follow.
 
 :class:`FeasibilityConfig` is meant for ``configs/`` (a ``data.feasibility`` section of the
-profiles); until the gate is wired into data prep it is built in code or from a mapping with
-:meth:`FeasibilityConfig.from_mapping`, which validates every value against its range (the
-field types) before any clip is measured.
+profiles, read by :func:`quadgen.stages.data_prep.feasibility_config`, which fills each gait's
+yaw-rate command from the profile's ``amp.env.commands.yaw_rate`` unless the section sets it);
+:meth:`FeasibilityConfig.from_mapping` validates every value against its range (the field
+types) before any clip is measured.
 
 Each gait has its own :class:`GaitChecks`; a threshold set to ``None`` is not checked (its
 figure is still reported). The defaults were set by measuring every clip of the AlienGo
@@ -105,6 +106,16 @@ class FeasibilityConfig:
 
     def command(self, gait: str) -> CommandRange:
         return self.commands.get(gait, CommandRange())
+
+    def to_mapping(self) -> dict[str, Any]:
+        """JSON-able values that :meth:`from_mapping` reads back into an equal config."""
+        return {
+            "checks": {g: dict(vars(c)) for g, c in self.checks.items()},
+            "commands": {g: {k: None if v is None else list(v) for k, v in vars(c).items()}
+                         for g, c in self.commands.items()},
+            "lifted_foot": self.lifted_foot, "smooth_s": self.smooth_s,
+            "joint_limit_tolerance": self.joint_limit_tolerance,
+        }
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], where: str = "config") -> "FeasibilityConfig":

@@ -154,3 +154,11 @@ def gate_dataset(dataset, cfg: FeasibilityConfig | None = None,
             progress(f"feasibility [{i}/{len(dataset.segments)}] {seg.clip.name}: "
                      + ("pass" if results[-1].passed else "fail: " + ", ".join(results[-1].failed)))
     return results
+
+
+def gate_clips(clips, gait: str, cfg: FeasibilityConfig | None = None,
+               split: str = "") -> tuple[list[MotionClip], list[GateResult]]:
+    """Clips of one gait (generated, time-scaled: made outside the dataset) through the gate: (those that pass, every result)."""
+    cfg = cfg or FeasibilityConfig()
+    results = [gate_clip(c, gait, cfg, split) for c in clips]
+    return [c for c, r in zip(clips, results) if r.passed], results
