@@ -71,7 +71,7 @@ data:
     max_residual_m: 0.005
   # the video-extracted clips' ground contact repaired before labelling (quadgen/data/contact_fix.py)
   dataset:
-    contact_fix: {sources: [arclab_aliengo], smooth_s: 0.05, held_clearance_m: 0.08, max_residual_m: 0.01}
+    contact_fix: {sources: [arclab_aliengo], labels: [tripod], smooth_s: 0.05, held_clearance_m: 0.08, max_residual_m: 0.01}
     expert_real_test_gaits: [tripod]
   # The feasibility gate of the AMP expert clips (quadgen/data/feasibility/config.py says how each was chosen);
   # each gait's yaw-rate command is amp.env.commands.yaw_rate unless `commands` sets it.

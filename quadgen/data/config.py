@@ -265,6 +265,9 @@ class ContactFixConfig:
     enabled: bool = True
     #: source folders (``quadgen.data.gait.source_group``) whose clips are repaired
     sources: tuple[str, ...] = ("arclab_aliengo",)
+    #: only clips whose dominant raw gait label is one of these (the tripod: the clip the AMP data needs;
+    #: the others keep the segments, and so the split, they had)
+    labels: tuple[str, ...] = ("tripod",)
     #: running majority over this many seconds on the contacts before runs are locked
     smooth_s: Annotated[float, Field(ge=0.0, le=0.5)] = 0.05
     #: a foot never in contact (a held-up paw) is raised until its lowest point is this high (m)
@@ -274,6 +277,7 @@ class ContactFixConfig:
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["sources"] = list(self.sources)
+        d["labels"] = list(self.labels)
         return d
 
 
@@ -292,6 +296,9 @@ class DatasetConfig:
     tripod_lifted_foot: str | None = "FL"
     #: ground-contact repair of the clips of some source folders, before labelling (:mod:`quadgen.data.contact_fix`)
     contact_fix: ContactFixConfig = field(default_factory=ContactFixConfig)
+    #: raw labels whose runs take part in the split plan (guards, hashes) without becoming segments: the
+    #: trot/walk runs that were the synthetic tripods' sources until issue 21, so the real split stays as it was
+    split_context_labels: tuple[str, ...] = ("trot", "walk")
     #: gaits whose real test clips also join the AMP expert data (AMP is scored on command tracking,
     #: not on clips; the generator's split is untouched): the tripod's one real clip is in its test split
     expert_real_test_gaits: tuple[str, ...] = ("tripod",)
@@ -319,6 +326,7 @@ class DatasetConfig:
             "augment_splits": list(self.augment_splits),
             "tripod_lifted_foot": self.tripod_lifted_foot,
             "contact_fix": self.contact_fix.to_dict(),
+            "split_context_labels": list(self.split_context_labels),
             "expert_real_test_gaits": list(self.expert_real_test_gaits),
         }
 
@@ -336,7 +344,7 @@ class DatasetConfig:
         ``min_segment_s``, ``augment_splits``)."""
         extra = dict(dataset or {})
         known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot", "contact_fix",
-                 "expert_real_test_gaits"}
+                 "split_context_labels", "expert_real_test_gaits"}
         unknown = sorted(set(extra) - known)
         if unknown:
             raise ValueError(f"dataset: unknown key(s) {unknown}; known keys: {sorted(known)}")
@@ -355,5 +363,6 @@ class DatasetConfig:
             augment_splits=tuple(d.get("augment_splits", (TRAIN, TEST))),
             tripod_lifted_foot=d.get("tripod_lifted_foot", "FL"),
             contact_fix=dataclass_from_mapping(ContactFixConfig, d.get("contact_fix") or {}, "dataset.contact_fix"),
+            split_context_labels=tuple(d.get("split_context_labels", ("trot", "walk"))),
             expert_real_test_gaits=tuple(d.get("expert_real_test_gaits", ("tripod",))),
         )

@@ -5,11 +5,13 @@
 1. every clip is resampled to ``cfg.fps`` (default 30) when it is at another
    rate (:func:`quadgen.data.resample.resample`);
 2. every frame is labelled by :func:`quadgen.data.gait.label_clip` and the clip
-   is cut into runs of one label (a clip of a source in ``cfg.contact_fix.sources`` first has its
-   ground contact repaired: :func:`quadgen.data.contact_fix.fix_ground_contact`); runs shorter than ``min_segment_s`` are
+   is cut into runs of one label (a clip of a source in ``cfg.contact_fix.sources`` whose dominant
+   label is in ``cfg.contact_fix.labels`` is first repaired and labelled again:
+   :func:`quadgen.data.contact_fix.fix_ground_contact`); runs shorter than ``min_segment_s`` are
    dropped; a real tripod lifting the other front foot than
    ``cfg.tripod_lifted_foot`` is replaced by its left-right mirror;
-3. runs of the paper's four gaits (gallop, tripod, trotting, pacing) are
+3. runs of the paper's four gaits (gallop, tripod, trotting, pacing), with the
+   runs of ``cfg.split_context_labels`` (trot, walk: they only shape the plan), are
    split train/test by :func:`quadgen.data.split.plan_split` (tail of each
    long run to test with a guard gap, short runs by a name hash, every gait
    gets test data, guard across neighbouring runs);
@@ -66,15 +68,18 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
 
     fps = float(cfg.fps)
     min_frames = max(2, int(round(cfg.min_segment_s * fps)))
+    context_labels = set(cfg.split_context_labels)
     by_name: dict[str, MotionClip] = {}
     ranges: list[LabelledRange] = []
     report: dict[str, Any] = {"clips": {}, "augmentation": {"made": [], "rejected": []}}
     for clip in clips:
         c = clip if abs(clip.fps - fps) < 1e-9 else resample(clip, fps)
-        if cfg.contact_fix.enabled and source_group(c) in cfg.contact_fix.sources:
+        labels = label_clip(c, cfg.gait)
+        if (cfg.contact_fix.enabled and source_group(c) in cfg.contact_fix.sources
+                and dominant_label(labels) in cfg.contact_fix.labels):
             c, fixed = fix_ground_contact(c, cfg.contact_fix)
             report.setdefault("contact_fix", []).append({k: v for k, v in fixed.items() if k != "config"})
-        labels = label_clip(c, cfg.gait)
+            labels = label_clip(c, cfg.gait)
         mirrored = _mirror_tripod(c, labels, cfg)
         if mirrored is not None:
             report["mirrored"] = report.get("mirrored", []) + [{"clip": c.name, "as": mirrored.name}]
@@ -92,7 +97,7 @@ def build_dataset(clips: list[MotionClip], cfg: DatasetConfig | None = None) -> 
             gait = dataset_gait(label)
             if e - s < min_frames:
                 continue
-            if gait is not None and gait in cfg.gaits:
+            if (gait is not None and gait in cfg.gaits) or label in context_labels:
                 ranges.append(LabelledRange(c.name, s, e, label))
 
     ensure = {lab for lab in STYLE_OF_LABEL if dataset_gait(lab) in cfg.gaits}

@@ -67,6 +67,7 @@ def dataset_config(cfg: QuadgenConfig) -> DatasetConfig:
         augment_splits=base.augment_splits,
         tripod_lifted_foot=base.tripod_lifted_foot,
         contact_fix=base.contact_fix,
+        split_context_labels=base.split_context_labels,
         expert_real_test_gaits=base.expert_real_test_gaits,
     )
 

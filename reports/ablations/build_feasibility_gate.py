@@ -1,10 +1,12 @@
 """Issue 21's feasibility gate on every clip of the AlienGo dataset that smoke data prep builds.
 
 Builds the dataset in-process as ``quadgen run data_prep --profile smoke`` does (retarget the 13
-dog takes, add the robot's own clips, label, split, augment tripods, mirror the real tripod),
-puts every segment through :func:`quadgen.data.feasibility.gate_dataset` with the default
-thresholds, and writes ``feasibility_gate.csv`` (every figure) and ``feasibility_gate.md`` (the
-comparison with the issue's measurements, the verdicts under wider yaw ranges, every clip):
+dog takes, add the robot's own clips, repair the video-extracted clips' ground contact, label,
+split, add the synthetic wave-gait tripods, mirror the real tripod), puts every segment through
+:func:`quadgen.data.feasibility.gate_dataset` with the cpu profile's gate (``data.feasibility``,
+yaw commands +-0.5 rad/s from ``amp.env``: where the policies train), and writes
+``feasibility_gate.csv`` (every figure) and ``feasibility_gate.md`` (the issue's tripod figures
+before and now, what each AMP arm keeps, the verdicts under wider yaw ranges, every clip):
 
     PYTHONPATH=. python reports/ablations/build_feasibility_gate.py reports/ablations
 """
@@ -18,7 +20,8 @@ from pathlib import Path
 import torch
 
 from quadgen.data.dataset_build import build_dataset
-from quadgen.data.feasibility import CHECKS, CommandRange, FeasibilityConfig, gate_dataset, measure_clip
+from quadgen.data.controls import time_scaled_clips
+from quadgen.data.feasibility import CHECKS, CommandRange, FeasibilityConfig, gate_clips, gate_dataset, measure_clip
 from quadgen.data.feasibility.report import gate_csv, gate_markdown
 from quadgen.data.formats.dog_keypoints import read_dog_keypoints
 from quadgen.data.gait import clip_contacts, clip_speed
@@ -85,11 +88,12 @@ def issue_comparison(groups: dict[str, dict[str, float]]) -> list[str]:
     return lines
 
 
-def yaw_sensitivity(dataset) -> list[str]:
+def yaw_sensitivity(dataset, gate_cfg: FeasibilityConfig) -> list[str]:
     """Clips passed per gait with the cpu profile's yaw range and with wider ones."""
     ranges = ((0.5, "the cpu profile's amp.env.commands.yaw_rate"), (1.0, ""), (1.57, "EnvConfig's default"))
-    results = {r: gate_dataset(dataset, FeasibilityConfig(commands={g: CommandRange(yaw_rate=(-r, r)) for g in GAITS}))
-               for r, _ in ranges}
+    results = {r: gate_dataset(dataset, FeasibilityConfig(
+        checks=gate_cfg.checks, lifted_foot=gate_cfg.lifted_foot, smooth_s=gate_cfg.smooth_s,
+        commands={g: CommandRange(yaw_rate=(-r, r)) for g in GAITS})) for r, _ in ranges}
     header = ["yaw command range", *[f"{g} passed" for g in GAITS]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for r, note in ranges:
@@ -106,75 +110,123 @@ def failures(results) -> str:
     return ", ".join(f"{name} {n}" for name, n in counts.items() if n)
 
 
+def arm_rows(dataset, gate_cfg: FeasibilityConfig, factors) -> list[str]:
+    """Per gait, what the gate leaves each AMP arm: the mocap arm's expert clips (the training clips, plus the
+    real test clips of ``expert_real_test_gaits``) and the time-scaled arm's scaled copies of them."""
+    header = ["gait", "mocap arm: candidate clips", "passed", "expert seconds", "left out",
+              "time-scaled arm: scaled clips", "passed"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    test_gaits = dataset.config.expert_real_test_gaits
+    for g in dataset.gaits:
+        candidates = [s for s in dataset.segments_for(g) if s.split == "train"
+                      or (s.split == "test" and g in test_gaits and s.synthetic_frames == 0)]
+        expert = dataset.expert_clips(g)
+        scaled = time_scaled_clips(expert, factors, min_duration_s=0.04)
+        kept, _ = gate_clips(scaled, g, gate_cfg)
+        left = dataset.expert_left_out(g)
+        left_cands = [s.clip.name for s in candidates if s.clip.name in left]
+        lines.append(f"| {g} | {len(candidates)} | {len(expert)} | {sum(c.duration for c in expert):.1f} | "
+                     f"{', '.join(f'`{n}`' for n in left_cands) or '-'} | {len(scaled)} | {len(kept)} |")
+    return lines
+
+
+#: the issue's figures and the last session's gate on the old synthetic tripods (trot/walk timing, FL deleted)
+BEFORE = ("| synthetic (trot/walk with FL deleted, before issue 21's rebuild), train | 4 / 169 | 75 % (65 %-83 %; 75 %) | "
+          "21 % (15 %-27 %) | 21 % | 0.06 (0.30) m/s | 1.12 (1.00) rad/s | 76 % |")
+
+
 def main(out: Path) -> None:
     torch.set_num_threads(1)
     dataset, cfg = smoke_dataset()
-    gate_cfg = FeasibilityConfig(lifted_foot=dataset.config.tripod_lifted_foot or "FL")
+    cpu = load_config("cpu")
+    gate_cfg = data_prep.feasibility_config(cpu)
     results = gate_dataset(dataset, gate_cfg)
+    dataset.set_feasibility(results, gate_cfg.to_mapping())
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     groups = {name: group_figures(clips) for name, clips in tripod_groups(dataset).items()}
-    t = groups["synthetic, train"]
     tripods = [r for r in results if r.gait == "tripod"]
     synthetic, real = [r for r in tripods if r.synthetic], [r for r in tripods if not r.synthetic]
-
-    wide = FeasibilityConfig(commands={g: CommandRange(yaw_rate=(-1.57, 1.57)) for g in GAITS})
-    wide_tripods = [f"`{r.clip}` ({r.split} split)" for r in gate_dataset(dataset, wide) if r.gait == "tripod" and r.passed]
+    fix = next(e for e in dataset.report.get("contact_fix", []) if e["clip"].startswith("limp_tripod"))
+    real_row = real[0]
 
     def yaw_failed(gait: str) -> str:
         rows = [r for r in results if r.gait == gait]
         return f"{sum('yaw_range' in r.failed for r in rows)} of {len(rows)}"
+    comparison = issue_comparison(groups)
     intro = [
         "# The feasibility gate on the smoke AlienGo dataset (issue 21)",
         "",
         f"Built at commit {commit} by `reports/ablations/build_feasibility_gate.py` on the dataset that "
         f"`quadgen run data_prep --profile smoke` builds from `{cfg.data_dir().name}/` (content hash "
         f"`{dataset.content_hash()[:16]}`, {len(dataset.segments)} segments, {dataset.num_frames} frames at "
-        f"{dataset.fps:g} fps), with the default thresholds of `quadgen.data.feasibility.FeasibilityConfig` "
-        "(its module docstring says how each was chosen from these figures). Nothing was left out of the "
-        "dataset: the gate only measures. Each row is one segment, an expert clip of the AMP stage's mocap arm.",
+        f"{dataset.fps:g} fps; the data section is the same in every profile), gated as the cpu profile's data "
+        f"prep gates it (`data.feasibility`, yaw commands +-{gate_cfg.command('tripod').yaw_rate[1]:g} rad/s from "
+        "`amp.env.commands.yaw_rate`; `quadgen/data/feasibility/config.py` says how each threshold was chosen). "
+        "Data prep writes the same report beside the dataset (`feasibility_gate.csv/.md/.json`) and logs it "
+        "to its MLflow run. A clip that fails is left out of the AMP expert data of every arm; the generator's "
+        "split (Table I) keeps every segment.",
         "",
-        "## The issue's tripod figures, measured again",
+        "## The tripod expert data: before and after the rebuild",
         "",
         "Feet down are the gait labeller's contacts (`clip_contacts`, the rule of each source) after its "
         "3-frame majority; the raw contacts' share is after the semicolon. The trunk and the whole-body "
         "centre of mass (URDF inertials) count as over the support polygon when at least three feet are down "
         "and the point is inside their hull. The speed is the forward speed in the heading frame (the one the "
         "AMP commands come from; the horizontal speed in brackets), the yaw rate the heading change of each "
-        "pair of consecutive frames (the body-z angular velocity in brackets).",
+        "pair of consecutive frames (the body-z angular velocity in brackets). The first row is the last "
+        "session's measurement of the synthetic tripods this rebuild replaced (commit 61b09dd).",
         "",
-        *issue_comparison(groups),
+        comparison[0], comparison[1], BEFORE, *comparison[2:],
         "",
-        f"On the four training clips: 1-2 feet down in {pct(t['one_two_lo'])}-{pct(t['one_two_hi'])} of the "
-        f"frames per clip (issue: 70-85 %), the trunk over the support triangle in {pct(t['trunk_lo'])}-"
-        f"{pct(t['trunk_hi'])} (issue: 11-27 %), a median forward speed of {t['speed']:.2f} m/s (issue: 0.05), "
-        f"a median absolute yaw rate of {t['yaw']:.2f} rad/s and {pct(t['yaw_fast'])} of the pairs beyond "
-        "0.5 rad/s (issue: 1.0 rad/s, 74 %). The issue's figures are reproduced to a few points; the issue does "
-        "not say which contact rule, speed or yaw definition it used, and the table's brackets give the "
-        f"alternatives (the horizontal speed, {t['horizontal']:.2f} m/s, is not the issue's: the clips sway more "
-        "than they walk). "
-        "The test split's synthetic tripods and the real tripod move faster and are better supported.",
+        f"**Synthetic tripods** (`quadgen/data/tripod_synthesis.py`: a three-legged wave gait, duty factor "
+        f"{dataset.config.augment.duty_factor:g}, trunk swayed over the support triangle): "
+        f"{sum(r.passed for r in synthetic)} of {len(synthetic)} pass every check "
+        f"(train {sum(r.passed for r in synthetic if r.split == 'train')} of "
+        f"{sum(r.split == 'train' for r in synthetic)}, test {sum(r.passed for r in synthetic if r.split == 'test')} of "
+        f"{sum(r.split == 'test' for r in synthetic)}); three feet down in "
+        f"{pct(min(r.figures['support3_share'] for r in synthetic))}-{pct(max(r.figures['support3_share'] for r in synthetic))} "
+        "of the frames, the whole-body centre of mass inside the triangle in every one of them, FL never down, "
+        f"forward speeds {min(r.figures['forward_speed_median_mps'] for r in synthetic):.2f}-"
+        f"{max(r.figures['forward_speed_median_mps'] for r in synthetic):.2f} m/s, yaw rates within +-0.15 rad/s, "
+        "no slip, no penetration, no joint past its limit.",
         "",
-        f"**Verdict:** no tripod clip passes ({sum(r.passed for r in tripods)} of {len(tripods)}). The checks "
-        f"the synthetic tripods fail, with the number of clips: {failures(synthetic)}. The mirrored real "
-        f"tripod (`{real[0].clip}`, the video-extracted arclab clip) fails {failures(real)}: stance slip "
-        f"{real[0].figures['skating_worst_foot_mps']:.2f} m/s (its stance toes slide, as the robot zoo says of that "
-        f"folder) and penetration {100 * real[0].figures['penetration_max_m']:.1f} cm (its trunk sits too low); "
-        "it passes the tripod checks themselves (three feet down, CoM support, lifted foot, speed). The issue "
-        "wants it in the AMP expert data: it first needs its ground contact fixed (e.g. IK of the stance toes "
-        "onto z = 0), or thresholds of its own.",
+        f"**The mirrored real tripod** (`{real_row.clip}`, video-extracted): the ground-contact repair "
+        "(`quadgen/data/contact_fix.py`, `data.dataset.contact_fix`) raised its root by "
+        f"{100 * fix['root_lift_m']:.1f} cm, locked its stance toes on z = 0 (stance slip "
+        f"{fix['stance_slip_mean_before_mps']:.2f} m/s mean before; worst foot now "
+        f"{real_row.figures['skating_worst_foot_mps']:.2g} m/s), penetration {100 * fix['penetration_max_before_m']:.1f} cm "
+        f"-> {100 * real_row.figures['penetration_max_m']:.1g} cm, and lifted the held paw "
+        f"{100 * sum(fix['held_feet_raised_m'].values()):.1f} cm clear. It now fails "
+        f"{', '.join(real_row.failed) or 'nothing'}: the whole-body centre of mass is inside the support triangle in "
+        f"{pct(real_row.figures['com_inside_share'])} of the frames (33 % before the repair, threshold "
+        f"{pct(gate_cfg.checks['tripod'].min_com_inside_share)}). Its stance feet slid along with the trunk (0.65 m/s, "
+        "stance runs up to 0.8 s); locked in place, the trunk travels 0.2-0.5 m past them. The gate therefore "
+        "leaves it out of the AMP expert data, which is the synthetic tripods only. (Measured, not adopted: "
+        "also swaying the trunk toward the stance feet's centroid, capped at 0.2 m with a 1-frame Gaussian, "
+        "makes it pass; that moves a real clip's trunk 18 cm off its path, a decision for the lead.)",
+        "",
+        "## What each AMP arm keeps",
+        "",
+        "The mocap arm imitates a gait's expert clips: its training clips plus, for the gaits of "
+        f"`data.dataset.expert_real_test_gaits` ({', '.join(dataset.config.expert_real_test_gaits)}), its real test "
+        "clips, less those the gate failed. The time-scaled arm adds those clips replayed at the cpu profile's "
+        f"`amp.timescale_factors` ({', '.join(f'{f:g}' for f in cpu.amp.timescale_factors)}), each gated again "
+        "(scaling changes speed and yaw rate). The generated arm's clips are gated by `generate dataset` (its "
+        "manifest's `feasibility` per gait) and again by the AMP stage; no generator was trained for this "
+        "report, so it has no generated figures.",
+        "",
+        *arm_rows(dataset, gate_cfg, cpu.amp.timescale_factors),
         "",
         "## The yaw range decides most verdicts of the other gaits",
         "",
         f"Against the cpu profile's yaw commands (+-0.5 rad/s) {yaw_failed('pacing')} pacing and "
         f"{yaw_failed('trotting')} trotting clips turn faster than the command in more than half of their "
-        "pairs (they are cut from turning walk takes). The issue asks for a yaw range that matches the data; "
-        "with a wider one more of the same clips pass (at +-1.57 rad/s also the tripods "
-        f"{', '.join(wide_tripods) or '(none)'}, which fail nothing but the yaw range at +-0.5):",
+        "pairs (they are cut from turning walk takes). With a wider range more of the same clips pass:",
         "",
-        *yaw_sensitivity(dataset),
+        *yaw_sensitivity(dataset, gate_cfg),
         "",
     ]
-    body = gate_markdown(results, "Verdicts (default thresholds, yaw +-0.5 rad/s)").replace("# Verdicts", "## Verdicts", 1)
+    body = gate_markdown(results, "Verdicts (the cpu profile's gate, yaw +-0.5 rad/s)").replace("# Verdicts", "## Verdicts", 1)
     body = body.replace("\n## Clips passed", "\n### Clips passed").replace("\n## Every clip", "\n### Every clip")
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "feasibility_gate.csv", gate_csv(results))
