@@ -60,7 +60,7 @@ data:
     duration_s: 3.0
     duty_factor: 0.8
     stride_length_m: 0.3
-    max_stride_hz: 2.0
+    max_stride_hz: 1.6
     step_height_m: 0.07
     lift_height_m: 0.12
     tuck_back_m: 0.04

@@ -225,7 +225,7 @@ class TripodAugmentConfig:
     #: share of the cycle each support leg is down; >= 2/3 so that two legs never swing together
     duty_factor: Annotated[float, Field(ge=0.67, lt=1.0)] = 0.8
     stride_length_m: Annotated[float, Field(gt=0.05, le=0.6)] = 0.3  # m the trunk travels per cycle
-    max_stride_hz: Annotated[float, Field(gt=0.1, le=5.0)] = 2.0  # cycles per second, at most
+    max_stride_hz: Annotated[float, Field(gt=0.1, le=5.0)] = 1.6  # cycles per second, at most (faster: all-down gaps under 2 frames at 30 fps)
     step_height_m: Annotated[float, Field(ge=0.02, le=0.2)] = 0.07  # swing toe apex above the ground
     lift_height_m: Annotated[float, Field(ge=0.05, le=0.3)] = 0.12  # held toe above the ground
     tuck_back_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.04  # held toe behind its standing place

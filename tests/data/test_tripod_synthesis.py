@@ -10,7 +10,7 @@ import torch
 from quadgen.data.config import TripodAugmentConfig
 from quadgen.data.feasibility import FeasibilityConfig, gate_clip, measure_clip
 from quadgen.data.gait import clip_gait
-from quadgen.data.tripod_synthesis import synthesize_tripod, synthetic_tripod_plan
+from quadgen.data.tripod_synthesis import stride_hz, synthesize_tripod, synthetic_tripod_plan
 from quadgen.errors import ConfigError
 from quadgen.robots.spec import get_robot
 from quadgen.stages.config import load_config
@@ -60,7 +60,7 @@ def test_stance_toes_rest_on_the_ground_and_one_leg_swings_at_a_time(plan_clips)
         assert float((height - radius).min()) > -1e-6, clip.name  # nothing under the ground
         assert int((~down).sum(-1).max()) <= 1, clip.name  # two support legs never swing together
         # all three down for 1 - 3 (1 - duty) of the cycle, to one frame per swing of sampling
-        frames_per_cycle = clip.fps * cfg.stride_length_m / v
+        frames_per_cycle = clip.fps / stride_hz(v, cfg)
         assert float(down.all(-1).double().mean()) == pytest.approx(1 - 3 * (1 - cfg.duty_factor),
                                                                    abs=3 / frames_per_cycle + 0.02), clip.name
         # a resting toe does not slide: its world position is constant while it stays down
