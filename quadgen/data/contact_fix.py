@@ -37,6 +37,7 @@ from torch import Tensor
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.config import ContactFixConfig
+from quadgen.data.feasibility.measures import majority_frames
 from quadgen.data.footfall import smooth_contacts
 from quadgen.data.gait import clip_contacts, contact_ground
 from quadgen.robots.ik import solve_leg_ik
@@ -45,11 +46,6 @@ from quadgen.utils import rotations as rot
 from quadgen.vocabulary import FOOT_NAMES
 
 __all__ = ["ContactFixConfig", "fix_ground_contact", "run_means"]
-
-
-def _majority_frames(smooth_s: float, fps: float) -> int:
-    n = int(round(smooth_s * fps))
-    return 1 if n <= 1 else n + (n % 2 == 0)
 
 
 def run_means(values: Tensor, mask: Tensor) -> Tensor:
@@ -88,7 +84,7 @@ def fix_ground_contact(clip: MotionClip, cfg: ContactFixConfig | None = None) ->
     """``clip`` with its stance toes locked on the ground (module docstring); returns (clip, report)."""
     cfg = cfg or ContactFixConfig()
     spec = get_robot(clip.robot)
-    contact = smooth_contacts(clip_contacts(clip), _majority_frames(cfg.smooth_s, clip.fps))  # 1.
+    contact = smooth_contacts(clip_contacts(clip), majority_frames(cfg.smooth_s, clip.fps))  # 1.
     toes = clip.foot_pos_world  # (T, 4, 3) toe centres
     bottom = toes[..., 2] - spec.foot_radius
     depth = -bottom[contact] if bool(contact.any()) else bottom.new_zeros(1)

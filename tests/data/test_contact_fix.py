@@ -10,6 +10,7 @@ from quadgen.data.contact_fix import fix_ground_contact, run_means
 from quadgen.data.dataset import DatasetConfig
 from quadgen.data.dataset_build import build_dataset
 from quadgen.data.feasibility import gate_clip
+from quadgen.data.feasibility.measures import majority_frames
 from quadgen.data.footfall import smooth_contacts
 from quadgen.data.formats import read_clip
 from quadgen.data.gait import clip_contacts
@@ -42,7 +43,7 @@ def test_the_repair_locks_stance_toes_on_the_ground(limp):
     # the same rule reads the same footfalls: the repair moves toes, not the gait
     assert torch.equal(clip_contacts(fixed), clip_contacts(limp))
     # every contact run rests on z = 0 at one place
-    contact = smooth_contacts(clip_contacts(limp), 1 + 2 * int(round(ContactFixConfig().smooth_s * 30 / 2)))
+    contact = smooth_contacts(clip_contacts(limp), majority_frames(ContactFixConfig().smooth_s, limp.fps))
     toes = fixed.foot_pos_world
     assert float((toes[..., 2][contact] - spec.foot_radius).abs().max()) < 1e-6
     steady = contact[1:] & contact[:-1]
