@@ -109,3 +109,13 @@ def test_a_lifted_foot_outside_the_feet_is_refused():
     with pytest.raises(ValueError, match="lifted_foot"):
         TripodAugmentConfig(lifted_foot="XX")
     assert math.isclose(TripodAugmentConfig().duty_factor, 0.8)
+
+
+def test_the_a1_walks_the_same_plan():
+    """The method is robot-agnostic: the A1 (shorter legs, another standing pose) walks the default plan too."""
+    cfg = TripodAugmentConfig()
+    for split, v, w in synthetic_tripod_plan(cfg):
+        clip, rep = synthesize_tripod("a1", v, w, cfg)
+        result = gate_clip(clip, "tripod", FeasibilityConfig())
+        assert result.passed, (v, w, result.failed)
+        assert rep["ik_residual_max_m"] < cfg.max_residual_m
