@@ -44,3 +44,37 @@ generator:
 rsmt:
   pae: {input_channels: 0, phase_channels: 10}
   sequences: {context_frames: 10, transition_min: 20, transition_max: 40}
+# Data (quadgen.data): the synthetic tripods' three-legged wave gait (quadgen/data/tripod_synthesis.py),
+# one clip per speed; ranges in quadgen.data.config.TripodAugmentConfig.
+data:
+  augment:
+    train_speeds: [0.25, 0.35, 0.45, 0.55]
+    test_speeds: [0.3, 0.5]
+    yaw_rates: [0.0, 0.15, -0.15]
+    duration_s: 3.0
+    duty_factor: 0.8
+    stride_length_m: 0.3
+    max_stride_hz: 1.6
+    step_height_m: 0.07
+    lift_height_m: 0.12
+    tuck_back_m: 0.04
+    front_foot_inset_m: 0.06
+    support_margin_fraction: 0.3
+    max_shift_m: 0.08
+    height_offset_m: -0.02
+    max_residual_m: 0.005
+  # the video-extracted clips' ground contact repaired before labelling (quadgen/data/contact_fix.py)
+  dataset:
+    contact_fix: {sources: [arclab_aliengo], labels: [tripod], smooth_s: 0.05, held_clearance_m: 0.08, max_residual_m: 0.01}
+    expert_real_test_gaits: [tripod]
+  # The feasibility gate of the AMP expert clips (quadgen/data/feasibility/config.py says how each was chosen);
+  # each gait's yaw-rate command is amp.env.commands.yaw_rate unless `commands` sets it.
+  feasibility:
+    checks:
+      gallop: {max_yaw_outside_share: 0.5, max_skating_mps: 0.2, max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+      trotting: {max_yaw_outside_share: 0.5, max_skating_mps: 0.2, max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+      pacing: {max_yaw_outside_share: 0.5, max_skating_mps: 0.2, max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+      tripod: {min_support3_share: 0.3, max_lifted_contact_share: 0.05, min_com_inside_share: 0.3,
+               min_median_forward_speed: 0.2, max_yaw_outside_share: 0.5, max_skating_mps: 0.2,
+               max_penetration_m: 0.02, max_joint_limit_share: 0.0}
+    smooth_s: 0.05

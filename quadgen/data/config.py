@@ -11,7 +11,9 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field
 
 from quadgen.utils.mapping import dataclass_from_mapping
 from quadgen.utils.schema import OpenFraction, PositiveInt
@@ -209,32 +211,74 @@ class SplitConfig:
 
 @dataclass(frozen=True)
 class TripodAugmentConfig:
+    """The synthetic tripods' wave gait (:mod:`quadgen.data.tripod_synthesis`, whose docstring gives the method)."""
+
     enabled: bool = True
     lifted_foot: str = "FL"  # the paper's tripod keeps the left forefoot up
-    lift_height: float = 0.12  # m, toe above the ground while held
-    tuck_back: float = 0.04  # m, held toe moved rearward from its mean place
-    blend_s: float = 0.2  # s, smoothstep in (and out)
-    blend_out: bool = True
-    shift_fraction: float = 0.5  # of the trunk's offset to the support-triangle centroid
-    ground_quantile: float = 0.1
-    source_labels: tuple[str, ...] = ("trot", "walk")  # raw gait labels used as sources
-    max_residual: float = 0.01  # m: the dataset builder drops results whose support residual exceeds it
-    shift_fallbacks: tuple[float, ...] = (0.25,)  # smaller shift fractions the builder tries before dropping
-    min_source_s: float = 1.0  # s: shorter source segments are not augmented
+    #: forward speeds (m/s) of the clips put in the training split, one clip each
+    train_speeds: tuple[Annotated[float, Field(ge=0.05, le=1.5)], ...] = (0.25, 0.35, 0.45, 0.55)
+    #: forward speeds (m/s) of the clips put in the test split
+    test_speeds: tuple[Annotated[float, Field(ge=0.05, le=1.5)], ...] = (0.3, 0.5)
+    #: yaw rates (rad/s), cycled over the clips in plan order (train, then test)
+    yaw_rates: tuple[Annotated[float, Field(ge=-1.0, le=1.0)], ...] = (0.0, 0.15, -0.15)
+    duration_s: Annotated[float, Field(ge=0.5, le=60.0)] = 3.0  # s per clip
+    #: share of the cycle each support leg is down; >= 2/3 so that two legs never swing together
+    duty_factor: Annotated[float, Field(ge=0.67, lt=1.0)] = 0.8
+    stride_length_m: Annotated[float, Field(gt=0.05, le=0.6)] = 0.3  # m the trunk travels per cycle
+    max_stride_hz: Annotated[float, Field(gt=0.1, le=5.0)] = 1.6  # cycles per second, at most (faster: all-down gaps under 2 frames at 30 fps)
+    step_height_m: Annotated[float, Field(ge=0.02, le=0.2)] = 0.07  # swing toe apex above the ground
+    lift_height_m: Annotated[float, Field(ge=0.05, le=0.3)] = 0.12  # held toe above the ground
+    tuck_back_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.04  # held toe behind its standing place
+    #: the front support foot moved this far toward the midline (the support triangle holds the trunk)
+    front_foot_inset_m: Annotated[float, Field(ge=0.0, le=0.12)] = 0.06
+    #: per swing, the sway target from the remaining feet's segment toward the triangle's centroid
+    support_margin_fraction: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    max_shift_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.08  # m, the trunk's sway at most
+    height_offset_m: Annotated[float, Field(ge=-0.15, le=0.05)] = -0.02  # m, trunk height from standing
+    max_residual_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.005  # m, leg-IK toe error allowed
+
+    def __post_init__(self) -> None:
+        if self.lifted_foot not in FOOT_NAMES:
+            raise ValueError(f"augment.lifted_foot must be one of {FOOT_NAMES}, got {self.lifted_foot!r}")
+        if not self.yaw_rates:
+            raise ValueError("augment.yaw_rates: give at least one yaw rate (0.0 for straight clips)")
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        d["source_labels"] = list(self.source_labels)
-        d["shift_fallbacks"] = list(self.shift_fallbacks)
+        for key in ("train_speeds", "test_speeds", "yaw_rates"):
+            d[key] = list(d[key])
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any] | None) -> "TripodAugmentConfig":
         d = dict(d or {})
-        for key in ("source_labels", "shift_fallbacks"):
+        for key in ("train_speeds", "test_speeds", "yaw_rates"):
             if key in d:
                 d[key] = tuple(d[key])
         return dataclass_from_mapping(cls, d, "augment")
+
+
+@dataclass(frozen=True)
+class ContactFixConfig:
+    """Ground-contact repair of the clips of some source folders (:mod:`quadgen.data.contact_fix`)."""
+
+    enabled: bool = True
+    #: source folders (``quadgen.data.gait.source_group``) whose clips are repaired
+    sources: tuple[str, ...] = ("arclab_aliengo",)
+    #: only clips whose dominant raw gait label is one of these (the tripod: the clip the AMP data needs;
+    #: the others keep the segments, and so the split, they had)
+    labels: tuple[str, ...] = ("tripod",)
+    #: running majority over this many seconds on the contacts before runs are locked
+    smooth_s: Annotated[float, Field(ge=0.0, le=0.5)] = 0.05
+    #: a foot never in contact (a held-up paw) is raised until its lowest point is this high (m)
+    held_clearance_m: Annotated[float, Field(ge=0.0, le=0.2)] = 0.08
+    max_residual_m: Annotated[float, Field(gt=0.0, le=0.05)] = 0.01  # m, leg-IK toe error allowed
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["sources"] = list(self.sources)
+        d["labels"] = list(self.labels)
+        return d
 
 
 @dataclass(frozen=True)
@@ -250,6 +294,14 @@ class DatasetConfig:
     #: another front foot is replaced by its left-right mirror (:mod:`quadgen.data.mirror`).
     #: None keeps every clip as recorded.
     tripod_lifted_foot: str | None = "FL"
+    #: ground-contact repair of the clips of some source folders, before labelling (:mod:`quadgen.data.contact_fix`)
+    contact_fix: ContactFixConfig = field(default_factory=ContactFixConfig)
+    #: raw labels whose runs take part in the split plan (guards, hashes) without becoming segments: the
+    #: trot/walk runs that were the synthetic tripods' sources until issue 21, so the real split stays as it was
+    split_context_labels: tuple[str, ...] = ("trot", "walk")
+    #: gaits whose real test clips also join the AMP expert data (AMP is scored on command tracking,
+    #: not on clips; the generator's split is untouched): the tripod's one real clip is in its test split
+    expert_real_test_gaits: tuple[str, ...] = ("tripod",)
 
     def __post_init__(self) -> None:
         if self.tripod_lifted_foot is not None and self.tripod_lifted_foot not in FOOT_NAMES:
@@ -259,6 +311,9 @@ class DatasetConfig:
                 and self.augment.lifted_foot != self.tripod_lifted_foot:
             raise ValueError(f"dataset.tripod_lifted_foot {self.tripod_lifted_foot!r} and augment.lifted_foot "
                              f"{self.augment.lifted_foot!r} differ: real and synthetic tripods would lift other feet")
+        unknown = sorted(set(self.expert_real_test_gaits) - set(GAITS))
+        if unknown:
+            raise ValueError(f"dataset.expert_real_test_gaits: unknown gait(s) {unknown}; the gaits are {list(GAITS)}")
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -270,6 +325,9 @@ class DatasetConfig:
             "augment": self.augment.to_dict(),
             "augment_splits": list(self.augment_splits),
             "tripod_lifted_foot": self.tripod_lifted_foot,
+            "contact_fix": self.contact_fix.to_dict(),
+            "split_context_labels": list(self.split_context_labels),
+            "expert_real_test_gaits": list(self.expert_real_test_gaits),
         }
 
     @classmethod
@@ -285,7 +343,8 @@ class DatasetConfig:
         ``augment`` and ``dataset`` dicts (``dataset`` may set ``gaits``,
         ``min_segment_s``, ``augment_splits``)."""
         extra = dict(dataset or {})
-        known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot"}
+        known = {"gaits", "min_segment_s", "augment_splits", "tripod_lifted_foot", "contact_fix",
+                 "split_context_labels", "expert_real_test_gaits"}
         unknown = sorted(set(extra) - known)
         if unknown:
             raise ValueError(f"dataset: unknown key(s) {unknown}; known keys: {sorted(known)}")
@@ -303,4 +362,7 @@ class DatasetConfig:
             augment=TripodAugmentConfig.from_dict(d.get("augment")),
             augment_splits=tuple(d.get("augment_splits", (TRAIN, TEST))),
             tripod_lifted_foot=d.get("tripod_lifted_foot", "FL"),
+            contact_fix=dataclass_from_mapping(ContactFixConfig, d.get("contact_fix") or {}, "dataset.contact_fix"),
+            split_context_labels=tuple(d.get("split_context_labels", ("trot", "walk"))),
+            expert_real_test_gaits=tuple(d.get("expert_real_test_gaits", ("tripod",))),
         )
