@@ -74,8 +74,8 @@ def main() -> None:
     for condition in ("evaluation", "training_randomisation", "friction_only"):
         c, f, v, fell = run_condition(policy, env_cfg, commands, args.robots, condition, seed=7)
         for ci, fi, vi, di in zip(c, f, v, fell):
-            rows.append({"condition": condition, "command": float(ci), "friction": float(fi),
-                         "mean_vx": float(vi), "fell": bool(di)})
+            rows.append({"condition": condition, "command": round(float(ci), 4), "friction": float(fi),
+                         "mean_vx": float(vi) if np.isfinite(vi) else None, "fell": bool(di)})
     out = Path(args.out_dir)
     atomic_write_json(out / "gallop_offset.json", {"policy_dir": args.policy_dir, "policy": doc.get("mlflow_run_id"),
                                                    "commands": commands, "rows": rows})
@@ -105,9 +105,9 @@ def render(rows, commands, doc, args) -> str:
 
 
 def _offset(rows, cond, cmd, fr=None) -> str:
-    sel = [r for r in rows if r["condition"] == cond and r["command"] == cmd
+    sel = [r for r in rows if r["condition"] == cond and abs(r["command"] - cmd) < 1e-4
            and (fr is None or abs(r["friction"] - fr) < 1e-6)]
-    vals = [r["mean_vx"] - cmd for r in sel if not np.isnan(r["mean_vx"])]
+    vals = [r["mean_vx"] - cmd for r in sel if r["mean_vx"] is not None]
     falls = sum(r["fell"] for r in sel)
     text = f"{np.mean(vals):+.3f} ± {np.std(vals, ddof=1) if len(vals) > 1 else 0:.3f}" if vals else "-"
     return text + (f" ({falls} fell)" if falls else "")
