@@ -3,6 +3,8 @@ profile: cpu
 seed: 0
 evaluation:
   table1_seeds: [0, 1, 2]
+  # the fair rows of Table I (issue 23), each over the same seeds and budget
+  table1_arms: [rsmt_corrected, ours_uncorrected, ours_predictor]
   inbetween:
     lengths: [10, 20, 40]
 # AMP: 128 MuJoCo robots on 2 cores; one iteration = 128 x 24 policy steps.
@@ -45,8 +47,8 @@ generator:
   phase_predictor_train: {steps: 1500, batch_size: 64, lr: 0.001, checkpoint_every: 150, log_every: 50, seed: 4}
   sequences: {crop_frames: 25, context_frames: 10, transition_min: 10, transition_max: 40}
   device: cpu
-# RSMT: the generator's budget and sizes with its own recipe: 10 phase channels, keypoint-velocity
-# PAE input (0: 3 x links), 10 context frames and transitions 20 -> 40.
+# RSMT: the generator's budget, sizes and transition curriculum (10 context frames, 10 -> 40, as ours:
+# issue 23, so no Table I cell lies outside RSMT's trained range and inside ours) with its own recipe:
+# 10 phase channels, keypoint-velocity PAE input (0: 3 x links).
 rsmt:
   pae: {input_channels: 0, phase_channels: 10}
-  sequences: {context_frames: 10, transition_min: 20, transition_max: 40}

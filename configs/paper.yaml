@@ -4,6 +4,8 @@ profile: paper
 seed: 0
 evaluation:
   table1_seeds: [0, 1, 2]
+  # the fair rows of Table I (issue 23), each over the same seeds and budget
+  table1_arms: [rsmt_corrected, ours_uncorrected, ours_predictor]
   inbetween:
     lengths: [10, 20, 40]
 # AMP at the scale of the lab's AlienGo setups (REFERENCE section 3): 4096
@@ -39,8 +41,8 @@ generator:
   phase_predictor_train: {steps: 20000, batch_size: 32, lr: 0.001, checkpoint_every: 1000, log_every: 50, seed: 4}
   sequences: {crop_frames: 25, context_frames: 10, transition_min: 10, transition_max: 40}
   device: auto
-# RSMT: the generator's budget and sizes with its own recipe: 10 phase channels, keypoint-velocity
-# PAE input (0: 3 x links), 10 context frames and transitions 20 -> 40.
+# RSMT: the generator's budget, sizes and transition curriculum (10 context frames, 10 -> 40, as ours:
+# issue 23, so no Table I cell lies outside RSMT's trained range and inside ours) with its own recipe:
+# 10 phase channels, keypoint-velocity PAE input (0: 3 x links).
 rsmt:
   pae: {input_channels: 0, phase_channels: 10}
-  sequences: {context_frames: 10, transition_min: 20, transition_max: 40}

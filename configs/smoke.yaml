@@ -5,6 +5,9 @@
 profile: smoke
 seed: 0
 evaluation:
+  # the fair arm that needs no training of its own (the phase-predictor path); the other arms retrain ours or
+  # RSMT (+2 trainings, over the ~25 % the smoke flow may grow): cpu and paper run them all
+  table1_arms: [ours_predictor]
   inbetween:
     lengths: [10, 20, 40]
 # AMP: a few iterations of small policies, to run every stage end to end.

@@ -60,7 +60,9 @@ class Method:
     :mod:`quadgen.baselines.interpolation`, named by ``interpolation``),
     ``learned`` (a trained generator: ours or a retrained baseline) or
     ``reference`` (the test windows themselves, the floor of every metric).
-    ``required``: Table I cannot be built without it.
+    ``required``: Table I cannot be built without it. ``variant_of``: for a
+    fair-comparison arm (:data:`TABLE1_ARMS`), the learned method it is a
+    variant of (the same training with one setting changed).
     """
 
     name: str
@@ -68,6 +70,7 @@ class Method:
     kind: Literal["trivial", "learned", "reference"]
     required: bool = False
     interpolation: str | None = None
+    variant_of: str | None = None
 
 
 #: every in-between method, in Table I's row order (the reference last).
@@ -75,9 +78,14 @@ METHOD_REGISTRY: dict[str, Method] = {m.name: m for m in (
     Method("hold", "hold last frame", "trivial", interpolation="hold_last_frame"),
     Method("lerp", "linear interpolation", "trivial", interpolation="linear_interpolation"),
     Method("rsmt", "RSMT", "learned", required=True),
+    Method("rsmt_corrected", "RSMT + target correction", "learned", variant_of="rsmt"),
     Method("ours", "ours", "learned", required=True),
+    Method("ours_uncorrected", "ours, no target correction", "learned", variant_of="ours"),
+    Method("ours_predictor", "ours, phase predictor", "learned", variant_of="ours"),
     Method("ground_truth", "ground truth", "reference"),
 )}
+#: the fair-comparison arms Table I may add (``evaluation.table1_arms``; :mod:`quadgen.reports.table1_arms`).
+TABLE1_ARMS: tuple[str, ...] = tuple(n for n, m in METHOD_REGISTRY.items() if m.variant_of is not None)
 #: the methods that are rows of Table I (every method but the reference).
 TABLE_METHODS: tuple[str, ...] = tuple(n for n, m in METHOD_REGISTRY.items() if m.kind != "reference")
 #: the methods Table I cannot do without.

@@ -10,6 +10,7 @@ cached rerun points at that run instead of logging the models again.
 
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 import tempfile
@@ -20,7 +21,7 @@ import mlflow
 import torch
 from prefect import task
 
-from quadgen.metrics.inbetween import evaluate_inbetween
+from quadgen.metrics.inbetween import evaluate_inbetween, table_rows
 from quadgen.models.export import InbetweenExport
 from quadgen.stages.config import QuadgenConfig, generator_config
 from quadgen.stages.data_prep import load_dataset
@@ -84,15 +85,20 @@ def log_generator_models(cfg: QuadgenConfig, run_id: str, generator_dir: Path, d
 
 
 @task(name="evaluate_generator", retries=1, retry_condition_fn=stage.retry_transient)
-def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str) -> BenchmarkRun:
+def evaluate_generator_task(cfg: QuadgenConfig, generator_dir: str, dataset_dir: str, parent_run_id: str,
+                            phase_source: str = "auto", method: str = "ours") -> BenchmarkRun:
+    """``phase_source``: the generator's first-phase source (``auto``: the PAE on the context frames;
+    ``predictor``: the first-frame phase predictor, Table I's ``ours_predictor`` arm); ``method``: the
+    Table I method the run is tagged with (``ours`` or one of its arms)."""
     foot_lock = cfg.inference.foot_lock
-    variant = "_foot_lock" if foot_lock.enabled else ""
+    variant = ("_foot_lock" if foot_lock.enabled else "") + ("" if phase_source == "auto" else f"_{phase_source}")
     done = cached_inbetween_evaluation(  # cached and locked like every stage (issue 25)
         cfg, "generator", "evaluate_generator", generator_dir, Path(generator_dir).name, dataset_dir, parent_run_id,
-        lambda bcfg: evaluate_inbetween(load_generator(generator_dir).as_model(foot_lock=foot_lock),
+        lambda bcfg: evaluate_inbetween(load_generator(generator_dir).as_model(phase_source=phase_source,
+                                                                               foot_lock=foot_lock),
                                         load_dataset(dataset_dir), bcfg),
-        f"inbetween{variant}", f"ours{variant}", log_evaluation,
-        extra_params={"inference.foot_lock": json.dumps(foot_lock.to_dict())},
+        f"inbetween{variant}", f"ours{variant}", functools.partial(log_evaluation, method=method),
+        extra_params={"inference.foot_lock": json.dumps(foot_lock.to_dict()), "phase_source": phase_source},
         code=("quadgen.training.trained_generator",))
     return BenchmarkRun(rows=done["rows"], csv=done["csv"], markdown=done["markdown"],
                         mlflow_run_id=done["mlflow_run_id"])
@@ -104,14 +110,15 @@ METHOD_OF_STAGE = {"evaluate_generator": "ours", "evaluate_rsmt": "rsmt"}
 
 def log_evaluation(cfg: QuadgenConfig, flow: str, stage_name: str, parent_run_id: str, rows: list[dict[str, Any]],
                    bcfg: Any, model_dir: str, csv_path: Path, md_path: Path,
-                   extra_params: dict[str, str] | None = None) -> str:
-    """One MLflow run per evaluation: metrics ``eval/<gait>.len<L>.<metric>``, the table, the files."""
-    method = METHOD_OF_STAGE.get(stage_name, stage_name.removeprefix("evaluate_"))
+                   extra_params: dict[str, str] | None = None, method: str | None = None) -> str:
+    """One MLflow run per evaluation: metrics ``eval/<gait>.len<L>.<metric>``, the table, the files.
+    ``method``: the ``method`` tag (None: the stage's, :data:`METHOD_OF_STAGE`)."""
+    method = method or METHOD_OF_STAGE.get(stage_name, stage_name.removeprefix("evaluate_"))
     with tracking.stage_run(cfg, flow, stage_name, parent_run_id, tags={"method": method}) as run_id:
         tracking.log_params({"model.dir": model_dir, "benchmark": json.dumps(bcfg.__dict__, default=str),
                              **(extra_params or {})}, run_id)
         tracking.log_metrics(run_id, evaluation_metrics(rows))
-        tracking.log_table(run_id, rows, "tables/inbetween.json")
+        tracking.log_table(run_id, table_rows(rows), "tables/inbetween.json")  # scalars only, no per-window lists
         tracking.log_artifact(run_id, csv_path, "tables")
         tracking.log_artifact(run_id, md_path, "tables")
     return run_id

@@ -4,13 +4,15 @@
 ``.md`` tables and, in its success record, the MLflow run that logged them. The key hashes the
 benchmark and inference settings, the model (its stage directory's own content key, or the
 method's name for the untrained ones), the dataset's content hash and the benchmark's code, so a
-rerun of the same inputs returns the finished tables at once instead of re-evaluating; and,
+rerun of the same inputs returns the finished tables at once instead of re-evaluating (Table I's seeds
+and arms are not part of it: they choose which models are evaluated, not how); and,
 like every stage, a build holds the key's lock, so two processes never evaluate into one finished
 directory (issue 25).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any, Callable
@@ -33,8 +35,10 @@ def cached_inbetween_evaluation(cfg: QuadgenConfig, flow: str, stage_name: str, 
     ``model_id``: what identifies the model (a content-addressed stage key, or a method name);
     ``log_evaluation``: :func:`tasks.generator.log_evaluation` (passed in: that module calls this one)."""
     manifest = json.loads((Path(dataset_dir) / "manifest.json").read_text())
-    inputs = {"stage": stage_name, "model": model_id, "dataset": manifest["content_hash"], "table": table_name}
-    key = stage.stage_key(cfg, ("evaluation", "inference"), inputs, stage.code_fingerprint(*INBETWEEN_CODE, *code))
+    # the benchmark's own settings (not Table I's seeds and arms: adding an arm re-evaluates nothing else)
+    inputs = {"stage": stage_name, "model": model_id, "dataset": manifest["content_hash"], "table": table_name,
+              "benchmark": json.dumps(dataclasses.asdict(cfg.evaluation.inbetween), sort_keys=True, default=str)}
+    key = stage.stage_key(cfg, ("inference",), inputs, stage.code_fingerprint(*INBETWEEN_CODE, *code))
 
     def build(work: Path) -> dict[str, Any]:
         bcfg = build_component(InbetweenBenchmarkConfig, cfg.evaluation.inbetween, "evaluation.inbetween")

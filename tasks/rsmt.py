@@ -7,6 +7,7 @@ same dataset and split, and the same in-between benchmark.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -48,10 +49,12 @@ def train_rsmt_task(cfg: QuadgenConfig, key: str, dataset_dir: str, parent_run_i
 
 
 @task(name="evaluate_rsmt", retries=1, retry_condition_fn=stage.retry_transient)
-def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str) -> BenchmarkRun:
+def evaluate_rsmt_task(cfg: QuadgenConfig, rsmt_dir: str, dataset_dir: str, parent_run_id: str,
+                       method: str = "rsmt") -> BenchmarkRun:
+    """``method``: the Table I method the run is tagged with (``rsmt`` or ``rsmt_corrected``)."""
     done = cached_inbetween_evaluation(  # cached and locked like every stage (issue 25)
         cfg, "rsmt", "evaluate_rsmt", rsmt_dir, Path(rsmt_dir).name, dataset_dir, parent_run_id,
         lambda bcfg: evaluate_inbetween(load_rsmt(rsmt_dir).as_model(), load_dataset(dataset_dir), bcfg),
-        "inbetween", "RSMT", log_evaluation, code=("quadgen.baselines.rsmt",))
+        "inbetween", "RSMT", functools.partial(log_evaluation, method=method), code=("quadgen.baselines.rsmt",))
     return BenchmarkRun(rows=done["rows"], csv=done["csv"], markdown=done["markdown"],
                         mlflow_run_id=done["mlflow_run_id"])

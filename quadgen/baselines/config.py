@@ -87,12 +87,13 @@ def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = N
     """RSMT with the training budget of the generator config ``g``, then ``recipe`` merged on.
 
     Copied from ``g``: the three trainer configs (steps, batch, learning rate,
-    schedule, seed), the CMoE and sampler network sizes, the sequence settings,
-    PAE window, foot threshold, device and threads. RSMT's own, always: no
-    style, no output correction. ``recipe`` (a nested mapping of
+    schedule, seed), the CMoE and sampler network sizes, the sequence settings
+    (context frames and transition range: RSMT trains ours' range, issue 23),
+    PAE window, foot threshold, device and threads. RSMT's own: no style and no
+    output correction (``target_correction: none``; a ``recipe`` may set it, as
+    Table I's ``rsmt_corrected`` arm does). ``recipe`` (a nested mapping of
     :class:`RSMTConfig` keys, a profile's ``rsmt:`` section) gives the rest of
-    RSMT's recipe: its 10 phase channels, keypoint-velocity PAE input and, for
-    ``cpu``/``paper``, 10 context frames and transitions 20 -> 40.
+    RSMT's recipe: its 10 phase channels and keypoint-velocity PAE input.
     """
     defaults = RSMTConfig()
     cfg = RSMTConfig(
@@ -100,7 +101,7 @@ def rsmt_from_generator(g: GeneratorConfig, recipe: Mapping[str, Any] | None = N
         pae=dataclasses.replace(defaults.pae, window=g.pae.window, fps=g.pae.fps, center_windows=g.pae.center_windows),
         cmoe=copy.deepcopy(g.cmoe),
         sampler=dataclasses.replace(copy.deepcopy(g.sampler), style_names=(), style_dropout=0.0,
-                                    target_correction="none"),  # RSMT has no output correction
+                                    target_correction="none"),  # RSMT has no output correction (a recipe may add it)
         pae_train=copy.deepcopy(g.pae_train),
         cmoe_train=copy.deepcopy(g.cmoe_train),
         sampler_train=copy.deepcopy(g.sampler_train),

@@ -36,9 +36,13 @@ RSMT does differently (``docs/RSMT_DIFFERENCES.md`` lists every difference):
 * **No style conditioning**: the sampler is built with ``style_names=()``
   (no style embedding, ``style=None``). See the differences document for
   what this leaves out of RSMT (its FiLM style code from a style clip).
-* **Curriculum**: 10 context frames and transition lengths 20 -> 40 for the
-  ``cpu`` and ``paper`` profiles; the ``smoke``/``tiny`` profiles keep our
-  shortened sequences (the test data is too short for 50-frame windows).
+* **Curriculum**: ours in every profile (context frames and transition
+  range copied from the generator: ``cpu``/``paper`` 10 context frames and
+  10 -> 40), not RSMT's 20 -> 40, so that no Table I cell is outside RSMT's
+  trained range and inside ours (issue 23; ``docs/RSMT_DIFFERENCES.md``).
+* **Target correction**: none (RSMT's raw rollout), except in Table I's
+  ``rsmt_corrected`` arm (``rsmt.sampler.target_correction: linear``), which
+  trains and evaluates RSMT through the same correction as ours.
 
 The training budget (steps and batch of the PAE, CMoE and sampler, learning
 rates, schedules and seeds) of :func:`rsmt_from_generator` is copied from

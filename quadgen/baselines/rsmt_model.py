@@ -11,6 +11,7 @@ from torch import Tensor
 
 from quadgen.baselines.rsmt_keypoints import keypoint_velocity
 from quadgen.models import state as st
+from quadgen.models.sampler import target_correction
 from quadgen.robots.spec import get_kinematics
 from quadgen.training.pipeline import TrainedInbetweenModel
 
@@ -73,7 +74,10 @@ class RSMTModel(TrainedInbetweenModel):
 
     def _rollout(self, ctx: Tensor, ctx_phase: Tensor, target: Tensor, n: int) -> Tensor:
         if self.fast:
-            return self.fused_rollout()(ctx, ctx_phase, target, n, None)
+            # the fused loop is the raw rollout; the sampler's own correction (``none`` for RSMT, ``linear``
+            # for Table I's rsmt_corrected arm) is applied as Sampler.rollout applies it in training
+            out = self.fused_rollout()(ctx, ctx_phase, target, n, None)
+            return target_correction(out, target, self.sampler.cfg.target_correction)
         return self.sampler.rollout(self.cmoe, ctx, ctx_phase, target, n, style=None).states
 
     def as_model(self):

@@ -64,6 +64,7 @@ from torch import Tensor
 from quadgen.data.clip import MotionClip
 from quadgen.data.gait import GaitConfig, clip_contacts, clip_speed, dataset_gait, label_frames, source_group
 from quadgen.metrics.spec import CI_METRICS, MARKDOWN_METRICS, METRIC_NAMES, POOLED
+from quadgen.metrics.take_bootstrap import PER_WINDOW
 from quadgen.models import state as st
 from quadgen.robots.spec import get_kinematics, get_robot
 from quadgen.utils.io import atomic_write_text
@@ -85,7 +86,7 @@ GROUND_TRUTH = None
 # ----------------------------------------------------------------------------- test sequences
 def split_windows(dataset, gait: str, length: int, split: str = "test", stride: int = 1,
                   include_synthetic: bool = False, synthetic_only: bool = False,
-                  with_sources: bool = False):
+                  with_sources: bool = False, with_takes: bool = False):
     """State windows (N, length, 21) float64 of one gait and split (inside segments).
 
     ``include_synthetic=False`` drops segments holding augmented frames;
@@ -93,7 +94,7 @@ def split_windows(dataset, gait: str, length: int, split: str = "test", stride: 
     ``with_sources=True`` also returns each window's source group (the data
     folder it came from, which sets how contacts are read off it).
     """
-    out, sources = [], []
+    out, sources, takes = [], [], []
     for seg in dataset.segments_for(gait, split):
         c = seg.clip
         synthetic = c.synthetic is not None and bool(c.synthetic.any())
@@ -104,7 +105,10 @@ def split_windows(dataset, gait: str, length: int, split: str = "test", stride: 
         w = s.unfold(0, length, stride).transpose(1, 2)
         out.append(w)
         sources += [source_group(c)] * w.shape[0]
+        takes += [seg.origin] * w.shape[0]
     windows = torch.cat(out, 0) if out else torch.zeros(0, length, st.STATE_DIM, dtype=torch.float64)
+    if with_takes:
+        return windows, sources, takes
     return (windows, sources) if with_sources else windows
 
 
@@ -301,10 +305,10 @@ def evaluate_inbetween(model: Model | None, dataset, cfg: InbetweenBenchmarkConf
     rows = []
     for gait in (cfg.gaits or dataset.gaits):
         for n in cfg.lengths:
-            w, sources = split_windows(dataset, gait, C + n, cfg.split, cfg.stride, cfg.include_synthetic,
-                                       synthetic_only, with_sources=True)
+            w, sources, takes = split_windows(dataset, gait, C + n, cfg.split, cfg.stride, cfg.include_synthetic,
+                                              synthetic_only, with_takes=True)
             keep = _subsample(w.shape[0], cfg.max_sequences)
-            w, sources = w[keep], [sources[i] for i in keep.tolist()]
+            w, sources, takes = w[keep], [sources[i] for i in keep.tolist()], [takes[i] for i in keep.tolist()]
             row: dict[str, Any] = {"gait": gait, "length": int(n), "context_frames": C, "sequences": int(w.shape[0])}
             if w.shape[0] == 0:
                 row.update({m: float("nan") for m in METRICS})
@@ -330,11 +334,17 @@ def evaluate_inbetween(model: Model | None, dataset, cfg: InbetweenBenchmarkConf
             row.update({k: v for k, v in summary.items() if not k.startswith("_")})
             for c in ci_columns():
                 row.setdefault(c, float("nan"))
+            row[PER_WINDOW] = {"take": takes, **{k: v.tolist() for k, v in per.items()}}
             rows.append(row)
     return rows
 
 
 # ----------------------------------------------------------------------------- tables
+def table_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows without their per-window values (:data:`PER_WINDOW`): one scalar per column."""
+    return [{k: v for k, v in r.items() if k != PER_WINDOW} for r in rows]
+
+
 MARKDOWN_COLUMNS = ("gait", "length", "sequences", *MARKDOWN_METRICS)
 
 def _fmt(v: Any) -> str:
@@ -365,6 +375,7 @@ def write_tables(rows: list[dict[str, Any]], out_dir: str | Path, name: str = "i
     """Write ``<name>.csv`` and ``<name>.md`` atomically; returns both paths."""
     if not rows:
         raise ValueError("write_tables: no rows")
+    rows = table_rows(rows)
     out_dir = Path(out_dir)
     cols = list(rows[0].keys())
     buf = io.StringIO()

@@ -98,7 +98,7 @@ def pm_text(stats: Mapping[str, Any]) -> str:
 # ----------------------------------------------------------------------------- Table I
 def _method_runs(table: Mapping[str, Any]) -> dict[str, list[str]]:
     prov = table.get("provenance") or {}
-    runs = {m: list(prov.get(f"mlflow_evaluation_runs_{m}") or []) for m in ("hold", "lerp", "rsmt", "ours")}
+    runs = {m: list(prov.get(f"mlflow_evaluation_runs_{m}") or []) for m in METHODS}
     if prov.get("mlflow_evaluation_run_ground_truth"):
         runs["ground_truth"] = [prov["mlflow_evaluation_run_ground_truth"]]
     return runs
@@ -108,9 +108,17 @@ def _seeds_text(n: int) -> str:
     return "–" if n == 0 else str(n)
 
 
+#: Table I's verdict words (quadgen.reports.table1._pair) in a few characters, explained under the table
+_SHORT_VERDICTS = (("by construction (not counted)", "c"), (" (point estimate, no interval)", "¹"),
+                   (" (1 seed: data interval only)", "²"), ("within interval", "†"), ("better", "yes"),
+                   ("worse", "no"))
+
+
 def _short_verdict(text: str) -> str:
-    """Table I's "ours better?" in a few characters (the marks are explained under the table)."""
-    return text.replace(" (within seed spread)", "†").replace(" (1 seed)", "¹").replace("no (tie)", "tie")
+    """Table I's "ours vs ..." verdict in a few characters (the marks are explained under the table)."""
+    for long, short in _SHORT_VERDICTS:
+        text = text.replace(long, short)
+    return text
 
 
 def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], name: str, ui_url: str | None,
@@ -123,7 +131,8 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
     for b in blocks:
         sections[len(rows)] = b["label"]
         c = b["cells"]
-        means = {m: [c[g][m]["mean"] for g in gaits] for m in methods}
+        # a value set by construction (the target itself) is no method's achievement: never the bold best
+        means = {m: [None if c[g][m].get("by_construction") else c[g][m]["mean"] for g in gaits] for m in methods}
         spec = METRIC_SPECS.get(b.get("metric"))
         higher = spec is not None and spec.higher_is_better
         best = []
@@ -136,9 +145,9 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
             n_seeds = max((c[g][m]["n_seeds"] for g in gaits), default=0)
             cells = [Cell(METHOD_LABELS[m]), Cell(_seeds_text(n_seeds))]
             for i, g in enumerate(gaits):
-                v = c[g][m]["mean"]
-                cells.append(Cell(pm_text(c[g][m]), bold=v is not None and best[i] is not None
-                                  and abs(v - best[i]) <= 1e-6))
+                v = means[m][i]
+                text = "= target (c)" if c[g][m].get("by_construction") else pm_text(c[g][m])
+                cells.append(Cell(text, bold=v is not None and best[i] is not None and abs(v - best[i]) <= 1e-6))
             cells.append(_runs_cell(runs.get(m, []), ui_url))
             rows.append(tuple(cells))
         gt = [c[g].get("ground_truth") for g in gaits]
@@ -152,7 +161,7 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
                             for r, g in zip(ratio, gaits)) + (Cell(""),))
         if "lerp" in methods:
             rows.append((Cell("ours better than lerp?"), Cell(""))
-                        + tuple(Cell(str(c[g].get("ours_vs_lerp", "–"))) for g in gaits) + (Cell(""),))
+                        + tuple(Cell(_short_verdict(str(c[g].get("ours_vs_lerp", "–")))) for g in gaits) + (Cell(""),))
         if with_paper and any(c[g].get("paper") for g in gaits):
             for m in ("rsmt", "ours"):
                 rows.append((Cell(f"{METHOD_LABELS[m]}, paper", italic=True), Cell("–"))
@@ -168,7 +177,10 @@ def _block_grid(table: Mapping[str, Any], blocks: Sequence[Mapping[str, Any]], n
         notes.append("Test windows: per gait, for each transition length (frames).")
     notes.append("Mean ± sample std over seeds (one seed: no spread). Bold: the best method of the gait (lowest; "
                  "highest for style accuracy). 'ours / RSMT': ratio of the means and whether ours is better: "
-                 "yes / no, † within the seed spread, ¹ one seed (no spread known).")
+                 "yes / no when every interval (over seeds, over takes) excludes 0, † within an interval, ¹ a point "
+                 "estimate (no interval), ² one seed (the interval over data only). '= target (c)' and 'c': set by "
+                 "construction (the method ends on the target), never a win; Table I's own files have every arm "
+                 "and comparison.")
     if with_paper:
         notes.append(f"Italic 'paper' rows: {PAPER_LABEL}.")
     return GridTable(name=name, columns=("method", "seeds", *gaits, "MLflow runs"), rows=tuple(rows),

@@ -98,9 +98,10 @@ def test_profiles_have_our_budget_and_rsmt_recipe():
         assert "joint_limit" not in r.cmoe_loss_weights and "joint_limit" not in r.sampler_loss_weights
         assert r.cmoe_loss_weights == {"pos": 1.0, "rot": 1.0, "kl": 0.001, "foot": 0.1}
         assert R.RSMTConfig.from_dict(r.to_dict()).to_dict() == r.to_dict()
-    for name in ("cpu", "paper"):
-        s = rsmt_profile(name).sequences
-        assert (s.context_frames, s.transition_min, s.transition_max) == (10, 20, 40)
+    for name in TRAINING_PROFILES:  # RSMT trains the transition range ours trains (issue 23)
+        s, gs = rsmt_profile(name).sequences, generator_profile(name).sequences
+        assert (s.context_frames, s.transition_min, s.transition_max) == \
+            (gs.context_frames, gs.transition_min, gs.transition_max), name
     # a generator override of the budget follows into RSMT's profile
     r = rsmt_profile("smoke", generator_overrides={"cmoe_train": {"steps": 7}}, overrides={"sampler_train": {"batch_size": 8}})
     assert r.cmoe_train.steps == 7 and r.sampler_train.batch_size == 8
@@ -158,3 +159,19 @@ def test_load_as_model_generates_from_context(trained, dataset):
     rows = evaluate_inbetween(fn, dataset, InbetweenBenchmarkConfig(lengths=(7,), context_frames=3, max_sequences=8,
                                                                     include_synthetic=True))  # A1: synthetic tripods
     assert len(rows) == 4 and all(r["sequences"] > 0 and math.isfinite(r["l2_pos_last"]) for r in rows)
+
+
+def test_rsmt_with_the_target_correction_ends_on_the_target_on_both_rollout_paths(trained, dataset):
+    """Table I's rsmt_corrected arm: with ``sampler.target_correction: linear`` RSMT's last frame is the target, on
+    the fused fast path as on the sampler's own rollout (the fused loop is the raw rollout; the correction is applied
+    after it, as ``Sampler.rollout`` applies it in training); with ``none`` (RSMT's own) it is not."""
+    out, _, _ = trained
+    model = R.load_rsmt(out)
+    w = split_windows(dataset, "pacing", 3 + 7, "test", stride=5)[:5].float()
+    raw = model.generate(w[:, :3], w[:, -1], 7)
+    assert float((raw[:, -1] - w[:, -1]).abs().max()) > 1e-3  # the trained raw rollout misses the target
+    model.sampler.cfg.target_correction = "linear"
+    fast = model.generate(w[:, :3], w[:, -1], 7)
+    torch.testing.assert_close(fast[:, -1], w[:, -1], rtol=0, atol=1e-5)
+    model.fast = False
+    torch.testing.assert_close(model.generate(w[:, :3], w[:, -1], 7), fast, rtol=1e-4, atol=1e-5)

@@ -1,6 +1,7 @@
 """Table I, the benchmark table and the AMP comparison rows printed exactly as recorded.
 
-The fixtures in tests/fixtures/report_golden/ were recorded at 9f54d59, before the metric
+The fixtures in tests/fixtures/report_golden/ were re-recorded for issue 23 (cells set by construction,
+verdicts from intervals, the fair arms' comparisons); first recorded at 9f54d59, before the metric
 registry (quadgen.metrics.spec), the shared verdict (quadgen.metrics.verdict) and the split of
 reports/report.py (issue 24, behaviour-preserving): Table I's Markdown, CSV and LaTeX with
 every method, seeds, ties and spreads, the in-between benchmark's tables, and the AMP
@@ -86,7 +87,8 @@ def test_outputs_match_the_recorded_ones(tmp_path):
     assert names == sorted(p.name for p in tmp_path.iterdir())
     verdicts = (FIXTURES / "amp_comparison.json").read_text()
     assert all(w in verdicts for w in ('"tie"', '"n/a"', "(within std)", '"generated"', '"mocap"'))
-    assert "(within seed spread)" in (FIXTURES / "table1_spread.md").read_text()
+    assert "within interval" in (FIXTURES / "table1_spread.md").read_text()
+    assert "= target by construction" in (FIXTURES / "table1_full.md").read_text()
     for name in names:
         assert (tmp_path / name).read_text(encoding="utf-8") == (FIXTURES / name).read_text(encoding="utf-8"), name
 

@@ -48,13 +48,21 @@ def test_table1_is_methods_by_gaits_in_two_blocks_with_seeds_windows_and_links(t
     by_method = {r[0].text: r for r in block_rows}
     # seeds and spread: two seeds give mean ± std, one seed says it has no spread
     assert by_method["ours"][1].text == "2" and by_method["linear interpolation"][1].text == "1"
-    ours_cell = t["blocks"][0]["cells"]["gallop"]["ours"]
-    assert by_method["ours"][2].text == f"{ours_cell['mean']:.3f} ± {ours_cell['std']:.3f}"
+    # the last frame of ours (target-corrected) and of the lerp is the target by construction: printed as such,
+    # never bold, no ratio; RSMT, the lowest measured value, is the bold one
+    assert [c.text for c in by_method["ours"][2:6]] == ["= target (c)"] * 4
+    assert not any(c.bold for c in by_method["ours"][2:6]) and all(c.bold for c in by_method["RSMT"][2:6])
+    assert [c.text for c in by_method["ours / RSMT"][2:6]] == ["–"] * 4
+    assert [c.text for c in by_method["ours better than lerp?"][2:6]] == ["c"] * 4
+    whole = {r[0].text: r for r in grid.rows[starts[1]:]}
+    ours_cell = t["blocks"][1]["cells"]["gallop"]["ours"]
+    assert whole["ours"][2].text == f"{ours_cell['mean']:.3f} ± {ours_cell['std']:.3f}"
     # the lowest value of each gait is bold (ours, base 0.2), the others not
-    assert all(c.bold for c in by_method["ours"][2:6]) and not any(c.bold for c in by_method["RSMT"][2:6])
+    assert all(c.bold for c in whole["ours"][2:6]) and not any(c.bold for c in whole["RSMT"][2:6])
     # every number's runs, as links to the MLflow UI
-    ratio = t["blocks"][0]["cells"]["gallop"]["ratio_ours_over_rsmt"]
-    assert by_method["ours / RSMT"][2].text == f"{ratio:.2f} yes"  # two seeds each, apart by more than the spread
+    ratio = t["blocks"][1]["cells"]["gallop"]["ratio_ours_over_rsmt"]
+    # two seeds each, apart by more than the seed spread (Welch's interval excludes 0; no per-window data here)
+    assert whole["ours / RSMT"][2].text == f"{ratio:.2f} yes"
     assert [h for _, h in by_method["ours"][-1].links] == [f"{UI}/#/runs/{r}" for r in runs["ours"]]
     assert by_method["ground truth"][0].italic
     assert {"RSMT, paper", "ours, paper", "ours / RSMT", "ours better than lerp?"} <= set(by_method)

@@ -114,7 +114,9 @@ def test_report_contains_every_table_value_and_figure(inputs, tmp_path):
         assert f"| **{block['label']}** |" in md
         for cell in block["cells"].values():
             for m in ("rsmt", "ours"):
-                assert pm_text(cell[m]) in md, (block["key"], m)
+                # a value set by construction (ours' target-corrected last frame) is printed as such, not as a number
+                assert (("= target (c)" if cell[m]["by_construction"] else pm_text(cell[m])) in md), (block["key"], m)
+            assert cell["ours"]["by_construction"] is (block["metric"] == "l2_pos_last")
     # The AMP table: one row per gait, arm and simulator
     for r in res.tables["amp_comparison"]:
         if r["metric"] == "fall_rate":
@@ -124,9 +126,9 @@ def test_report_contains_every_table_value_and_figure(inputs, tmp_path):
     assert "[table1.csv](table1.csv)" in md and "[amp_comparison.csv](amp_comparison.csv)" in md
     # spot checks that the values are the inputs' ones
     t1 = {(r["block"], r["gait"]): r for r in res.tables["table1"]}
-    cell = inputs.table1["blocks"][0]["cells"]["gallop"]
-    assert t1[("last frame", "gallop")]["ours_mean"] == pytest.approx(cell["ours"]["mean"])
-    assert R.format_value(cell["ours"]["mean"]) in md
+    cell = inputs.table1["blocks"][1]["cells"]["gallop"]  # the whole clip (the last frame of ours is the target)
+    assert t1[("whole clip", "gallop")]["ours_mean"] == pytest.approx(cell["ours"]["mean"])
+    assert pm_text(cell["ours"]) in md
     amp = {(r["gait"], r["simulator"], r["metric"]): r for r in res.tables["amp_comparison"]}
     r = amp[("pacing", "pybullet", "tracking_rmse")]
     assert r["generated_minus_mocap"] == pytest.approx(-0.02)

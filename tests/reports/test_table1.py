@@ -36,7 +36,8 @@ def rows():
 
 
 def test_means_stds_ratio_exact(rows):
-    t = build_table1(rows, provenance={"rsmt_run": "abc123", "ours_run": "def_456"})
+    # endpoint_corrected=(): these hand-made rows are not corrected, so every cell is a measured one
+    t = build_table1(rows, provenance={"rsmt_run": "abc123", "ours_run": "def_456"}, endpoint_corrected=())
     last, whole = t["blocks"]
     assert (last["metric"], whole["metric"]) == ("l2_pos_last", "l2_pos_mean")
     assert t["lengths"] == [10, 20] and t["context_frames"] == [10]
@@ -52,10 +53,12 @@ def test_means_stds_ratio_exact(rows):
             assert cell[m]["n_seeds"] == 3
             assert whole["cells"][g][m]["mean"] == pytest.approx(statistics.fmean(per_seed) / 2, rel=1e-12)
         assert cell["ratio_ours_over_rsmt"] == pytest.approx(cell["ours"]["mean"] / cell["rsmt"]["mean"], rel=1e-12)
-        # ours is lower by 0.3 while each std is ~0.04: clearly better
-        assert cell["ours_better"] == "yes" and cell["ours_lower"] is True
+        # ours is lower by 0.3 while each std is ~0.04: Welch's interval over seeds excludes 0
+        v = cell["vs"]["ours_vs_rsmt"]
+        assert cell["ours_better"] == "better" and cell["ours_lower"] is True and v["counted"] is True
+        assert v["seed_interval"][1] < 0 and v["data_interval"] is None  # no per-window values here
     # one transition length
-    t10 = build_table1(rows, length=10)
+    t10 = build_table1(rows, length=10, endpoint_corrected=())
     c = t10["blocks"][0]["cells"]["tripod"]
     assert c["rsmt"]["values"] == pytest.approx([value(0.5, 1, 10, s) for s in range(3)], rel=1e-12)
     assert c["lengths"] == [10] and t10["length_text"] == "10 frames"
@@ -85,7 +88,7 @@ def _paper_table1_from_tex(mocap_dir) -> dict:
 def test_paper_numbers_present_labelled_and_compared(rows, mocap_dir):
     paper = _paper_table1_from_tex(mocap_dir)
     assert set(paper["last_frame"]["rsmt"]) == set(GAITS)
-    t = build_table1(rows)
+    t = build_table1(rows, endpoint_corrected=())
     assert t["paper_reference"]["label"] == PAPER_LABEL == "paper (reference, not measured here)"
     for b in t["blocks"]:
         for g in GAITS:
@@ -94,18 +97,59 @@ def test_paper_numbers_present_labelled_and_compared(rows, mocap_dir):
             assert p["ratio_ours_over_rsmt"] == pytest.approx(p["ours"] / p["rsmt"], rel=1e-12)
             # our fake rows have ours lower everywhere; so has the paper, so they agree
             assert b["cells"][g]["agrees_with_paper"] is (paper[b["key"]]["ours"][g] < paper[b["key"]]["rsmt"][g])
+    # with ours' last frame set by construction, its direction is not compared with the paper's
+    corrected = build_table1(rows)
+    assert all(c["agrees_with_paper"] is None for c in corrected["blocks"][0]["cells"].values())
+    assert all(c["agrees_with_paper"] is not None for c in corrected["blocks"][1]["cells"].values())
     none = build_table1(rows, paper_reference=False)
     assert none["paper_reference"] is None and none["blocks"][0]["cells"]["gallop"]["paper"] is None
 
 
 def test_honest_verdicts():
-    # ours worse; one seed; within seed spread
-    worse = build_table1({"rsmt": [rows_for(0.2, 0)], "ours": [rows_for(0.5, 0)]})
+    # ours worse with one seed: no interval, a point estimate, not counted -- but its direction is still the paper's
+    worse = build_table1({"rsmt": [rows_for(0.2, 0)], "ours": [rows_for(0.5, 0)]}, endpoint_corrected=())
     cell = worse["blocks"][0]["cells"]["trotting"]
-    assert cell["ours_better"] == "no (1 seed)" and cell["agrees_with_paper"] is False
-    assert cell["rsmt"]["std"] is None
-    close = build_table1({"rsmt": [rows_for(0.21, s) for s in range(3)], "ours": [rows_for(0.2, s) for s in range(3)]})
-    assert close["blocks"][0]["cells"]["pacing"]["ours_better"] == "yes (within seed spread)"
+    assert cell["ours_better"] == "worse (point estimate, no interval)" and cell["agrees_with_paper"] is False
+    assert cell["vs"]["ours_vs_rsmt"]["counted"] is False and cell["rsmt"]["std"] is None
+    assert worse["tally"]["ours_vs_rsmt"] == {"worse (point estimate)": 2 * len(GAITS)}
+    # a 0.01 difference under a seed spread of ~0.05: Welch's interval holds 0
+    close = build_table1({"rsmt": [rows_for(0.21, s) for s in range(3)], "ours": [rows_for(0.2, s) for s in range(3)]},
+                         endpoint_corrected=())
+    v = close["blocks"][0]["cells"]["pacing"]["vs"]["ours_vs_rsmt"]
+    assert v["outcome"] == "within interval" and v["seed_interval"][0] < 0 < v["seed_interval"][1]
+    assert v["counted"] is False and v["lower"] is True
+
+
+def test_cells_set_by_construction_are_printed_as_such_and_never_counted(rows, tmp_path):
+    """Ours (endpoint-corrected) and the lerp end on the target: their last frame, target reach and speed error
+    are printed '= target by construction', give no ratio, no win and no paper agreement; the arm without the
+    correction and RSMT are measured there, and every cell of the whole clip is measured."""
+    def plaus(base_rows, reach):
+        return [dict(r, target_reach=reach, velocity_error=reach / 2, foot_skating=0.3 + reach) for r in base_rows]
+
+    table_rows = {"rsmt": [plaus(r, 0.1) for r in rows["rsmt"]], "ours": [plaus(r, 0.0) for r in rows["ours"]],
+                  "ours_uncorrected": [plaus(r, 0.05) for r in rows["ours"]],
+                  "lerp": [plaus(rows_for(0.25, 0), 0.0)], "hold": [plaus(rows_for(0.9, 0), 1.0)]}
+    t = build_table1(table_rows)
+    assert t["endpoint_corrected"] == ["ours"]
+    for block in t["blocks"][:1] + [b for b in t["plausibility"] if b["metric"] in ("target_reach", "velocity_error")]:
+        for cell in block["cells"].values():
+            assert cell["ours"]["by_construction"] and cell["lerp"]["by_construction"], block["metric"]
+            assert not cell["ours_uncorrected"]["by_construction"] and not cell["rsmt"]["by_construction"]
+            assert cell["ratio_ours_over_rsmt"] is None and cell["agrees_with_paper"] is None
+            assert cell["vs"]["ours_vs_rsmt"]["outcome"] == "by construction" and cell["ours_beats_lerp"] is None
+            assert cell["vs"]["ours_uncorrected_vs_rsmt"]["outcome"] != "by construction"
+    skating = {b["metric"]: b for b in t["plausibility"]}["foot_skating"]["cells"]["pacing"]
+    assert not skating["ours"]["by_construction"] and skating["vs"]["ours_vs_rsmt"]["outcome"] == "better"
+    assert skating["vs"]["ours_uncorrected_vs_lerp"]["outcome"] == "worse"  # 0.35 vs the lerp's 0.30: a loss shown
+    by_construction = sum(c["vs"]["ours_vs_rsmt"]["outcome"] == "by construction"
+                          for b in t["blocks"] + t["plausibility"] for c in b["cells"].values())
+    assert t["tally"]["ours_vs_rsmt"]["by construction"] == by_construction == 3 * len(GAITS)
+    md = write_table1(t, tmp_path)["md"].read_text()
+    assert "= target by construction" in md and "by construction (not counted)" in md
+    assert "ours, no target correction vs linear interpolation" in md and "Verdicts counted" in md
+    last_ours = next(line for line in md.splitlines() if line.startswith("| last frame, ours |"))
+    assert "0.0" not in last_ours and last_ours.count("= target by construction") == len(GAITS)
 
 
 def test_protocol_mismatch_is_refused_or_reported(rows):
@@ -120,11 +164,12 @@ def test_protocol_mismatch_is_refused_or_reported(rows):
 
 
 def test_writers(rows, tmp_path):
-    t = build_table1(rows, provenance={"rsmt_run": "run_a", "ours_run": "run_b", "git": "1234abc"})
+    t = build_table1(rows, provenance={"rsmt_run": "run_a", "ours_run": "run_b", "git": "1234abc"},
+                     endpoint_corrected=())
     paths = write_table1(t, tmp_path)
     assert {p.name for p in paths.values()} == {"table1.md", "table1.csv", "table1.tex"}
     md = paths["md"].read_text()
-    assert PAPER_LABEL in md and "run_a" in md and "ours better?" in md and "0.727" in md
+    assert PAPER_LABEL in md and "run_a" in md and "ours vs RSMT" in md and "0.727" in md
     assert "±" in md and "## Provenance" in md
     with open(paths["csv"]) as fh:
         recs = list(csv.DictReader(fh))
@@ -135,7 +180,7 @@ def test_writers(rows, tmp_path):
     assert float(r["paper_reference_not_measured_rsmt"]) == 0.471 and r["lengths"] == "10 20"
     tex = paths["tex"].read_text()
     assert r"\begin{tabular}" in tex and r"\end{table}" in tex and r"run\_a" in tex
-    # rows: header, "measured here", 2 blocks x (RSMT, ours, ratio, better?), paper label, 2 blocks x (RSMT, ours)
+    # rows: header, "measured here", 2 blocks x (RSMT, ours, ratio, ours vs RSMT), paper label, 2 blocks x (RSMT, ours)
     assert tex.count(r"\\") == 1 + 1 + 2 * 4 + 1 + 2 * 2 and "paper (reference, not measured here)" in tex
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
     assert all(not math.isnan(c["rsmt"]["mean"]) for b in t["blocks"] for c in b["cells"].values())
@@ -149,20 +194,23 @@ def test_baselines_and_plausibility_rows(rows, tmp_path):
     table_rows = {"rsmt": [with_extra(r, 0.5) for r in rows["rsmt"]], "ours": [with_extra(r, 0.9) for r in rows["ours"]],
                   "lerp": [with_extra(rows_for(0.25, 0), 0.95)], "hold": [with_extra(rows_for(0.9, 0), 0.1)]}
     gt = with_extra(rows_for(0.0, 0), 1.0)
-    t = build_table1(table_rows, ground_truth=gt)
+    t = build_table1(table_rows, ground_truth=gt, endpoint_corrected=())
     assert list(t["methods"]) == ["hold", "lerp", "rsmt", "ours"]
     cell = t["blocks"][0]["cells"]["trotting"]
     # ours' mean over seeds 0-2 (0.2 + x + 0.05) equals lerp's seed-0 value (0.25 + x): a tie, not a win
     assert cell["ours"]["mean"] == pytest.approx(cell["lerp"]["mean"], abs=1e-12)
-    assert cell["ours_beats_lerp"] is None and cell["ours_vs_lerp"] == "tie"
+    assert cell["vs"]["ours_vs_lerp"]["outcome"] == "by construction"  # the lerp's last frame is the target
+    whole = t["blocks"][1]["cells"]["trotting"]
+    assert whole["ours_beats_lerp"] is None and whole["ours_vs_lerp"] == "tie"
     hold = t["blocks"][0]["cells"]["trotting"]["hold"]["mean"]
     assert hold > cell["ours"]["mean"]
     style = {b["key"]: b for b in t["plausibility"]}["style_accuracy"]["cells"]["trotting"]
-    assert style["ours_beats_lerp"] is False  # 0.9 < 0.95 and higher is better for style
+    # 0.9 < 0.95 and higher is better for style; the lerp is one deterministic value, ours 3 equal seeds
+    assert style["ours_beats_lerp"] is False and style["ours_vs_lerp"] == "worse"
     assert style["ground_truth"] == pytest.approx(1.0)
     paths = write_table1(t, tmp_path)
     md = paths["md"].read_text()
-    assert "linear interpolation" in md and "hold last frame" in md and "ours better than lerp?" in md
+    assert "linear interpolation" in md and "hold last frame" in md and "ours vs linear interpolation" in md
     recs = list(csv.DictReader(paths["csv"].open()))
     assert {"lerp_mean", "hold_mean", "ground_truth", "ours_beats_lerp"} <= set(recs[0])
     assert {r["metric"] for r in recs} == {"l2_pos_last", "l2_pos_mean", "style_accuracy", "foot_skating"}
@@ -173,4 +221,4 @@ def test_style_accuracy_verdicts_prefer_the_higher_value(rows):
                   "ours": [[dict(r, style_accuracy=0.2) for r in seed] for seed in rows["ours"]]}
     t = build_table1(table_rows)
     style = {b["key"]: b for b in t["plausibility"]}["style_accuracy"]["cells"]["pacing"]
-    assert style["ours_lower"] is False and style["ours_better"].startswith("no")
+    assert style["ours_lower"] is False and style["ours_better"] == "worse"
