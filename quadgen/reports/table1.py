@@ -44,7 +44,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import warnings
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -278,9 +277,9 @@ def _method_draws(seeds: list[list[dict[str, Any]]], metric: str, gait: str, len
             return None
         per_len = np.stack([weighted_metric(r[PER_WINDOW], metric, weights[int(r["length"])], pooled)
                             for r in good])
-        with np.errstate(invalid="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # a draw without windows of any length: NaN
-            per_seed.append(np.nanmean(per_len, axis=0))
+        # a draw with no window at a length the point estimate averages over leaves the statistic undefined (NaN,
+        # dropped from the percentiles) rather than averaging fewer lengths: that would mix lengths, not data
+        per_seed.append(per_len.mean(axis=0))
     if not per_seed:
         return None
     return np.mean(np.stack(per_seed), axis=0)
@@ -404,7 +403,8 @@ def build_table1(rows_by_method_and_seed: Mapping[str, list[list[dict[str, Any]]
         "averaged over the generated frames. Lower is better.",
         "mean ± sample std (n-1) over seeds, then [95 % interval over data]: a two-stage bootstrap over the test "
         "takes and over the windows within each take (quadgen.metrics.take_bootstrap), the same draws for every "
-        "method. A gait whose test windows come from one take has no between-take variation in its interval.",
+        "method; a draw without a window at one of the cell's lengths is dropped. A gait whose test windows come "
+        "from one take has no between-take variation in its interval (see the windows per take).",
         "'A vs B': better / worse only when every interval of the difference excludes 0 (Welch's interval over "
         "seeds, a trivial baseline counting as a constant, and the bootstrap over takes); 'within interval' when "
         "one holds 0; 'point estimate' (1 seed, no per-window data) is not counted.",

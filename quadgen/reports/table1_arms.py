@@ -97,9 +97,11 @@ def endpoint_corrected_methods(ours_correction: str, rsmt_correction: str, arms:
 
 
 def headline_text(target_correction: str, foot_lock: bool, context_frames: int) -> str:
-    """Which configuration Table I's row "ours" is: the profile's generator as ``quadgen generate`` runs it."""
-    return (f"the generator this profile trains, as `quadgen generate --context {context_frames}` runs it: "
+    """Which configuration Table I's row "ours" is: the profile's generator with the inference defaults."""
+    return (f"the generator this profile trains with the inference defaults of `quadgen generate`: "
             f"sampler.target_correction={target_correction} (in training and at inference), inference.foot_lock "
-            f"{'on' if foot_lock else 'off'}, phases from the PAE on the {context_frames} context frames. "
-            "`quadgen generate` without --context takes the first phase from the phase predictor instead: that is "
-            "the row 'ours, phase predictor' (evaluation.table1_arms: ours_predictor).")
+            f"{'on' if foot_lock else 'off'}; its phases come from the PAE on the {context_frames} context frames "
+            "only, as for RSMT (`quadgen generate --context N` instead runs the PAE over the whole start clip). "
+            "`quadgen generate` without --context takes the first phase from the phase predictor: that is the row "
+            "'ours, phase predictor' (evaluation.table1_arms: ours_predictor), which still gives the sampler the "
+            "same context frames.")
