@@ -122,6 +122,10 @@ def table_metrics(table: dict[str, Any]) -> dict[str, float]:
                     out[f"{block['key']}.{method}.{gait}"] = float(cell[method]["mean"])
             if cell.get("ratio_ours_over_rsmt") is not None:
                 out[f"{block['key']}.ratio.{gait}"] = float(cell["ratio_ours_over_rsmt"])
+    # how many cells each comparison won, lost, left within its interval or could not count (by construction)
+    for pair, counts in table.get("tally", {}).items():
+        for outcome, n in counts.items():
+            out[f"verdicts.{pair}.{outcome.replace(' ', '_').replace('(', '').replace(')', '')}"] = float(n)
     return out
 
 
