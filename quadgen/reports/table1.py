@@ -50,7 +50,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from quadgen.metrics.intervals import welch_difference
-from quadgen.metrics.spec import METRIC_SPECS, PLAUSIBILITY_BLOCKS, POOLED, TABLE1_BLOCKS
+from quadgen.metrics.spec import INBETWEEN_METRICS, METRIC_SPECS, PLAUSIBILITY_BLOCKS, POOLED, TABLE1_BLOCKS
 from quadgen.metrics.take_bootstrap import PER_WINDOW, percentile_interval, take_counts, take_weights, weighted_metric
 from quadgen.metrics.verdict import compare
 from quadgen.reports.table1_arms import endpoint_corrected_methods
@@ -73,8 +73,10 @@ PAIRS: tuple[tuple[str, str], ...] = (
     ("ours_uncorrected", "rsmt"), ("ours_uncorrected", "lerp"), ("ours_predictor", "rsmt"), ("ours_predictor", "lerp"),
 )
 #: metrics an endpoint-corrected method (and the lerp) satisfies by construction: it ends on the target, so its
-#: last frame, its target reach and (up to the path's curvature) its mean speed are the target's
-ENDPOINT_METRICS: tuple[str, ...] = ("l2_pos_last", "root_err_last", "target_reach", "velocity_error")
+#: last frame and its target reach (the metrics quadgen.metrics.spec marks by construction for the lerp) and, up
+#: to the path's curvature, its mean speed (the lerp's exactly) are the target's
+ENDPOINT_METRICS: tuple[str, ...] = tuple(
+    s.name for s in INBETWEEN_METRICS if "lerp" in s.by_construction) + ("velocity_error",)
 #: how a value set by construction is printed (instead of its number)
 BY_CONSTRUCTION = "= target by construction"
 #: how a comparison with such a value is printed (it is never a win, a loss or agreement with the paper)
