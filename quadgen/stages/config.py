@@ -30,11 +30,11 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
 
 from quadgen.baselines.config import RSMTConfig, rsmt_from_generator
 from quadgen.data.config import DatasetConfig, GaitConfig, RetargetConfig, SplitConfig, TripodAugmentConfig
-from quadgen.data.feasibility.config import FeasibilityConfig
+from quadgen.data.feasibility.config import CommandRange, FeasibilityConfig, GaitChecks
 from quadgen.errors import ConfigError
 from quadgen.evaluation.config import ClaimsConfig, SweepConfig
 from quadgen.evaluation.targets import AmpTargets
@@ -47,8 +47,8 @@ from quadgen.stages.ops_config import ClusterConfig, Schedules, ServicesConfig
 from quadgen.training.config import GeneratorConfig
 from quadgen.utils.mapping import deep_merge
 from quadgen.utils.safe_files import UnsafePathError, read_text_file
-from quadgen.utils.schema import Device, Seed, build_component, format_errors, overlay_model
-from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, GAITS, PROFILES, SIMULATORS
+from quadgen.utils.schema import Device, Overlay, Seed, build_component, format_errors, overlay_model
+from quadgen.vocabulary import ARMS, ARMS_FROM_GENERATED, FOOT_NAMES, GAITS, PROFILES, SIMULATORS, TABLE1_ARMS
 
 __all__ = ["ARMS", "ARMS_FROM_GENERATED", "ConfigError", "PROFILES", "QuadgenConfig", "build_component",
            "generator_profile", "load_config", "rsmt_profile"]
@@ -97,10 +97,31 @@ class DownloadConfig(Section):
     retries: int = Field(default=3, ge=0)
 
 
-def _feasibility_section(value: dict[str, Any]) -> dict[str, Any]:
-    """``data.feasibility``: checked by building the gate's config (each value against its range)."""
-    FeasibilityConfig.from_mapping(value, "data.feasibility")
-    return value
+def per_gait(name: str, hint: Any) -> type[Overlay]:
+    """A section with one optional key per gait (``gallop``, ``tripod``, ...) of type ``hint``; unknown
+    gaits are refused by name, and ``model_dump()`` gives only the gaits set."""
+    return create_model(name, __base__=Overlay, **{g: (hint | None, None) for g in GAITS})
+
+
+FeasibilityChecks = per_gait("FeasibilityChecks", overlay_model(GaitChecks))
+FeasibilityCommands = per_gait("FeasibilityCommands", overlay_model(CommandRange))
+GaitSeeds = per_gait("GaitSeeds", Annotated[list[Seed], Field(min_length=1)])
+
+
+class FeasibilitySection(Overlay):
+    """``data.feasibility``: keys given on top of :class:`FeasibilityConfig`'s defaults, each range-checked
+    here and the whole built once more (:meth:`FeasibilityConfig.from_mapping`) before any work."""
+
+    checks: FeasibilityChecks | None = None  # type: ignore[valid-type]
+    commands: FeasibilityCommands | None = None  # type: ignore[valid-type]
+    lifted_foot: Literal[FOOT_NAMES] | None = None
+    smooth_s: Annotated[float, Field(ge=0)] | None = None
+    joint_limit_tolerance: Annotated[float, Field(ge=0)] | None = None
+
+    @model_validator(mode="after")
+    def _builds(self) -> "FeasibilitySection":
+        FeasibilityConfig.from_mapping(self.model_dump(mode="json"), "data.feasibility")
+        return self
 
 
 class DataConfig(Section):
@@ -119,8 +140,15 @@ class DataConfig(Section):
     #: The feasibility gate of the AMP expert clips (quadgen.data.feasibility.FeasibilityConfig: ``checks``
     #: per gait, ``commands`` per gait, ``lifted_foot``, ``smooth_s``, ``joint_limit_tolerance``); keys not
     #: given keep the defaults, and each gait's yaw-rate command is ``amp.env.commands.yaw_rate`` unless set.
-    feasibility: Annotated[dict[str, Any], AfterValidator(_feasibility_section)] = Field(default_factory=dict)
+    feasibility: FeasibilitySection = Field(default_factory=FeasibilitySection)
     download: DownloadConfig = DownloadConfig()
+
+
+def _unique_arms(arms: list[str]) -> list[str]:
+    repeated = sorted({a for a in arms if arms.count(a) > 1})
+    if repeated:
+        raise ValueError(f"each arm at most once; repeated: {', '.join(repeated)}")
+    return arms
 
 
 class EvaluationConfig(Section):
@@ -132,6 +160,11 @@ class EvaluationConfig(Section):
     table1_seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1)
     #: Transition length of Table I; empty: the mean over the benchmark's lengths.
     table1_length: int | None = Field(default=None, ge=1)
+    #: Fair-comparison rows of Table I (quadgen.reports.table1_arms), each trained over
+    #: ``table1_seeds`` with the headline's budget: ``rsmt_corrected`` (RSMT with ours'
+    #: target correction), ``ours_uncorrected`` (ours without it), ``ours_predictor`` (ours
+    #: with the first phase from the phase predictor, as ``quadgen generate`` without --context).
+    table1_arms: Annotated[list[Literal[TABLE1_ARMS]], AfterValidator(_unique_arms)] = Field(default_factory=list)
 
 
 class InferenceConfig(Section):
@@ -160,7 +193,7 @@ class AmpConfig(Section):
     seeds: list[Seed] = Field(default_factory=lambda: [0], min_length=1)
     #: Per-gait seed lists that replace ``seeds`` for the gaits named (issue 22's grid: more seeds where
     #: the arm gaps are small, e.g. 5 for trotting and pacing, 3 for gallop and tripod).
-    seeds_by_gait: dict[Gait, Annotated[list[Seed], Field(min_length=1)]] = Field(default_factory=dict)
+    seeds_by_gait: GaitSeeds = Field(default_factory=GaitSeeds)  # type: ignore[valid-type]
     #: Robots simulated at once per policy: the one key for it (``amp.env.num_envs`` is refused; the
     #: default is the environment's own, EnvConfig.num_envs).
     num_envs: int = Field(default=EnvConfig.num_envs, ge=1)
@@ -194,7 +227,7 @@ class AmpConfig(Section):
 
     def gait_seeds(self, gait: str) -> list[int]:
         """The policy seeds trained for ``gait``."""
-        return list(self.seeds_by_gait.get(gait, self.seeds))
+        return list(getattr(self.seeds_by_gait, gait, None) or self.seeds)
 
 
 class PolicyEvalConfig(Section):
@@ -428,6 +461,20 @@ def rsmt_config(cfg: QuadgenConfig) -> RSMTConfig:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"config: key 'rsmt': {exc}") from None
+
+
+def with_section_overrides(cfg: QuadgenConfig, section: str, overrides: dict[str, Any]) -> QuadgenConfig:
+    """``cfg`` with the nested ``overrides`` merged onto its ``section`` (``generator`` or ``rsmt``), validated
+    like a profile (a Table I arm, :mod:`quadgen.reports.table1_arms`)."""
+    if section not in ("generator", "rsmt"):
+        raise ValueError(f"with_section_overrides: section must be 'generator' or 'rsmt', got {section!r}")
+    merged = deep_merge(cfg.model_dump(), {section: dict(overrides)})
+    try:
+        out = QuadgenConfig.model_validate(merged)
+    except ValidationError as exc:
+        raise ConfigError(format_errors(f"table1 arm ({section})", exc)) from None
+    _check_derived(out, f"table1 arm ({section})", {})
+    return out
 
 
 def _training_sections(name: str, kind: str = "generator") -> dict[str, Any]:

@@ -76,7 +76,7 @@ def feasibility_config(cfg: QuadgenConfig) -> FeasibilityConfig:
     """The gate's thresholds: ``data.feasibility``, each gait's yaw-rate command from ``amp.env.commands.yaw_rate``
     (the range the policies are trained on; EnvConfig's default when the profile sets none) unless the section
     gives it, and the lifted foot of ``data.dataset.tripod_lifted_foot`` unless given."""
-    values = dict(cfg.data.feasibility)
+    values = cfg.data.feasibility.model_dump(mode="json")
     given = cfg.amp.env.model_dump(mode="json").get("commands", {}).get("yaw_rate")
     yaw = list(given) if given is not None else list(EnvConfig().commands.yaw_rate)
     commands = {g: dict(v) for g, v in dict(values.get("commands") or {}).items()}

@@ -98,7 +98,7 @@ def test_the_yaw_range_comes_from_the_policy_commands_unless_set(mocap_dir):
 
 @pytest.mark.parametrize("override, key", [
     ("data.feasibility.checks.tripod.min_support3_share=1.5", "min_support3_share"),
-    ("data.feasibility.checks.canter={}", "unknown gait"),
+    ("data.feasibility.checks.canter={}", "unknown key .data.feasibility.checks.canter"),
     ("data.feasibility.smooth_s=-1", "smooth_s"),
 ])
 def test_gate_settings_are_checked_when_the_profile_loads(override, key):
