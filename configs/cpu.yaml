@@ -26,7 +26,12 @@ amp:
     ppo: {num_learning_epochs: 2, num_mini_batches: 2}
     amp: {disc_hidden_dims: [512, 256], num_updates: 2, batch_size: 768}
 policy_eval:
-  sweep: {axes: [vx, yaw_rate], episodes_per_command: 2, seconds: 20.0}
+  # issue 22: >= 10 episodes per command, each its own start and world (policy_eval.episodes:
+  # training's randomisation, random heading, joint noise, half the starts from test-clip states);
+  # stability: bisection, 20 trials a level, 4 halvings (6 levels per threshold). One policy in
+  # both simulators: see README (evaluation time).
+  sweep: {axes: [vx, yaw_rate], episodes_per_command: 10, seconds: 10.0}
+  claims: {episodes: 10, seconds: 10.0}
 # `quadgen serve --profile cpu` runs these (needs `quadgen services up` or another Prefect server).
 schedules:
   - {name: nightly-cpu-paper, flow: paper, profile: cpu, cron: "0 2 * * *"}

@@ -21,7 +21,7 @@ amp:
   device: cuda
   backend: auto
 policy_eval:
-  sweep: {episodes_per_command: 4, seconds: 20.0}
+  sweep: {episodes_per_command: 10, seconds: 20.0}
 # The generator at RSMT's network sizes (CMoE latent 32, 8 experts, 512 wide; sampler 512 -> 256
 # encoders, LSTM 1024; predictor 1024 channels: the defaults of the model configs). Step counts
 # are our choice (RSMT's scripts count epochs of its own data set); the learning-rate recipes

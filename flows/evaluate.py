@@ -15,6 +15,7 @@ import pandas as pd
 from prefect import flow
 
 from flows.train_amp import policy_task_runner, train_amp_flow
+from quadgen.evaluation.amp_report import claim_rows
 from quadgen.reports.report import format_value
 from quadgen.stages.config import ARMS, QuadgenConfig, load_config
 from quadgen.stages.evaluation import comparison_rows
@@ -42,13 +43,15 @@ def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: AmpRun | 
             for name, policy_dir in amp.policies.items() for sim in cfg.policy_eval.simulators]
         results = [f.result() for _, _, f in submitted]
         rows = comparison_rows(results)
+        verdicts = claim_rows(results, cfg.policy_eval.statistics)
         out = cfg.stage_dir("evaluation")
         paths = write_comparison(rows, results, out, format_value)
         with tracking.stage_run(cfg, "evaluate", "amp_comparison", run_id) as table_run:
             tracking.log_table(table_run, rows, "tables/amp_comparison.json")
             for p in paths.values():
                 tracking.log_artifact(table_run, p, "amp_comparison")
-            tracking.log_metrics(table_run, comparison_metrics(rows))
+            tracking.log_metrics(table_run, comparison_metrics(rows) | verdict_metrics(verdicts))
+            tracking.log_table(table_run, verdicts, "tables/claim_verdicts.json")
             tracking.log_dict(table_run, {f"{r['gait']}-{r['arm']}-s{r['seed']}-{r['simulator']}": r["mlflow_run_id"]
                                           for r in results}, "amp_comparison/evaluation_runs.json")
         seconds = round(time.time() - started, 2)
@@ -69,6 +72,17 @@ def comparison_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
                 # `/`-grouped: one MLflow chart section per gait instead of ~800 flat keys (the whole
                 # table is also logged, tables/amp_comparison.json)
                 out[f"{r['gait']}/{r['simulator']}/{r['metric']}.{arm}"] = float(r[arm])
+    return out
+
+
+def verdict_metrics(verdicts: list[dict[str, Any]]) -> dict[str, float]:
+    """The claim verdicts as MLflow metrics, grouped as the comparison's: ``<gait>/<sim>/<claim>.<stat>_vs_<control>``
+    for the difference, its interval, the Holm-adjusted p-value and the minimum detectable difference."""
+    out = {}
+    for v in verdicts:
+        for stat in ("difference", "ci_lo", "ci_hi", "p_holm", "mde"):
+            if v.get(stat) is not None:
+                out[f"{v['gait']}/{v['simulator']}/{v['claim']}.{stat}_vs_{v['control']}"] = float(v[stat])
     return out
 
 

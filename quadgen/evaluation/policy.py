@@ -10,8 +10,10 @@ Time-outs do not count as falls.
 :func:`evaluate_policy` is the cross-simulator evaluation of one gait's
 policy: a command sweep (:mod:`quadgen.evaluation.sweep`), K episodes per
 command as K parallel robots (MuJoCo: one batched model; PyBullet: one client
-per robot), without domain randomisation, from the standing pose, then the
-metrics of :mod:`quadgen.metrics.locomotion`.
+per robot), each episode with its own start and world
+(:class:`~quadgen.evaluation.config.EpisodeConfig`: random heading, joint
+noise, a reference-state start, friction, mass and gains as in training), then
+the metrics of :mod:`quadgen.metrics.locomotion`.
 
 A policy is any callable mapping the policy observation (N, 48) to actions
 (N, 12) (tensors), e.g. an exported actor or ``lambda obs: torch.zeros(len(obs), 12)``
@@ -29,6 +31,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from quadgen.evaluation.config import EpisodeConfig
 from quadgen.metrics.rollout import ARRAY_FIELDS, Rollout
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig, episode_commands
 from quadgen.metrics.locomotion import GaitPattern, LocomotionMetricsConfig, locomotion_metrics
@@ -56,12 +59,15 @@ def _np(x: Tensor, dtype=np.float32) -> np.ndarray:
 
 def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record: bool = True,
                    meta: dict | None = None, on_reset: Callable[[object], None] | None = None,
-                   pushes: dict[int, tuple[Tensor, Tensor]] | None = None) -> Rollout | None:
+                   pushes: dict[int, tuple[Tensor, Tensor]] | None = None,
+                   push_frame: Literal["world", "heading"] = "world") -> Rollout | None:
     """Reset ``env``, pin ``commands`` (N, 3) and run ``policy`` for ``seconds``.
 
     ``on_reset(env)`` runs after the reset (per-robot friction, payload);
     ``pushes[k] = (env_ids, delta_v_w (M, 3))`` adds that velocity to those
-    robots' trunks just before step ``k`` (0-based), a scheduled impulse.
+    robots' trunks just before step ``k`` (0-based), a scheduled impulse; with
+    ``push_frame="heading"`` the change is given in each robot's heading frame
+    (x forward, y to its left) and turned into the world frame at that step.
     Returns a :class:`Rollout` of ``round(seconds / env.step_dt)`` policy
     steps (the state reached after each step, ``time`` = seconds since the
     start), or None when ``record`` is False (warm-ups, benchmarks).
@@ -85,6 +91,8 @@ def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record
         for step in range(steps):
             if step in pushes:
                 ids, delta_v = pushes[step]
+                if push_frame == "heading":
+                    delta_v = _heading_to_world(env.last_state.base_quat_w[ids].to("cpu"), delta_v)
                 env.backend.push(ids, delta_v)
             actions = policy(obs["policy"])
             if tuple(actions.shape) != (env.num_envs, 12):
@@ -115,15 +123,36 @@ def rollout_policy(env, policy: Policy, commands: Tensor, seconds: float, record
 FALL_PARTS = ("trunk", "hip", "thigh")
 
 
-def evaluation_env_config(env_cfg, num_envs: int, seconds: float, fall_parts: tuple[str, ...] = FALL_PARTS):
+def _heading_to_world(quat_w: Tensor, delta_heading: Tensor) -> Tensor:
+    """(M, 3) velocity changes from each robot's heading frame (its yaw only) into the world frame."""
+    w, x, y, z = quat_w.unbind(-1)
+    yaw = torch.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    dx, dy, dz = delta_heading.to(quat_w.dtype).unbind(-1)
+    return torch.stack([c * dx - s * dy, s * dx + c * dy, dz], dim=-1)
+
+
+def evaluation_env_config(env_cfg, num_envs: int, seconds: float, episodes: EpisodeConfig | None = None,
+                          fall_parts: tuple[str, ...] = FALL_PARTS):
     """The training env config turned into an evaluation one: ``num_envs``
-    robots, no domain randomisation, standing-pose starts facing +x without
-    joint noise, episodes longer than the run (no time-outs), a fall on any
-    contact of ``fall_parts``."""
+    robots, each starting and randomised as ``episodes`` says (default
+    :class:`EpisodeConfig`: as in training, without its random pushes),
+    episodes longer than the run (no time-outs), a fall on any contact of
+    ``fall_parts``. A reference-state start needs the env to get a reference
+    sampler (``LocomotionEnv(reference=...)``); without one every start is the
+    standing pose."""
+    episodes = EpisodeConfig() if episodes is None else episodes
+    rnd = env_cfg.randomization
+    if episodes.randomization == "declared":
+        rnd = replace(rnd, friction_range=episodes.friction_range, added_base_mass_range=episodes.added_base_mass_range,
+                      kp_scale_range=episodes.kp_scale_range, kd_scale_range=episodes.kd_scale_range)
+    rnd = replace(rnd, enabled=episodes.randomization != "off", push_robots=False)
+    noise = env_cfg.init.joint_pos_noise if episodes.joint_pos_noise is None else episodes.joint_pos_noise
     return replace(
-        copy.deepcopy(env_cfg), num_envs=int(num_envs), episode_length_s=float(seconds) + 1.0,
-        randomization=replace(env_cfg.randomization, enabled=False),
-        init=replace(env_cfg.init, reference_fraction=0.0, joint_pos_noise=0.0, random_yaw=False),
+        copy.deepcopy(env_cfg), num_envs=int(num_envs), episode_length_s=float(seconds) + 1.0, randomization=rnd,
+        # the command is pinned after the reset, so a reference start never takes its clip's velocity as command
+        init=replace(env_cfg.init, reference_fraction=episodes.reference_fraction, joint_pos_noise=float(noise),
+                     random_yaw=episodes.random_yaw, reference_command_fraction=0.0),
         terminations=replace(env_cfg.terminations, body_contact=True, body_contact_parts=tuple(fall_parts)),
     )
 
@@ -139,11 +168,15 @@ def concat_rollouts(parts: list[Rollout]) -> Rollout:
 
 def evaluate_policy(policy: Policy, gait: str, sim: Literal["mujoco", "pybullet"], env_cfg, sweep_cfg: SweepConfig,
                     reference_pattern: GaitPattern | None = None, command_ranges: CommandRanges | None = None,
-                    device: str | torch.device = "cpu") -> tuple[dict[str, float], Rollout]:
+                    device: str | torch.device = "cpu", episodes: EpisodeConfig | None = None,
+                    reference_states=None) -> tuple[dict[str, float], Rollout]:
     """Evaluate ``policy`` (trained for ``gait``) in ``sim`` over the sweep.
 
     ``command_ranges`` default to the env config's training ranges. Robots are
-    simulated ``sweep_cfg.max_envs`` at a time. Returns the metrics of
+    simulated ``sweep_cfg.max_envs`` at a time. ``episodes``: how each episode
+    starts and is randomised (:func:`evaluation_env_config`); ``reference_states``:
+    the reference sampler of its reference-state starts (the gait's test clips,
+    :class:`quadgen.rl.motion_library.MotionLibrary`; None: standing starts). Returns the metrics of
     :func:`quadgen.metrics.locomotion.locomotion_metrics` (plus
     ``num_episodes``, ``num_commands``) and the whole :class:`Rollout`.
     """
@@ -154,8 +187,9 @@ def evaluate_policy(policy: Policy, gait: str, sim: Literal["mujoco", "pybullet"
     parts = []
     for chunk, start in enumerate(range(0, commands.shape[0], sweep_cfg.max_envs)):
         cmds = commands[start:start + sweep_cfg.max_envs]
-        cfg = evaluation_env_config(env_cfg, cmds.shape[0], sweep_cfg.seconds)
-        env = LocomotionEnv(cfg, backend=make_backend(sim, cfg), device=device, seed=sweep_cfg.seed + chunk)
+        cfg = evaluation_env_config(env_cfg, cmds.shape[0], sweep_cfg.seconds, episodes)
+        env = LocomotionEnv(cfg, backend=make_backend(sim, cfg), reference=reference_states, device=device,
+                            seed=sweep_cfg.seed + chunk)
         try:
             parts.append(rollout_policy(env, policy, cmds, sweep_cfg.seconds,
                                         meta={"simulator": sim, "gait": gait, "seed": sweep_cfg.seed,

@@ -2,15 +2,17 @@
 
 The evaluation (:func:`quadgen.stages.evaluation.evaluate_trained_policy`) runs the claims
 experiments: ``tracking_commands`` forward speeds across the gait's range for
-``seconds`` each, then pushes, frictions and a payload at the middle speed. This
-module turns one result per (gait, arm, seed, simulator) into rows a reader can check:
+``seconds`` each, then the push, friction and payload thresholds at the middle speed.
+This module turns one result per (gait, arm, seed, simulator) into rows a reader can check:
 
-* ``per_command_rows``: mean vx against each command (falls count as vx 0), falls;
-* ``stability_rows``: survival per perturbation, push recovery;
+* ``per_command_rows``: per command, mean vx and the vx RMSE over living settled
+  steps (the project's one tracking metric), falls with their Wilson interval;
+* ``stability_rows``: per perturbation, the threshold and its trials;
 * ``target_rows``: each target with its threshold, value and verdict;
 * ``arm_verdicts``: per gait and simulator, the arm that met most targets (ties: the
-  smaller worst speed gap), and whether the generated arm beat mocap and the
-  time-scaled control on speed tracking and on stability, the paper's second claim.
+  smaller worst per-command RMSE). Whether the generated arm beats mocap and the
+  time-scaled control is decided over seeds, from intervals, by
+  :mod:`quadgen.evaluation.claim_verdicts`, not here.
 
 Pure functions of the result dictionaries: no simulator, no files.
 """
@@ -21,7 +23,6 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
-from quadgen.metrics.verdict import compare
 from quadgen.vocabulary import ARMS
 
 __all__ = ["AmpTargets", "per_command_rows", "stability_rows", "target_rows", "arm_verdicts"]
@@ -31,7 +32,7 @@ __all__ = ["AmpTargets", "per_command_rows", "stability_rows", "target_rows", "a
 class AmpTargets:
     """Thresholds of the AMP acceptance targets (``report.amp_targets``)."""
 
-    #: Mean vx within this of the command (m/s) at every tracking command.
+    #: vx RMSE over living settled steps at most this (m/s) at every tracking command.
     vx_tolerance: float = 0.15
     #: Fewest tracking commands the verdict needs.
     min_commands: int = 3
@@ -67,25 +68,26 @@ def _who(r: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def per_command_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (policy, simulator, command): achieved mean vx (fallen steps at 0), its gap, RMSE, falls."""
+    """One row per (policy, simulator, command): mean vx and vx RMSE over living settled steps, falls
+    of episodes with the fall rate's Wilson interval."""
     rows = []
     for r in results:
         for t in r.get("tracking_table") or ():
-            mean_all = _finite(t.get("mean_vx_all"))
-            cmd = float(t["command_vx"])
-            rows.append({**_who(r), "command_vx": cmd, "mean_vx": mean_all,
-                         "gap": None if mean_all is None else abs(mean_all - cmd),
-                         "mean_vx_alive": _finite(t.get("mean_vx")), "rmse_vx": _finite(t.get("rmse_vx")),
-                         "episodes": t.get("episodes"), "falls": t.get("falls")})
+            rows.append({**_who(r), "command_vx": float(t["command_vx"]), "mean_vx": _finite(t.get("mean_vx")),
+                         "rmse_vx": _finite(t.get("rmse_vx")), "episodes": t.get("episodes"), "falls": t.get("falls"),
+                         "fall_rate": _finite(t.get("fall_rate")), "fall_lo": _finite(t.get("fall_lo")),
+                         "fall_hi": _finite(t.get("fall_hi"))})
     return rows
 
 
 def stability_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (policy, simulator, perturbation): survival, and for pushes the recovery."""
+    """One row per (policy, simulator, perturbation): the threshold, the failing level beyond it, the
+    trials and Wilson interval at it, whether the search range cut it off (``censored``)."""
     rows = []
     for r in results:
         for s in r.get("stability_table") or ():
-            rows.append({**_who(r), **{k: (_finite(v) if isinstance(v, float) else v) for k, v in s.items()}})
+            rows.append({**_who(r), **{k: (_finite(v) if isinstance(v, float) else v) for k, v in s.items()
+                                       if k != "tested"}})
     return rows
 
 
@@ -96,8 +98,8 @@ def _target(who: dict[str, Any], name: str, value: float | None, threshold: floa
 
 
 def target_rows(results: Sequence[Mapping[str, Any]], targets: AmpTargets = AmpTargets()) -> list[dict[str, Any]]:
-    """The targets of each (policy, simulator). In the training simulator: the worst speed gap over
-    the tracking commands (a missing command counts as unmet), no fall in any tracking episode,
+    """The targets of each (policy, simulator). In the training simulator: the worst per-command vx
+    RMSE over the tracking commands (a missing command counts as unmet), no fall in any tracking episode,
     footfall similarity and, for tripod, the raised foot's contact fraction. In a transfer
     simulator: the share of tracking episodes that end on their feet."""
     rows = []
@@ -106,10 +108,9 @@ def target_rows(results: Sequence[Mapping[str, Any]], targets: AmpTargets = AmpT
         m = r.get("metrics") or {}
         if r["simulator"] == targets.training_simulator:
             table = r.get("tracking_table") or []
-            gaps = [abs(float(t["mean_vx_all"]) - float(t["command_vx"])) for t in table
-                    if _finite(t.get("mean_vx_all")) is not None]
-            worst = max(gaps) if len(gaps) >= targets.min_commands and len(gaps) == len(table) else None
-            rows.append(_target(who, "worst |mean vx - command| (m/s)", worst, targets.vx_tolerance, True))
+            errors = [float(t["rmse_vx"]) for t in table if _finite(t.get("rmse_vx")) is not None]
+            worst = max(errors) if len(errors) >= targets.min_commands and len(errors) == len(table) else None
+            rows.append(_target(who, "worst per-command vx RMSE (m/s)", worst, targets.vx_tolerance, True))
             rows.append(_target(who, "tracking episodes with a fall", _finite(m.get("claims_fall_rate")), 0.0, True))
             rows.append(_target(who, "footfall similarity", _finite(m.get("claims_footfall_similarity")),
                                 targets.min_footfall_similarity, False))
@@ -134,10 +135,10 @@ def _mean(values: Sequence[float]) -> float | None:
 
 
 def arm_verdicts(results: Sequence[Mapping[str, Any]], targets: AmpTargets = AmpTargets()) -> list[dict[str, Any]]:
-    """Per (gait, simulator): targets met per arm (over its seeds), the better arm, and the paper's
-    claim tested on speed tracking (lower RMSE over all settled steps) and on stability (higher
-    mean survival over pushes, frictions and payload): ``generated`` against ``mocap`` and against
-    the control ``timescaled`` separately, with the seed counts behind each number."""
+    """Per (gait, simulator): targets met per arm (over its seeds), its seed count and the arm that met
+    most (ties: the smaller mean worst per-command vx RMSE). The paper's claim itself, generated
+    against mocap and against the time-scaled control, is decided from intervals over seeds
+    (:func:`quadgen.evaluation.claim_verdicts.claim_verdicts`)."""
     by_key: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
     for r in results:
         by_key.setdefault((r["gait"], r["simulator"], r["arm"]), []).append(r)
@@ -147,27 +148,14 @@ def arm_verdicts(results: Sequence[Mapping[str, Any]], targets: AmpTargets = Amp
         arms = [a for a in ARMS if (gait, sim, a) in by_key]
         row: dict[str, Any] = {"gait": gait, "simulator": sim}
         ranking = []
-        rmse: dict[str, float | None] = {}
-        stable: dict[str, float | None] = {}
         for arm in arms:
             runs = by_key[(gait, sim, arm)]
             met, total = _score([t for t in all_targets if (t["gait"], t["simulator"], t["arm"]) == (gait, sim, arm)])
-            gap = _mean([_finite((r.get("metrics") or {}).get("claims_track_vx_max_gap")) for r in runs])
-            rmse[arm] = _mean([_finite((r.get("metrics") or {}).get("claims_track_rmse_vx_all")) for r in runs])
-            stable[arm] = _mean([_mean([_finite((r.get("metrics") or {}).get(k)) for k in
-                                        ("claims_push_survival", "claims_friction_survival", "claims_payload_survival")])
-                                 for r in runs])
+            worst = _mean([_finite((r.get("metrics") or {}).get("claims_track_vx_worst_rmse")) for r in runs])
             row[f"{arm}_targets_met"] = f"{met}/{total}"
             row[f"{arm}_seeds"] = len(runs)
-            row[f"{arm}_rmse_vx"] = rmse[arm]
-            row[f"{arm}_stability"] = stable[arm]
-            ranking.append((-met, math.inf if gap is None else gap, arm))
-        row["better_arm"] = min(ranking)[2] if ranking else None
-        for control in ("mocap", "timescaled"):
-            if "generated" in arms and control in arms:
-                row[f"generated_tracks_better_than_{control}"] = compare(rmse["generated"], rmse[control],
-                                                                         higher_is_better=False).better
-                row[f"generated_more_stable_than_{control}"] = compare(stable["generated"], stable[control],
-                                                                       higher_is_better=True).better
+            row[f"{arm}_worst_rmse_vx"] = worst
+            ranking.append((-met, math.inf if worst is None else worst, arm))
+        row["most_targets"] = min(ranking)[2] if ranking else None
         out.append(row)
     return out

@@ -2,10 +2,11 @@
 
 Every function takes the rollout's time-major numpy arrays ``(T, N, ...)``
 and counts *alive* steps only (a fallen episode stops counting the step it
-fell), except the tracking measures of issue 13 (``*_all``, per command,
-slope, push recovery), which count a fallen robot's steps at vx = 0 so that a
-fall can never improve them. Tracking and gait metrics also skip the first ``settle_s`` seconds,
-while the robot gets from its initial standing state into the commanded gait.
+fell). Falls are reported as their own number (fall rate, with a Wilson
+interval per command), never folded into tracking (issue 22: folding them in
+made two tracking metrics rank the arms in opposite orders). Tracking and gait
+metrics also skip the first ``settle_s`` seconds, while the robot gets from its
+initial state into the commanded gait.
 
 Gait fidelity follows Hildebrand's description of a footfall pattern
 (Hildebrand 1965, "Symmetrical gaits of horses"; Alexander 1984, "The gaits of
@@ -43,6 +44,7 @@ import torch
 from quadgen.data.clip import MotionClip
 from quadgen.data.gait import FOOT_NAMES, clip_contacts, smooth_contacts
 from quadgen.metrics.rollout import Rollout
+from quadgen.metrics.thresholds import wilson_interval
 from quadgen.robots.spec import RobotSpec, get_robot
 
 #: Leg pairs whose phase lag is reported: (name, ((a, b), (c, d))), lag = mean circular distance.
@@ -139,58 +141,39 @@ def tracking_rmse(rollout: Rollout, settle_s: float = 1.0) -> dict[str, float]:
             for k, e in err.items()}
 
 
-def _achieved_vx(rollout: Rollout) -> np.ndarray:
-    """(T, N) heading-frame vx, 0 from the step an episode fell: a fallen robot does not walk at the
-    commanded speed, so falls count against tracking instead of dropping out of it."""
-    v_xy, _ = heading_frame_velocity(rollout)
-    return np.where(np.asarray(rollout.alive, dtype=bool), v_xy[..., 0], 0.0)
+def per_command_tracking(rollout: Rollout, settle_s: float = 1.0, alpha: float = 0.05) -> list[dict[str, float]]:
+    """One row per distinct commanded vx (episodes grouped by their first command), sorted by the command.
 
-
-def vx_rmse_all_steps(rollout: Rollout, settle_s: float = 1.0) -> float:
-    """vx RMSE (m/s) over every settled step of every episode, fallen steps counted at vx = 0."""
-    settled = np.asarray(rollout.time) >= settle_s - 1e-9
-    if not settled.any():
-        return math.nan
-    err = _achieved_vx(rollout)[settled] - np.asarray(rollout.command, dtype=np.float64)[settled][..., 0]
-    return float(np.sqrt(np.mean(err ** 2)))
-
-
-def per_command_tracking(rollout: Rollout, settle_s: float = 1.0) -> list[dict[str, float]]:
-    """One row per distinct commanded vx (episodes grouped by their first command): episodes, falls,
-    ``mean_vx`` (alive settled steps), ``mean_vx_all`` and ``rmse_vx`` (every settled step, fallen
-    steps at vx = 0), sorted by the command."""
+    The project's one tracking metric, ``rmse_vx``: the heading-frame vx RMSE against the command over
+    the living, settled steps of the command's episodes (as :func:`tracking_rmse`, per command), with
+    ``mean_vx`` over the same steps. Falls are their own number, not folded in: ``falls`` of
+    ``episodes``, ``fall_rate`` and its Wilson interval ``fall_lo``..``fall_hi`` at ``1 - alpha``.
+    """
     cmd = np.asarray(rollout.command, dtype=np.float64)[0, :, 0]  # (N,)
     alive = np.asarray(rollout.alive, dtype=bool)
-    settled = (np.asarray(rollout.time) >= settle_s - 1e-9)[:, None] & np.ones_like(alive)
-    v_alive = heading_frame_velocity(rollout)[0][..., 0]
-    v_all = _achieved_vx(rollout)
+    mask = valid_mask(rollout, settle_s)
+    vx = heading_frame_velocity(rollout)[0][..., 0]
+    err2 = (vx - np.asarray(rollout.command, dtype=np.float64)[..., 0]) ** 2
     values, group = np.unique(np.round(cmd, 6), return_inverse=True)
-    onehot = (group[None, :] == np.arange(values.size)[:, None])  # (C, N)
     fell = ~alive[-1]
-
-    def per_group(x: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        m = mask[None] & onehot[:, None, :]  # (C, T, N)
-        n = m.sum(axis=(1, 2))
-        return np.where(m, x[None], 0.0).sum(axis=(1, 2)), n
-
-    s_alive, n_alive = per_group(v_alive, settled & alive)
-    s_all, n_all = per_group(v_all, settled)
-    sq, _ = per_group((v_all - cmd[None]) ** 2, settled)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rows = [{"command_vx": float(values[c]), "episodes": float(onehot[c].sum()),
-                 "falls": float((fell & onehot[c]).sum()),
-                 "mean_vx": float(s_alive[c] / n_alive[c]) if n_alive[c] else math.nan,
-                 "mean_vx_all": float(s_all[c] / n_all[c]) if n_all[c] else math.nan,
-                 "rmse_vx": float(np.sqrt(sq[c] / n_all[c])) if n_all[c] else math.nan}
-                for c in range(values.size)]
+    rows = []
+    for c in range(values.size):
+        members = group == c
+        m = mask[:, members]
+        n, episodes, falls = int(m.sum()), int(members.sum()), int(fell[members].sum())
+        lo, hi = wilson_interval(falls, episodes, alpha)
+        rows.append({"command_vx": float(values[c]), "episodes": float(episodes), "falls": float(falls),
+                     "fall_rate": falls / episodes, "fall_lo": lo, "fall_hi": hi,
+                     "mean_vx": float(vx[:, members][m].mean()) if n else math.nan,
+                     "rmse_vx": float(np.sqrt(err2[:, members][m].mean())) if n else math.nan})
     return rows
 
 
 def tracking_slope(rows: list[dict[str, float]]) -> float:
-    """Least-squares slope of achieved (``mean_vx_all``) against commanded vx over the rows:
+    """Least-squares slope of achieved (``mean_vx``, living steps) against commanded vx over the rows:
     1 follows the command, 0 ignores it; nan with fewer than two distinct commands."""
     x = np.array([r["command_vx"] for r in rows], dtype=np.float64)
-    y = np.array([r["mean_vx_all"] for r in rows], dtype=np.float64)
+    y = np.array([r["mean_vx"] for r in rows], dtype=np.float64)
     ok = np.isfinite(y)
     x, y = x[ok], y[ok]
     if x.size < 2 or np.ptp(x) == 0:
@@ -200,12 +183,11 @@ def tracking_slope(rows: list[dict[str, float]]) -> float:
 
 
 def tracking_summary(rollout: Rollout, settle_s: float = 1.0) -> dict[str, float]:
-    """Flat tracking metrics of a command sweep: pooled vx RMSE with falls counted, the slope, and
-    the worst per-command |mean_vx_all - command|."""
+    """Flat tracking metrics of a command sweep: the slope of mean vx over the commands and the worst
+    per-command vx RMSE (:func:`per_command_tracking`; the pooled one is :func:`tracking_rmse`'s)."""
     rows = per_command_tracking(rollout, settle_s)
-    gaps = [abs(r["mean_vx_all"] - r["command_vx"]) for r in rows if math.isfinite(r["mean_vx_all"])]
-    return {"track_rmse_vx_all": vx_rmse_all_steps(rollout, settle_s), "track_vx_slope": tracking_slope(rows),
-            "track_vx_max_gap": max(gaps) if gaps else math.nan}
+    worst = [r["rmse_vx"] for r in rows if math.isfinite(r["rmse_vx"])]
+    return {"track_vx_slope": tracking_slope(rows), "track_vx_worst_rmse": max(worst) if worst else math.nan}
 
 
 # --------------------------------------------------------------- survival
@@ -219,29 +201,29 @@ def survival(rollout: Rollout) -> dict[str, float]:
     }
 
 
-def push_recovery(rollout: Rollout, push_steps: Sequence[int], window_s: float = 2.0,
-                  tolerance: float = 0.25) -> dict[str, float]:
-    """After each scheduled push (applied before step index ``push_steps[k]``): the fraction of
-    (episode, push) events in which the robot survives the next ``window_s`` and gets its vx back
-    within ``tolerance`` m/s of the command, and the mean time (s) that took over the recovered events.
-    Events whose window runs past the rollout's end are left out."""
+def back_in_gait(rollout: Rollout, own_gait: GaitPattern | None, window_s: float, min_height: float,
+                 min_similarity: float, smooth_s: float = 0.05) -> np.ndarray:
+    """(N,) bool: each episode ends on its feet and in its gait, whatever its speed.
+
+    Judged over the last ``window_s`` seconds: the episode never fell, its trunk stayed at least
+    ``min_height`` (m) above the ground, and the footfall pattern of those steps is at least
+    ``min_similarity`` like ``own_gait`` (:func:`footfall_similarity`; the policy's unperturbed
+    pattern, so a policy is judged against the gait it walks, not against the data's). The speed
+    offset is not part of it: a robot pushed sideways that walks on at another speed has recovered.
+    """
     alive = np.asarray(rollout.alive, dtype=bool)
     T = alive.shape[0]
-    dt = rollout.policy_dt
-    w = max(1, int(round(window_s / dt)))
-    ok = np.abs(_achieved_vx(rollout) - np.asarray(rollout.command, dtype=np.float64)[..., 0]) <= tolerance
-    ok &= alive
-    events = [p for p in push_steps if 0 <= p and p + w <= T]
-    if not events:
-        return {"push_events": 0.0, "push_recovery_rate": math.nan, "push_recovery_time_s": math.nan}
-    idx = np.asarray(events)[:, None] + np.arange(w)[None]  # (E, w) steps of each window
-    within = ok[idx]  # (E, w, N)
-    survived = alive[idx[:, -1]]  # (E, N) alive at the window's end
-    first = np.where(within.any(axis=1), within.argmax(axis=1), -1)  # (E, N) first steady step
-    recovered = survived & (first >= 0)
-    times = (first + 1) * dt
-    return {"push_events": float(recovered.size), "push_recovery_rate": float(recovered.mean()),
-            "push_recovery_time_s": float(times[recovered].mean()) if recovered.any() else math.nan}
+    w = min(T, max(1, int(round(window_s / rollout.policy_dt))))
+    last = slice(T - w, T)
+    ok = alive[-1] & (np.asarray(rollout.base_pos_w)[last, :, 2] >= min_height).all(axis=0)
+    if own_gait is None:
+        return ok
+    contacts = smooth_rollout_contacts(rollout.foot_contact, rollout.policy_dt, smooth_s)[last]
+    for i in np.flatnonzero(ok):
+        pattern = gait_pattern(contacts[:, i], None, rollout.policy_dt)
+        similarity = footfall_similarity(pattern, own_gait)
+        ok[i] = math.isfinite(similarity) and similarity >= min_similarity
+    return ok
 
 
 # ------------------------------------------------------------------- gait

@@ -132,15 +132,14 @@ PLAUSIBILITY_BLOCKS: tuple[TableBlock, ...] = _blocks("plausibility")
 #: The AMP comparison's metrics (mocap vs generated vs control arms), in its row order: the claims experiments
 #: (``claims_*``, :mod:`quadgen.evaluation.claims`) first, then the command sweep's locomotion metrics.
 LOCOMOTION_METRICS: tuple[MetricSpec, ...] = (
-    MetricSpec("claims_track_rmse_vx_all", "vx RMSE over all tracking steps, m/s", "m/s"),
+    MetricSpec("claims_track_rmse_vx", "vx RMSE over living settled steps, m/s", "m/s"),
+    MetricSpec("claims_track_vx_worst_rmse", "worst per-command vx RMSE, m/s", "m/s"),
     MetricSpec("claims_track_vx_slope", "slope of mean vx over the command", "-", higher_is_better=True),
     MetricSpec("claims_track_vx_slope_error", "|slope - 1|", "-"),
-    MetricSpec("claims_track_vx_max_gap", "worst |mean vx - command|, m/s", "m/s"),
     MetricSpec("claims_fall_rate", "tracking episodes with a fall", "fraction"),
-    MetricSpec("claims_push_survival", "push survival", "fraction", higher_is_better=True),
-    MetricSpec("claims_push_recovery_rate", "push recovery", "fraction", higher_is_better=True),
-    MetricSpec("claims_friction_survival", "low-friction survival", "fraction", higher_is_better=True),
-    MetricSpec("claims_payload_survival", "payload survival", "fraction", higher_is_better=True),
+    MetricSpec("claims_push_threshold", "largest lateral push survived, m/s", "m/s", higher_is_better=True),
+    MetricSpec("claims_friction_threshold", "lowest friction walked on", "-"),
+    MetricSpec("claims_payload_threshold", "heaviest payload carried, kg", "kg", higher_is_better=True),
     MetricSpec("claims_footfall_similarity", "footfall similarity, tracking runs", "0-1", higher_is_better=True),
     MetricSpec("claims_raised_foot_contact_fraction", "raised foot contact fraction", "fraction"),
     MetricSpec("track_rmse_vx", "vx RMSE, m/s", "m/s"),

@@ -32,7 +32,7 @@ RUN_ID = re.compile(r"^[0-9a-f]{32}$")
 
 #: The AMP table's columns: (metric of the AMP comparison, heading: its label in quadgen.metrics.spec).
 AMP_MAIN_METRICS = tuple((m, LOCOMOTION_SPECS[m].label) for m in (
-    "track_rmse_vx", "track_rmse_yaw_rate", "survival_time_s", "fall_rate", "claims_push_survival",
+    "track_rmse_vx", "track_rmse_yaw_rate", "survival_time_s", "fall_rate", "claims_push_threshold",
     "footfall_similarity"))
 
 @dataclass(frozen=True)
@@ -220,7 +220,7 @@ def amp_grid(rows: Sequence[Mapping[str, Any]], evaluations: Sequence[Mapping[st
                 cells.append(_runs_cell([rid for _, rid in found], ui_url, [f"s{s}" for s, _ in found]))
                 out.append(tuple(cells))
     notes = ("Mean ± std over seeds (std when more than one seed); bold: the best arm of the gait, simulator and "
-             "metric (survival, push survival and footfall similarity: higher is better; the others lower).",)
+             "metric (survival, largest push survived and footfall similarity: higher is better; the others lower).",)
     return GridTable(name="amp_layout", columns=("arm", "simulator", "seeds", *[h for _, h in metrics], "MLflow runs"),
                      rows=tuple(out), csv="amp_comparison", sections=sections, notes=notes)
 

@@ -35,9 +35,9 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 from quadgen.baselines.config import RSMTConfig, rsmt_from_generator
 from quadgen.data.config import DatasetConfig, GaitConfig, RetargetConfig, SplitConfig, TripodAugmentConfig
 from quadgen.errors import ConfigError
-from quadgen.evaluation.config import ClaimsConfig, SweepConfig
+from quadgen.evaluation.config import ClaimsConfig, EpisodeConfig, StabilityConfig, SweepConfig
 from quadgen.evaluation.targets import AmpTargets
-from quadgen.metrics.config import InbetweenBenchmarkConfig
+from quadgen.metrics.config import InbetweenBenchmarkConfig, StatisticsConfig
 from quadgen.models.config import FootLockConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
@@ -188,8 +188,14 @@ class PolicyEvalConfig(Section):
     #: Overrides of the evaluation environment, applied on the policy's training environment
     #: (randomisation off unless set here).
     env: overlay_model(EnvConfig) = Field(default_factory=overlay_model(EnvConfig))
-    #: The tracking and stability experiments of the paper's claims.
+    #: The tracking experiment of the paper's claims.
     claims: ClaimsConfig = Field(default_factory=ClaimsConfig)
+    #: How each evaluation episode starts and is randomised (sweep, tracking and stability alike).
+    episodes: EpisodeConfig = Field(default_factory=EpisodeConfig)
+    #: The stability thresholds of the paper's claims (push, friction, payload searches).
+    stability: StabilityConfig = Field(default_factory=StabilityConfig)
+    #: The intervals and tests of the arm verdicts, and the threshold searches' alpha.
+    statistics: StatisticsConfig = Field(default_factory=StatisticsConfig)
 
 
 class ReportConfig(Section):
@@ -458,4 +464,7 @@ def component_configs(cfg: QuadgenConfig) -> dict[str, Any]:
         "policy_eval.env": build_component(EnvConfig, cfg.policy_eval.env.model_dump(), "policy_eval.env"),
         "amp.mjwarp": cfg.amp.mjwarp,
         "policy_eval.claims": cfg.policy_eval.claims,
+        "policy_eval.episodes": cfg.policy_eval.episodes,
+        "policy_eval.stability": cfg.policy_eval.stability,
+        "policy_eval.statistics": cfg.policy_eval.statistics,
     }

@@ -4,7 +4,8 @@ Writes ``metrics.json`` (flat metrics, the policy's gait / arm / seed, the
 simulator) and ``rollout.npz`` (:class:`~quadgen.metrics.rollout.Rollout`)
 into an output directory. The commands sweep the ranges the policy was
 trained on; the gait-fidelity reference is the footfall pattern of the gait's
-*test* clips.
+*test* clips, and their states are the reference-state starts of the episodes
+(``policy_eval.episodes``).
 """
 
 from __future__ import annotations
@@ -13,15 +14,19 @@ import dataclasses
 import json
 import math
 import statistics
+import time
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from quadgen.evaluation.claims import ClaimsConfig, evaluate_claims
+from quadgen.evaluation.config import EpisodeConfig, StabilityConfig
 from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig
+from quadgen.metrics.config import StatisticsConfig
 from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics, reference_gait_pattern
+from quadgen.rl.motion_library import MotionLibrary
 from quadgen.sim.config import EnvConfig
 from quadgen.sim.env import LocomotionEnv
 from quadgen.stages.config import QuadgenConfig
@@ -40,6 +45,18 @@ def claims_config(cfg: QuadgenConfig):
     return build_component(ClaimsConfig, cfg.policy_eval.claims, "policy_eval.claims")
 
 
+def episode_config(cfg: QuadgenConfig) -> EpisodeConfig:
+    return build_component(EpisodeConfig, cfg.policy_eval.episodes, "policy_eval.episodes")
+
+
+def stability_config(cfg: QuadgenConfig) -> StabilityConfig:
+    return build_component(StabilityConfig, cfg.policy_eval.stability, "policy_eval.stability")
+
+
+def statistics_config(cfg: QuadgenConfig) -> StatisticsConfig:
+    return build_component(StatisticsConfig, cfg.policy_eval.statistics, "policy_eval.statistics")
+
+
 def evaluation_env(cfg: QuadgenConfig, trained_env):
     """The policy's training environment with the ``policy_eval.env`` overrides applied."""
     values = deep_merge(json.loads(json.dumps(dataclasses.asdict(trained_env))), cfg.policy_eval.env.model_dump(mode="json"))
@@ -54,21 +71,30 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     policy, doc, trained_env = load_trained_policy(policy_dir, policy_file)
     env_cfg = evaluation_env(cfg, trained_env)
     ranges = CommandRanges(**{k: tuple(v) for k, v in doc["command_ranges"].items()})
+    started = time.perf_counter()
     test_clips = dataset.clips(doc["gait"], "test") or dataset.clips(doc["gait"], "train")
     reference = reference_gait_pattern(test_clips)
+    episodes = episode_config(cfg)
+    # the reference-state starts: states of the gait's held-out clips, not of the policy's training data
+    states = MotionLibrary(test_clips, policy_dt=env_cfg.step_dt) if episodes.reference_fraction > 0 else None
     sweep = sweep_config(cfg)
     if fixed_command is not None:
         sweep = dataclasses.replace(sweep, seconds=float(seconds or sweep.seconds))
         n = int(episodes or sweep.episodes_per_command)
-        metrics, rollout = _fixed_command_run(policy, doc["gait"], sim, env_cfg, sweep, fixed_command, n, reference)
+        metrics, rollout = _fixed_command_run(policy, doc["gait"], sim, env_cfg, sweep, fixed_command, n, reference,
+                                              episodes, states)
     else:
         metrics, rollout = evaluate_policy(policy, doc["gait"], sim, env_cfg, sweep,
-                                           reference_pattern=reference, command_ranges=ranges)
+                                           reference_pattern=reference, command_ranges=ranges, episodes=episodes,
+                                           reference_states=states)
     claims_cfg = claims_config(cfg)
     claims = None
     if claims_cfg.enabled and fixed_command is None:
+        # the policy's seed offsets every draw: two seeds of an arm never share their episodes
         claims = evaluate_claims(policy, doc["gait"], sim, env_cfg, claims_cfg, ranges.lin_vel_x, reference,
-                                 seed=sweep.seed)
+                                 seed=sweep.seed + 1000 * int(doc["seed"]), episodes=episodes,
+                                 stability=stability_config(cfg), statistics=statistics_config(cfg),
+                                 reference_states=states)
         metrics.update(claims["metrics"])
     rollout.meta.update({"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "robot": doc["robot"],
                          "policy_dir": str(policy_dir)})
@@ -79,22 +105,24 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     metrics = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
     result = {"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "simulator": sim,
               "policy_dir": str(policy_dir), "policy_file": str(policy_file or doc["export"]["torchscript"]),
-              "metrics": metrics,
+              "metrics": metrics, "eval_seconds": round(time.perf_counter() - started, 3),
+              "train_seconds": doc.get("train_seconds"),
               "reference_pattern": {"duty": [_finite(x) for x in reference.duty],
                                     "phase": [_finite(x) for x in reference.phase]}}
     if claims is not None:
         clean = lambda rows: [{k: _finite(v) if isinstance(v, float) else v for k, v in r.items()} for r in rows]  # noqa: E731
         result["tracking_table"] = clean(claims["tracking"])
-        result["stability_table"] = clean(claims["stability"])
+        result["stability_table"] = [{**clean([{k: v for k, v in r.items() if k != "tested"}])[0],
+                                      "tested": clean(r["tested"])} for r in claims["stability"]]
+        result["claims_seconds"] = {k: round(v, 3) for k, v in claims["seconds"].items()}
         claims["rollouts"]["tracking"].save(out / "claims_tracking.npz")
-        claims["rollouts"]["stability"].save(out / "claims_stability.npz")
     atomic_write_json(out / "metrics.json", result)
     return result
 
 
-def _fixed_command_run(policy, gait, sim, env_cfg, sweep, command, n, reference):
-    ecfg = evaluation_env_config(env_cfg, n, sweep.seconds)
-    env = LocomotionEnv(ecfg, backend=make_backend(sim, ecfg), seed=sweep.seed)
+def _fixed_command_run(policy, gait, sim, env_cfg, sweep, command, n, reference, episodes, states):
+    ecfg = evaluation_env_config(env_cfg, n, sweep.seconds, episodes)
+    env = LocomotionEnv(ecfg, backend=make_backend(sim, ecfg), reference=states, seed=sweep.seed)
     try:
         commands = torch.tensor([list(command)] * n, dtype=torch.float32)
         rollout = rollout_policy(env, policy, commands, sweep.seconds,
@@ -114,9 +142,9 @@ def _finite(x) -> float | None:
 
 #: Metrics of the AMP comparison table, with the direction that is better.
 COMPARISON_METRICS = {
-    "claims_track_rmse_vx_all": False, "claims_track_vx_slope": True, "claims_track_vx_slope_error": False,
-    "claims_track_vx_max_gap": False, "claims_fall_rate": False, "claims_push_survival": True,
-    "claims_push_recovery_rate": True, "claims_friction_survival": True, "claims_payload_survival": True,
+    "claims_track_rmse_vx": False, "claims_track_vx_worst_rmse": False, "claims_track_vx_slope": True,
+    "claims_track_vx_slope_error": False, "claims_fall_rate": False, "claims_push_threshold": True,
+    "claims_friction_threshold": False, "claims_payload_threshold": True,
     "claims_footfall_similarity": True, "claims_raised_foot_contact_fraction": False,
     "track_rmse_vx": False, "track_rmse_vy": False, "track_rmse_yaw_rate": False, "survival_time_s": True,
     "fall_rate": False, "footfall_similarity": True, "torque_mean_abs": False, "power_mean_W": False,
@@ -124,10 +152,9 @@ COMPARISON_METRICS = {
 }
 
 
-UNITS = {"claims_track_rmse_vx_all": "m/s", "claims_track_vx_slope": "-", "claims_track_vx_slope_error": "-",
-         "claims_track_vx_max_gap": "m/s", "claims_fall_rate": "fraction", "claims_push_survival": "fraction",
-         "claims_push_recovery_rate": "fraction", "claims_friction_survival": "fraction",
-         "claims_payload_survival": "fraction", "claims_footfall_similarity": "0-1",
+UNITS = {"claims_track_rmse_vx": "m/s", "claims_track_vx_worst_rmse": "m/s", "claims_track_vx_slope": "-",
+         "claims_track_vx_slope_error": "-", "claims_fall_rate": "fraction", "claims_push_threshold": "m/s",
+         "claims_friction_threshold": "-", "claims_payload_threshold": "kg", "claims_footfall_similarity": "0-1",
          "claims_raised_foot_contact_fraction": "fraction",
          "track_rmse_vx": "m/s", "track_rmse_vy": "m/s", "track_rmse_yaw_rate": "rad/s", "survival_time_s": "s",
          "fall_rate": "fraction", "footfall_similarity": "0-1", "torque_mean_abs": "N m", "power_mean_W": "W",

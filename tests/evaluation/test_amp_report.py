@@ -6,6 +6,8 @@ claim numbers are hand-made, as in tests/evaluation/test_targets.py, so every ta
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import subprocess
 import sys
 
@@ -35,13 +37,15 @@ def rollout_dir(tmp_path_factory):
 
 def evaluation_results(rollout_dir):
     # generated tracks within 0.1 m/s everywhere; mocap misses the fastest command by 0.4 m/s
-    rows = [result("trotting", "generated", "mujoco", (0.55, 1.02, 1.45)),
-            result("trotting", "mocap", "mujoco", (0.5, 1.0, 1.1)),
-            result("trotting", "generated", "pybullet", (0.4, 0.8, 1.0), survival=(0.9, 1.0, 1.0)),
-            result("trotting", "mocap", "pybullet", (0.4, 0.7, 0.9), survival=(0.5, 1.0, 1.0))]
+    # in mujoco three seeds per arm, generated tracking clearly better; in pybullet one seed per arm
+    rows = [result("trotting", "generated", "mujoco", (0.55 + d, 1.02, 1.45), seed=s)
+            for s, d in enumerate((0.0, 0.01, -0.01))]
+    rows += [result("trotting", "mocap", "mujoco", (0.5, 1.0, 1.1 + d), seed=s) for s, d in enumerate((0.0, 0.02, -0.02))]
+    rows += [result("trotting", "generated", "pybullet", (0.4, 0.8, 1.0), thresholds=(1.5, 0.2, 12.0)),
+             result("trotting", "mocap", "pybullet", (0.4, 0.7, 0.9), thresholds=(0.5, 0.4, 8.0))]
     for i, r in enumerate(rows):
         r.update(dir=str(rollout_dir), mlflow_run_id=f"run-{i}")
-        r["metrics"].update(fall_rate=0.0, track_rmse_vx=r["metrics"]["claims_track_rmse_vx_all"])
+        r["metrics"].update(fall_rate=0.0, track_rmse_vx=r["metrics"]["claims_track_rmse_vx"])
     return rows
 
 
@@ -53,22 +57,37 @@ def test_the_amp_report_is_built_without_prefect_or_mlflow(rollout_dir, a1_datas
                              generated_dir=None, robot="aliengo")
     report, tables = build_amp_report(results, inputs, tmp_path / "figures", tmp_path / "amp")
 
-    assert tables == amp_tables(results, targets)
-    speed = {(r["arm"], r["simulator"]): r for r in tables.targets if r["target"] == "worst |mean vx - command| (m/s)"}
+    again = amp_tables(results, targets)
+    # NaN != NaN: compare the claim rows as their JSON text (a NaN prints as NaN in both)
+    assert json.dumps(tables.claims) == json.dumps(again.claims)
+    assert dataclasses.replace(tables, claims=[]) == dataclasses.replace(again, claims=[])
+    speed = {(r["arm"], r["simulator"]): r for r in tables.targets if r["target"] == "worst per-command vx RMSE (m/s)"}
     assert speed[("generated", "mujoco")]["met"] is True and speed[("mocap", "mujoco")]["met"] is False
     met, known = tables.targets_met
     assert known == sum(r["met"] is not None for r in tables.targets) and 0 < met < known
 
     text = report.markdown.read_text()
     assert "mocap vs generated vs time-scaled mocap (smoke profile)" in text
-    for heading in ("Targets per policy", "Which arm is better", "Per-command tracking", "Perturbations"):
+    for heading in ("decided over policy seeds", "Targets per policy", "Targets met per arm", "Per-command tracking",
+                    "Stability thresholds", "Compute"):
         assert heading in text, heading
     assert "Table I" not in text.split("\n## ", 1)[-1].split("\n")[0]
-    assert set(report.tables) >= {"targets", "verdicts", "per_command", "stability"}
-    for name in ("targets", "verdicts", "per_command", "stability"):
+    names = ("claims", "targets", "verdicts", "per_command", "stability", "compute")
+    assert set(report.tables) >= set(names)
+    for name in names:
         assert (report.out_dir / f"{name}.csv").is_file(), name
     names = {p.name for p in (report.out_dir / "figures").iterdir()}
-    assert {"speed_tracking_mujoco.png", "speed_tracking_pybullet.png", "tracking_trotting_mujoco.png"} <= names
+    assert {"speed_tracking_mujoco.png", "speed_tracking_pybullet.png", "tracking_trotting_mujoco.png",
+            "claim_intervals.png"} <= names
+    # the verdicts come from intervals over seeds: three seeds a side decide tracking in mujoco; one seed a
+    # side (pybullet) is never a point verdict, however large the gap
+    verdict = {(r["simulator"], r["claim"]): r for r in tables.claims}
+    assert verdict[("mujoco", "claims_track_rmse_vx")]["verdict"] == "generated better"
+    assert verdict[("mujoco", "claims_track_rmse_vx")]["ci_hi"] < 0 < verdict[("mujoco", "claims_track_rmse_vx")]["mde"]
+    assert verdict[("mujoco", "claims_push_threshold")]["verdict"] == "no detectable difference"  # equal values
+    assert all(r["verdict"].startswith("untested") for (sim, _), r in verdict.items() if sim == "pybullet")
+    # 6 policies (3 seeds of 2 arms; pybullet evaluates seed 0 of each again) of 600 s, 8 evaluations of 60 s
+    assert "compute: 6 policies, training wall time 1.00 h" in text.lower() and "8 evaluations, 0.13 h" in text
 
 
 def test_the_report_module_loads_neither_prefect_nor_mlflow():

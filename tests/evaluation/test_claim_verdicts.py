@@ -9,8 +9,8 @@ from scipy import stats
 from quadgen.evaluation.claim_verdicts import ClaimComparison, claim_verdicts, comparisons_from_results
 from quadgen.metrics.config import StatisticsConfig
 
-RMSE = "claims_track_rmse_vx_all"  # lower is better
-SURVIVAL = "claims_push_survival"  # higher is better
+RMSE = "claims_track_rmse_vx"  # lower is better
+SURVIVAL = "claims_push_threshold"  # higher is better
 MOCAP_RMSE = (0.11, 0.13, 0.10, 0.14, 0.12)
 
 

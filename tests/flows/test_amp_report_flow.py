@@ -2,7 +2,6 @@
 
 import csv
 import json
-import math
 from pathlib import Path
 
 import pytest
@@ -61,7 +60,7 @@ def test_target_values_are_the_evaluations_numbers(amp_reports):
     for row in gaps:
         m = evaluations[(row["gait"], row["arm"], "mujoco")]["metrics"]
         if row["value"] is not None:
-            assert row["value"] == pytest.approx(m["claims_track_vx_max_gap"])
+            assert row["value"] == pytest.approx(m["claims_track_vx_worst_rmse"])
             assert row["met"] == (row["value"] <= cfg.report.amp_targets.vx_tolerance)
     survived = [r for r in runs["targets"]["rows"] if r["target"] == "episodes survived"]
     for row in survived:
@@ -69,11 +68,13 @@ def test_target_values_are_the_evaluations_numbers(amp_reports):
         assert row["value"] == pytest.approx(1.0 - m["claims_fall_rate"])
     per_command = read_csv(out / "per_command.csv")
     assert len(per_command) == sum(len(r["tracking_table"]) for r in first.evaluation_results)
-    assert all(math.isclose(float(r["gap"]), abs(float(r["mean_vx"]) - float(r["command_vx"])), abs_tol=1e-9)
-               for r in per_command if r["gap"])
+    assert all(0.0 <= float(r["fall_lo"]) <= float(r["fall_rate"]) <= float(r["fall_hi"]) <= 1.0 for r in per_command)
     verdicts = runs["verdicts"]["rows"]
     assert {(v["gait"], v["simulator"]) for v in verdicts} == {(g, s) for g, _, s in evaluations}
-    assert all(v["better_arm"] in ("mocap", "generated", "timescaled") for v in verdicts)
+    assert all(v["most_targets"] in ("mocap", "generated", "timescaled") for v in verdicts)
+    claims = runs["claims"]["rows"]
+    assert claims and all(c["verdict"] in ("generated better", "generated worse", "no detectable difference")
+                          or c["verdict"].startswith("untested") for c in claims)
 
 
 def test_provenance_names_each_policys_training_run_and_commit(amp_reports):

@@ -186,38 +186,43 @@ def _tracking_rollout():
     return r
 
 
-def test_vx_tracking_counts_falls_per_command_and_as_a_slope():
-    from quadgen.metrics.locomotion import per_command_tracking, tracking_slope, tracking_summary, vx_rmse_all_steps
+def test_vx_tracking_is_one_rmse_over_living_steps_and_falls_are_their_own_number():
+    from quadgen.metrics.locomotion import per_command_tracking, tracking_slope, tracking_summary
+    from quadgen.metrics.thresholds import wilson_interval
 
     r = _tracking_rollout()
-    # errors: 0 | -0.2 for 50 steps, then -0.5 (fallen: vx 0) for 50 | 0 | -0.2
-    assert vx_rmse_all_steps(r, 0.0) == pytest.approx(math.sqrt((50 * 0.04 + 50 * 0.25 + 100 * 0.04) / 400), rel=1e-6)
-    # the old RMSE over living steps only is better: the fall hides half of the worst episode
-    assert tracking_rmse(r, 0.0)["track_rmse_vx"] == pytest.approx(math.sqrt((50 * 0.04 + 100 * 0.04) / 350), rel=1e-6)
+    # errors over living steps: 0 | -0.2 for 50 steps (then fallen: not counted) | 0 | -0.2
+    pooled = tracking_rmse(r, 0.0)["track_rmse_vx"]
+    assert pooled == pytest.approx(math.sqrt((50 * 0.04 + 100 * 0.04) / 350), rel=1e-6)
     slow, fast = per_command_tracking(r, 0.0)
-    assert (slow["command_vx"], slow["episodes"], slow["falls"]) == (0.5, 2.0, 1.0)
+    assert (slow["command_vx"], slow["episodes"], slow["falls"], slow["fall_rate"]) == (0.5, 2.0, 1.0, 0.5)
+    assert (slow["fall_lo"], slow["fall_hi"]) == pytest.approx(wilson_interval(1, 2))
     assert slow["mean_vx"] == pytest.approx((100 * 0.5 + 50 * 0.3) / 150, rel=1e-6)
-    assert slow["mean_vx_all"] == pytest.approx((100 * 0.5 + 50 * 0.3) / 200, rel=1e-6)
-    assert slow["rmse_vx"] == pytest.approx(math.sqrt((50 * 0.04 + 50 * 0.25) / 200), rel=1e-6)
-    assert (fast["falls"], fast["mean_vx"], fast["mean_vx_all"]) == (0.0, pytest.approx(0.9), pytest.approx(0.9))
-    assert tracking_slope([slow, fast]) == pytest.approx((0.9 - 0.325) / 0.5, rel=1e-6)
+    # the same metric per command as pooled: RMSE over the command's living settled steps
+    assert slow["rmse_vx"] == pytest.approx(math.sqrt(50 * 0.04 / 150), rel=1e-6)
+    assert fast["rmse_vx"] == pytest.approx(math.sqrt(100 * 0.04 / 200), rel=1e-6)
+    assert (fast["falls"], fast["mean_vx"]) == (0.0, pytest.approx(0.9))
+    assert tracking_slope([slow, fast]) == pytest.approx((0.9 - slow["mean_vx"]) / 0.5, rel=1e-6)
     summary = tracking_summary(r, 0.0)
-    assert summary["track_vx_max_gap"] == pytest.approx(0.5 - 0.325, rel=1e-6)
+    assert summary["track_vx_worst_rmse"] == pytest.approx(fast["rmse_vx"])
     assert math.isnan(tracking_slope([slow]))
 
 
-def test_push_recovery_rate_and_time():
-    from quadgen.metrics.locomotion import push_recovery
+def test_back_in_gait_judges_falls_height_and_the_footfall_pattern_not_the_speed():
+    from quadgen.metrics.locomotion import back_in_gait
 
-    r = make_rollout(T=100, N=2, command=(1.0, 0.0, 0.0))
-    r.base_lin_vel_b[..., 0] = 1.0
-    r.base_lin_vel_b[20:30, 0, 0] = 0.5  # episode 0: knocked back for 10 steps, then on speed again
-    r.base_lin_vel_b[20:, 1, 0] = 0.5  # episode 1: never regains its speed and falls at step 60
-    r.alive[60:, 1] = False
-    out = push_recovery(r, [20, 80], window_s=1.0, tolerance=0.25)  # the push at 80 has no full window
-    assert out["push_events"] == 2.0
-    assert out["push_recovery_rate"] == pytest.approx(0.5)
-    assert out["push_recovery_time_s"] == pytest.approx(11 * DT)
+    r = make_rollout(T=200, N=4, command=(1.0, 0.0, 0.0))
+    r.base_pos_w[..., 2] = 0.4
+    trot = pattern_contacts(200, *TROT)
+    r.foot_contact[:] = trot[:, None]
+    r.base_lin_vel_b[..., 0] = 0.2  # far off the command: irrelevant
+    own = gait_pattern(trot, None, DT)
+    r.alive[150:, 1] = False  # 1: falls
+    r.base_pos_w[190:, 2, 2] = 0.1  # 2: sinks below the height
+    r.foot_contact[:, 3] = pattern_contacts(200, *PACE)  # 3: paces instead
+    ok = back_in_gait(r, own, window_s=2.0, min_height=0.25, min_similarity=0.8)
+    assert ok.tolist() == [True, False, False, False]
+    assert back_in_gait(r, None, 2.0, 0.25, 0.8).tolist() == [True, False, False, True]
 
 
 def test_raised_foot_contact_fraction_and_smoothing_match_the_clips():
