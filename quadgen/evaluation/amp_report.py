@@ -19,7 +19,14 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from quadgen.evaluation.claim_verdicts import claim_verdicts, comparisons_from_results
-from quadgen.evaluation.targets import AmpTargets, arm_verdicts, per_command_rows, stability_rows, target_rows
+from quadgen.evaluation.targets import (
+    AmpTargets,
+    arm_verdicts,
+    over_seeds_rows,
+    per_command_rows,
+    stability_rows,
+    target_rows,
+)
 from quadgen.metrics.config import StatisticsConfig
 from quadgen.metrics.spec import LOCOMOTION_SPECS
 from quadgen.reports.claim_intervals import plot_claim_intervals
@@ -39,6 +46,7 @@ class AmpTables:
     stability: list[dict[str, Any]]
     claims: list[dict[str, Any]]
     compute: list[dict[str, Any]]
+    over_seeds: list[dict[str, Any]]
 
     @property
     def targets_met(self) -> tuple[int, int]:
@@ -97,7 +105,8 @@ def amp_tables(results: Sequence[Mapping[str, Any]], targets: AmpTargets,
     of the evaluation ``results``."""
     return AmpTables(targets=target_rows(results, targets), verdicts=arm_verdicts(results, targets),
                      per_command=per_command_rows(results), stability=stability_rows(results),
-                     claims=claim_rows(results, statistics), compute=compute_rows(results))
+                     claims=claim_rows(results, statistics), compute=compute_rows(results),
+                     over_seeds=over_seeds_rows(results, (StatisticsConfig() if statistics is None else statistics).alpha))
 
 
 def _hours(v: float | None) -> str:
@@ -124,6 +133,11 @@ def amp_sections(tables: AmpTables, t: AmpTargets, statistics: StatisticsConfig 
                       "episodes, the largest push survived, the lowest friction walked on, the heaviest payload "
                       "carried. " + compute,
                       tables.claims),
+        ReportSection("over_seeds", "Per gait, arm and simulator, over policy seeds",
+                      f"Each policy's number (vx RMSE over living settled steps per tracking command, fall rate of "
+                      f"the tracking episodes, the three stability thresholds, footfall similarity) averaged over "
+                      f"the arm's policy seeds, with the {100 * (1 - stats.alpha):g} % t interval of that mean "
+                      "(lo..hi; empty with one seed).", tables.over_seeds),
         ReportSection("targets", "Targets per policy",
                       f"In {t.training_simulator} (where the policies trained): vx RMSE over living settled steps "
                       f"at most {t.vx_tolerance:g} m/s at each of the {t.min_commands}+ tracking commands (the worst "

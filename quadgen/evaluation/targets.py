@@ -23,9 +23,10 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
+from quadgen.metrics.intervals import mean_interval
 from quadgen.vocabulary import ARMS
 
-__all__ = ["AmpTargets", "per_command_rows", "stability_rows", "target_rows", "arm_verdicts"]
+__all__ = ["AmpTargets", "per_command_rows", "stability_rows", "target_rows", "arm_verdicts", "over_seeds_rows"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,38 @@ def stability_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]
         for s in r.get("stability_table") or ():
             rows.append({**_who(r), **{k: (_finite(v) if isinstance(v, float) else v) for k, v in s.items()
                                        if k != "tested"}})
+    return rows
+
+
+#: The per-policy numbers summarised over seeds (metric name, what it is), besides the per-command tracking.
+SEED_SUMMARY = (("claims_fall_rate", "fall rate of the tracking episodes"),
+                ("claims_push_threshold", "largest push survived (m/s)"),
+                ("claims_friction_threshold", "lowest friction walked on"),
+                ("claims_payload_threshold", "heaviest payload carried (kg)"),
+                ("claims_footfall_similarity", "footfall similarity"))
+
+
+def over_seeds_rows(results: Sequence[Mapping[str, Any]], alpha: float = 0.05) -> list[dict[str, Any]]:
+    """Per (gait, arm, simulator): the vx RMSE of each tracking command, then falls, the three
+    thresholds and footfall similarity (:data:`SEED_SUMMARY`), each as the mean over policy seeds with
+    its ``1 - alpha`` t interval ``lo``..``hi`` (None with one seed) and the seed count."""
+    values: dict[tuple[str, str, str, str], list[float]] = {}
+    for r in results:
+        key = (r["gait"], r["arm"], r["simulator"])
+        for t in r.get("tracking_table") or ():
+            if _finite(t.get("rmse_vx")) is not None:
+                values.setdefault(key + (f"vx RMSE at {float(t['command_vx']):g} m/s",), []).append(float(t["rmse_vx"]))
+        for name, label in SEED_SUMMARY:
+            v = _finite((r.get("metrics") or {}).get(name))
+            if v is not None:
+                values.setdefault(key + (label,), []).append(v)
+    order = {a: i for i, a in enumerate(ARMS)}
+    rows = []
+    for (gait, arm, sim, quantity), vals in sorted(values.items(), key=lambda kv: (kv[0][0], order.get(kv[0][1], 99),
+                                                                                 kv[0][2])):
+        mean, lo, hi = mean_interval(vals, alpha)
+        rows.append({"gait": gait, "arm": arm, "simulator": sim, "quantity": quantity, "seeds": len(vals),
+                     "mean": mean, "lo": _finite(lo), "hi": _finite(hi)})
     return rows
 
 

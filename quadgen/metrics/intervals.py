@@ -32,7 +32,7 @@ import numpy as np
 from scipy import stats
 
 __all__ = ["ArmDifference", "HolmResult", "welch_difference", "bootstrap_difference",
-           "minimum_detectable_effect", "pooled_std", "holm", "arm_difference"]
+           "minimum_detectable_effect", "pooled_std", "holm", "arm_difference", "mean_interval"]
 
 
 @dataclass(frozen=True)
@@ -244,3 +244,15 @@ def holm(p_values: Sequence[float], alpha: float = 0.05) -> HolmResult:
         adjusted[order] = np.maximum.accumulate(scaled)
     reject = tuple(bool(v <= alpha) for v in adjusted)  # NaN <= alpha is False
     return HolmResult(tuple(float(v) for v in adjusted), reject, alpha, m)
+
+
+def mean_interval(values: Sequence[float], alpha: float = 0.05) -> tuple[float, float, float]:
+    """``(mean, lo, hi)``: the mean of per-seed values and its two-sided ``1 - alpha`` Student t interval
+    ``mean -/+ t[1 - alpha/2, n-1] s / sqrt(n)`` (NaN bounds with one seed: no spread to judge by)."""
+    _check_alpha(alpha)
+    x = _seeds(values, "values")
+    mean = float(x.mean())
+    if x.size < 2:
+        return mean, math.nan, math.nan
+    half = float(stats.t.ppf(1.0 - alpha / 2.0, x.size - 1)) * float(x.std(ddof=1)) / math.sqrt(x.size)
+    return mean, mean - half, mean + half

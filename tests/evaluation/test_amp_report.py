@@ -72,7 +72,7 @@ def test_the_amp_report_is_built_without_prefect_or_mlflow(rollout_dir, a1_datas
                     "Stability thresholds", "Compute"):
         assert heading in text, heading
     assert "Table I" not in text.split("\n## ", 1)[-1].split("\n")[0]
-    names = ("claims", "targets", "verdicts", "per_command", "stability", "compute")
+    names = ("claims", "over_seeds", "targets", "verdicts", "per_command", "stability", "compute")
     assert set(report.tables) >= set(names)
     for name in names:
         assert (report.out_dir / f"{name}.csv").is_file(), name
@@ -86,6 +86,11 @@ def test_the_amp_report_is_built_without_prefect_or_mlflow(rollout_dir, a1_datas
     assert verdict[("mujoco", "claims_track_rmse_vx")]["ci_hi"] < 0 < verdict[("mujoco", "claims_track_rmse_vx")]["mde"]
     assert verdict[("mujoco", "claims_push_threshold")]["verdict"] == "no detectable difference"  # equal values
     assert all(r["verdict"].startswith("untested") for (sim, _), r in verdict.items() if sim == "pybullet")
+    over = {(r["arm"], r["simulator"], r["quantity"]): r for r in tables.over_seeds}
+    fast = over[("mocap", "mujoco", "vx RMSE at 1.5 m/s")]  # seeds miss 1.5 m/s by 0.4, 0.38, 0.42
+    assert fast["seeds"] == 3 and fast["mean"] == pytest.approx(0.4) and fast["lo"] < 0.38 and fast["hi"] > 0.42
+    one = over[("mocap", "pybullet", "largest push survived (m/s)")]
+    assert (one["seeds"], one["mean"], one["lo"]) == (1, 0.5, None)
     # 6 policies (3 seeds of 2 arms; pybullet evaluates seed 0 of each again) of 600 s, 8 evaluations of 60 s
     assert "compute: 6 policies, training wall time 1.00 h" in text.lower() and "8 evaluations, 0.13 h" in text
 

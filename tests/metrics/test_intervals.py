@@ -123,3 +123,13 @@ def test_holm_keeps_the_family_wise_error_rate():
         any_false += any(holm(p).reject)
     # uncorrected, one of 8 would err in 1 - 0.95^8 = 34 % of the families
     assert any_false <= _binomial_bounds(draws, 0.05)[1]
+
+
+def test_the_mean_interval_over_seeds_is_students_and_one_seed_has_none():
+    from quadgen.metrics.intervals import mean_interval
+
+    values = [0.12, 0.15, 0.09, 0.14, 0.11]
+    mean, lo, hi = mean_interval(values, 0.05)
+    expected = stats.t.interval(0.95, len(values) - 1, loc=np.mean(values), scale=stats.sem(values))
+    assert mean == pytest.approx(np.mean(values)) and (lo, hi) == pytest.approx(expected)
+    assert mean_interval([0.3])[0] == 0.3 and all(math.isnan(v) for v in mean_interval([0.3])[1:])
