@@ -43,7 +43,7 @@ def _evaluate_flow(cfg: QuadgenConfig, parent_run_id: str | None, amp: AmpRun | 
             for name, policy_dir in amp.policies.items() for sim in cfg.policy_eval.simulators]
         results = [f.result() for _, _, f in submitted]
         rows = comparison_rows(results)
-        verdicts = claim_rows(results, cfg.policy_eval.statistics)
+        verdicts = claim_rows(results, cfg.policy_eval.statistics.statistics())
         out = cfg.stage_dir("evaluation")
         paths = write_comparison(rows, results, out, format_value)
         with tracking.stage_run(cfg, "evaluate", "amp_comparison", run_id) as table_run:

@@ -162,7 +162,7 @@ def build_amp_report_task(cfg: QuadgenConfig, evaluation: EvaluationRun, parent_
                                  comparison_rows=evaluation.comparison_rows, manifest=manifest,
                                  provenance=provenance, policies=amp.policies,
                                  generated_dir=amp.generated_dir, robot=cfg.data.robot,
-                                 mlflow_ui_url=_mlflow_ui_url(cfg), statistics=cfg.policy_eval.statistics)
+                                 mlflow_ui_url=_mlflow_ui_url(cfg), statistics=cfg.policy_eval.statistics.statistics())
         result, tables = build_amp_report(results, inputs, cfg.stage_dir("report") / "amp_figures",
                                           cfg.reports_dir() / "amp")
         tracking.log_artifact(run_id, result.out_dir, "amp_report")

@@ -4,10 +4,10 @@
 * :class:`InbetweenBenchmarkConfig`: the in-between benchmark (:mod:`quadgen.metrics.inbetween` runs it
   and re-exports it).
 * :class:`StatisticsConfig`: the statistics that decide the AMP claim (issue 22), intervals over policy
-  seeds and threshold searches. Not yet part of the profile schema (``quadgen config show`` stays as it is
-  until the seed grid's report reads it); built from a mapping with
+  seeds and threshold searches; built from a mapping with
   ``quadgen.utils.schema.build_component(StatisticsConfig, values, "report.statistics")``, which checks the
-  ranges given in the field types. ``__post_init__`` checks them again, with the cross-field rules, so a
+  ranges given in the field types. Its interval part, :class:`IntervalConfig`, is the profile's
+  ``policy_eval.statistics``. ``__post_init__`` checks them again, with the cross-field rules, so a
   config made directly in code is held to the same rules.
 """
 
@@ -21,7 +21,7 @@ from pydantic import Field
 
 from quadgen.utils.schema import NonNegativeInt, OpenFraction, PositiveInt
 
-__all__ = ["InbetweenBenchmarkConfig", "StatisticsConfig", "MIN_TRIALS_PER_LEVEL"]
+__all__ = ["InbetweenBenchmarkConfig", "StatisticsConfig", "IntervalConfig", "MIN_TRIALS_PER_LEVEL"]
 
 
 @dataclass
@@ -101,3 +101,23 @@ class StatisticsConfig:
         if not MIN_TRIALS_PER_LEVEL <= self.trials_per_level <= 100_000:
             raise ValueError(f"trials_per_level must be in [{MIN_TRIALS_PER_LEVEL}, 100000], "
                              f"got {self.trials_per_level}")
+
+
+@dataclass(frozen=True)
+class IntervalConfig:
+    """The part of :class:`StatisticsConfig` that the arm verdicts read (``policy_eval.statistics``):
+    the error rate, the power of the stated minimum detectable difference, and the interval method.
+    The threshold searches have their own settings (``policy_eval.stability``)."""
+
+    alpha: OpenFraction = 0.05
+    power: OpenFraction = 0.8
+    interval: Literal["welch", "bootstrap"] = "welch"
+    bootstrap_interval: Literal["percentile", "bca"] = "percentile"
+    bootstrap_resamples: Annotated[int, Field(ge=100, le=1_000_000)] = 10_000
+    seed: int = 0
+
+    def statistics(self) -> StatisticsConfig:
+        """These settings as a :class:`StatisticsConfig` (which checks them), the searches' at their defaults."""
+        return StatisticsConfig(alpha=self.alpha, power=self.power, interval=self.interval,
+                                bootstrap_interval=self.bootstrap_interval,
+                                bootstrap_resamples=self.bootstrap_resamples, seed=self.seed)

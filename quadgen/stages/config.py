@@ -37,7 +37,7 @@ from quadgen.data.config import DatasetConfig, GaitConfig, RetargetConfig, Split
 from quadgen.errors import ConfigError
 from quadgen.evaluation.config import ClaimsConfig, EpisodeConfig, StabilityConfig, SweepConfig
 from quadgen.evaluation.targets import AmpTargets
-from quadgen.metrics.config import InbetweenBenchmarkConfig, StatisticsConfig
+from quadgen.metrics.config import InbetweenBenchmarkConfig, IntervalConfig
 from quadgen.models.config import FootLockConfig
 from quadgen.rl.config import RLTrainConfig
 from quadgen.robots.zoo import CONTROLLED_ROBOTS, DEFAULT_ROBOT
@@ -194,8 +194,8 @@ class PolicyEvalConfig(Section):
     episodes: EpisodeConfig = Field(default_factory=EpisodeConfig)
     #: The stability thresholds of the paper's claims (push, friction, payload searches).
     stability: StabilityConfig = Field(default_factory=StabilityConfig)
-    #: The intervals and tests of the arm verdicts, and the threshold searches' alpha.
-    statistics: StatisticsConfig = Field(default_factory=StatisticsConfig)
+    #: The intervals and tests of the arm verdicts (and the alpha of the thresholds' Wilson intervals).
+    statistics: IntervalConfig = Field(default_factory=IntervalConfig)
 
 
 class ReportConfig(Section):

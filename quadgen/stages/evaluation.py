@@ -24,7 +24,7 @@ from quadgen.evaluation.claims import ClaimsConfig, evaluate_claims
 from quadgen.evaluation.config import EpisodeConfig, StabilityConfig
 from quadgen.evaluation.policy import evaluate_policy, evaluation_env_config, make_backend, rollout_policy
 from quadgen.evaluation.sweep import CommandRanges, SweepConfig
-from quadgen.metrics.config import StatisticsConfig
+from quadgen.metrics.config import IntervalConfig, StatisticsConfig
 from quadgen.metrics.locomotion import LocomotionMetricsConfig, locomotion_metrics, reference_gait_pattern
 from quadgen.rl.motion_library import MotionLibrary
 from quadgen.sim.config import EnvConfig
@@ -54,7 +54,7 @@ def stability_config(cfg: QuadgenConfig) -> StabilityConfig:
 
 
 def statistics_config(cfg: QuadgenConfig) -> StatisticsConfig:
-    return build_component(StatisticsConfig, cfg.policy_eval.statistics, "policy_eval.statistics")
+    return build_component(IntervalConfig, cfg.policy_eval.statistics, "policy_eval.statistics").statistics()
 
 
 def evaluation_env(cfg: QuadgenConfig, trained_env):
