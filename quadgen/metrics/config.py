@@ -49,7 +49,27 @@ MIN_TRIALS_PER_LEVEL = 20
 
 
 @dataclass(frozen=True)
-class StatisticsConfig:
+class IntervalConfig:
+    """The part of :class:`StatisticsConfig` that the arm verdicts read (``policy_eval.statistics``):
+    the error rate, the power of the stated minimum detectable difference, and the interval method.
+    The threshold searches have their own settings (``policy_eval.stability``)."""
+
+    alpha: OpenFraction = 0.05
+    power: OpenFraction = 0.8
+    interval: Literal["welch", "bootstrap"] = "welch"
+    bootstrap_interval: Literal["percentile", "bca"] = "percentile"
+    bootstrap_resamples: Annotated[int, Field(ge=100, le=1_000_000)] = 10_000
+    seed: int = 0
+
+    def statistics(self) -> "StatisticsConfig":
+        """These settings as a :class:`StatisticsConfig` (which checks them), the searches' at their defaults."""
+        return StatisticsConfig(alpha=self.alpha, power=self.power, interval=self.interval,
+                                bootstrap_interval=self.bootstrap_interval,
+                                bootstrap_resamples=self.bootstrap_resamples, seed=self.seed)
+
+
+@dataclass(frozen=True)
+class StatisticsConfig(IntervalConfig):
     """How arm differences, their intervals and stability thresholds are computed.
 
     Intervals (:mod:`quadgen.metrics.intervals`): ``alpha`` is the two-sided error rate of every
@@ -66,12 +86,6 @@ class StatisticsConfig:
     least ``success_target``. ``seed`` seeds the trials' generator too.
     """
 
-    alpha: OpenFraction = 0.05
-    power: OpenFraction = 0.8
-    interval: Literal["welch", "bootstrap"] = "welch"
-    bootstrap_interval: Literal["percentile", "bca"] = "percentile"
-    bootstrap_resamples: Annotated[int, Field(ge=100, le=1_000_000)] = 10_000
-    seed: int = 0
     search: Literal["ladder", "bisection"] = "bisection"
     ladder_levels: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
     bisection_steps: Annotated[int, Field(ge=1, le=30)] = 6
@@ -102,22 +116,3 @@ class StatisticsConfig:
             raise ValueError(f"trials_per_level must be in [{MIN_TRIALS_PER_LEVEL}, 100000], "
                              f"got {self.trials_per_level}")
 
-
-@dataclass(frozen=True)
-class IntervalConfig:
-    """The part of :class:`StatisticsConfig` that the arm verdicts read (``policy_eval.statistics``):
-    the error rate, the power of the stated minimum detectable difference, and the interval method.
-    The threshold searches have their own settings (``policy_eval.stability``)."""
-
-    alpha: OpenFraction = 0.05
-    power: OpenFraction = 0.8
-    interval: Literal["welch", "bootstrap"] = "welch"
-    bootstrap_interval: Literal["percentile", "bca"] = "percentile"
-    bootstrap_resamples: Annotated[int, Field(ge=100, le=1_000_000)] = 10_000
-    seed: int = 0
-
-    def statistics(self) -> StatisticsConfig:
-        """These settings as a :class:`StatisticsConfig` (which checks them), the searches' at their defaults."""
-        return StatisticsConfig(alpha=self.alpha, power=self.power, interval=self.interval,
-                                bootstrap_interval=self.bootstrap_interval,
-                                bootstrap_resamples=self.bootstrap_resamples, seed=self.seed)

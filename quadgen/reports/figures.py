@@ -406,7 +406,7 @@ ARM_COLORS = {"mocap": "#0072B2", "generated": "#D55E00", "timescaled": "#009E73
 
 
 def figure_speed_tracking(rows: Sequence[Mapping[str, Any]], simulator: str, tolerance: float | None = None):
-    """Achieved mean vx (fallen steps count as 0) against the commanded vx: one panel per gait, one
+    """Achieved mean vx (living settled steps) against the commanded vx: one panel per gait, one
     line per arm (seeds averaged), the identity in gray and, with ``tolerance``, its band.
 
     ``rows``: :func:`quadgen.evaluation.targets.per_command_rows` (``gait, arm, simulator,
