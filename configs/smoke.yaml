@@ -20,8 +20,8 @@ amp:
 policy_eval:
   sweep: {vx_points: 2, vy_points: 1, yaw_points: 1, episodes_per_command: 1, seconds: 2.0, settle_s: 0.5}
   claims: {episodes: 2, seconds: 2.0, settle_s: 0.5}
-  # smoke: the fewest trials issue 22 allows (20 a level), one halving of each bracket, 1.5 s trials
-  stability: {bisection_steps: 1, seconds: 1.5, push_at_s: 0.5, judge_window_s: 0.5}
+  # smoke: the fewest trials issue 22 allows (20 a level), a two-level ladder (each range's ends), 1 s trials
+  stability: {search: ladder, ladder_points: 2, seconds: 1.0, push_at_s: 0.3, judge_window_s: 0.5}
 # The generator: tiny networks, a few hundred steps each (a couple of CPU minutes).
 # Trainer seeds are offsets: a run at `seed: s` trains with 10 * s + offset.
 # The benchmark's context (10); transitions up to 20 only, to keep the smoke flow in minutes
