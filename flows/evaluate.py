@@ -7,6 +7,7 @@ and logs the table with the run ids of every number to MLflow.
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -77,11 +78,14 @@ def comparison_metrics(rows: list[dict[str, Any]]) -> dict[str, float]:
 
 def verdict_metrics(verdicts: list[dict[str, Any]]) -> dict[str, float]:
     """The claim verdicts as MLflow metrics, grouped as the comparison's: ``<gait>/<sim>/<claim>.<stat>_vs_<control>``
-    for the difference, its interval, the Holm-adjusted p-value and the minimum detectable difference."""
+    for the difference, its interval, the Holm-adjusted p-value and the minimum detectable difference
+    of each tested comparison."""
     out = {}
     for v in verdicts:
+        if v.get("ci_lo") is None or not math.isfinite(v["ci_lo"]):
+            continue  # untested (one seed in an arm): no interval, and a lone difference is no result
         for stat in ("difference", "ci_lo", "ci_hi", "p_holm", "mde"):
-            if v.get(stat) is not None:
+            if v.get(stat) is not None and math.isfinite(v[stat]):
                 out[f"{v['gait']}/{v['simulator']}/{v['claim']}.{stat}_vs_{v['control']}"] = float(v[stat])
     return out
 

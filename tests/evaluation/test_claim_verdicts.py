@@ -120,3 +120,15 @@ def test_a_family_interval_that_excludes_zero_always_comes_with_a_detected_diffe
                 excluded += 1
                 assert row["verdict"] != "no detectable difference"
     assert excluded > 0  # the shifts of 0.06 are found now and then, so the implication was exercised
+
+
+def test_the_verdicts_become_grouped_mlflow_metrics_and_untested_ones_log_nothing():
+    from flows.evaluate import verdict_metrics
+
+    rows = claim_verdicts([ClaimComparison("trotting", "mujoco", RMSE, "mocap", (0.08, 0.09, 0.10), MOCAP_RMSE[:3]),
+                           ClaimComparison("gallop", "pybullet", RMSE, "timescaled", (0.2,), (0.3,))])
+    metrics = verdict_metrics(rows)
+    tested = {k for k in metrics if k.startswith(f"trotting/mujoco/{RMSE}.")}
+    assert tested == {f"trotting/mujoco/{RMSE}.{s}_vs_mocap" for s in ("difference", "ci_lo", "ci_hi", "p_holm", "mde")}
+    assert metrics[f"trotting/mujoco/{RMSE}.difference_vs_mocap"] == pytest.approx(rows[0]["difference"])
+    assert not [k for k in metrics if k.startswith("gallop/")]  # one seed a side: no difference to log
