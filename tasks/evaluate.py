@@ -2,7 +2,9 @@
 
 Output: ``<run_root>/<profile>/evaluation/<key>/`` with ``metrics.json`` and
 ``rollout.npz``. The MLflow run of an evaluation carries the policy's gait,
-arm, seed and simulator as params and every locomotion metric.
+arm, seed and simulator, the sweep, episode and stability settings and its
+wall time as params, and every locomotion metric (the three stability
+thresholds among them).
 """
 
 from __future__ import annotations
@@ -42,7 +44,10 @@ def evaluate_policy_task(cfg: QuadgenConfig, key: str, policy_dir: str, sim: str
             tracking.log_params({"gait": result["gait"], "arm": result["arm"], "seed": result["seed"],
                                  "simulator": sim, "policy_dir": policy_dir,
                                  "output_dir": str(stage.stage_dir(cfg, "evaluation", key)),
-                                 "sweep": json.dumps(dataclasses.asdict(cfg.policy_eval.sweep), sort_keys=True)}, run_id)
+                                 "sweep": json.dumps(dataclasses.asdict(cfg.policy_eval.sweep), sort_keys=True),
+                                 "episodes": json.dumps(dataclasses.asdict(cfg.policy_eval.episodes), sort_keys=True),
+                                 "stability": json.dumps(dataclasses.asdict(cfg.policy_eval.stability), sort_keys=True),
+                                 "eval_seconds": result["eval_seconds"]}, run_id)
             tracking.log_metrics(run_id, {k: v for k, v in result["metrics"].items() if v is not None})
             tracking.log_artifact(run_id, work / "metrics.json", "evaluation")
         return {"mlflow_run_id": run_id}
