@@ -12,7 +12,7 @@ smallest difference the seeds could have detected. The wording is "generated bet
 one verdict helper (:func:`quadgen.metrics.verdict.compare`, interval mode).
 
 Pure functions of the result dictionaries (as :mod:`quadgen.evaluation.targets`): no
-simulator, no files; not yet read by a report or flow.
+simulator, no files; the AMP report (:mod:`quadgen.evaluation.amp_report`) and the evaluation flow read them.
 """
 
 from __future__ import annotations
