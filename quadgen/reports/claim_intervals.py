@@ -7,16 +7,22 @@ sits below the evaluation package; the drawing conventions are :mod:`quadgen.rep
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from quadgen.reports.figures import ARM_COLORS, REFERENCE_COLOR, save_figure
 
 __all__ = ["figure_claim_intervals", "plot_claim_intervals"]
+
+
+def _finite(v: Any) -> bool:
+    return v is not None and math.isfinite(float(v))
 
 
 def figure_claim_intervals(rows: Sequence[Mapping[str, Any]], labels: Mapping[str, str] | None = None):
@@ -38,11 +44,12 @@ def figure_claim_intervals(rows: Sequence[Mapping[str, Any]], labels: Mapping[st
             if r is None:
                 continue
             color = ARM_COLORS.get(key[2])
-            if r.get("ci_lo") is None or r.get("difference") is None:
-                if r.get("difference") is not None:
-                    ax.plot([r["difference"]], [y], marker="o", markerfacecolor="none", color=color, markersize=4)
+            if not _finite(r.get("ci_lo")) or not _finite(r.get("ci_hi")):
+                if _finite(r.get("difference")):
+                    ax.plot([r["difference"]], [y], linestyle="none", marker="o", markerfacecolor="white",
+                            markeredgecolor=color, markersize=5)
                 continue
-            if r.get("family_ci_lo") is not None:
+            if _finite(r.get("family_ci_lo")) and _finite(r.get("family_ci_hi")):
                 ax.plot([r["family_ci_lo"], r["family_ci_hi"]], [y, y], color=color, alpha=0.35, linewidth=1.0)
             ax.plot([r["ci_lo"], r["ci_hi"]], [y, y], color=color, linewidth=2.2)
             ax.plot([r["difference"]], [y], marker="o", color=color, markersize=4)
@@ -53,6 +60,7 @@ def figure_claim_intervals(rows: Sequence[Mapping[str, Any]], labels: Mapping[st
         ax.set_yticklabels([f"{g} {s} vs {c}" for g, s, c in keys] if ax is axes[0] else [], fontsize=7)
         ax.set_ylim(len(keys) - 0.5, -0.5)
         ax.set_xlabel("generated - control", fontsize=8)
+        ax.xaxis.set_major_locator(MaxNLocator(4))
         for side in ("top", "right"):
             ax.spines[side].set_visible(False)
         ax.grid(True, axis="x", color="0.9", linewidth=0.6)
