@@ -1,9 +1,9 @@
-"""The AMP comparison's long rows: per gait, simulator and metric, each arm's value, the difference, the verdict.
+"""The AMP comparison's long rows: per gait, simulator and metric, each arm's value, the difference, whose mean is ahead (not a verdict).
 
 Rows come from :func:`quadgen.stages.evaluation.comparison_rows` (which says
 each metric's direction) or from :func:`compare_arms` (one wide row list per
 arm). :func:`amp_comparison_rows` checks them and adds
-``generated_minus_mocap`` and ``better`` (which arm, by the metric's
+``generated_minus_mocap`` and ``point_leader`` (whose mean is ahead, by the metric's
 direction, :func:`quadgen.metrics.verdict.compare`).
 """
 
@@ -48,9 +48,11 @@ def _number(row: Mapping[str, Any], key: str, i: int) -> float | None:
                          f"{row.get('metric')}): field {key!r} is {v!r}, not a number") from None
 
 
-def _better_arm(generated: float | None, mocap: float | None, higher_is_better: bool | None,
-                spread: float | None) -> str:
-    """"generated" / "mocap" (+ " (within std)" when the difference is not larger than ``spread``), "tie", "n/a"."""
+def _point_leader(generated: float | None, mocap: float | None, higher_is_better: bool | None,
+                  spread: float | None) -> str:
+    """Which arm's *mean* is ahead by the metric's direction: "generated" / "mocap" (+ " (within std)" when the
+    difference is not larger than ``spread``), "tie", "n/a". A description of the point estimates, never a
+    verdict: the verdicts come from intervals over seeds (:mod:`quadgen.evaluation.claim_verdicts`)."""
     v = compare(generated, mocap, higher_is_better, spread=spread)
     if not v.known:
         return "n/a"
@@ -61,8 +63,9 @@ def _better_arm(generated: float | None, mocap: float | None, higher_is_better: 
 
 
 def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
-    """Checked comparison rows with ``generated_minus_mocap`` and ``better`` (which arm, by the metric's
-    direction; "(within std)" when the difference is not larger than the sum of the stds given)."""
+    """Checked comparison rows with ``generated_minus_mocap`` and ``point_leader`` (whose mean is ahead, by the
+    metric's direction; "(within std)" when the difference is not larger than the sum of the stds given; not
+    a verdict)."""
     out = []
     for i, r in enumerate(records(rows, "amp_comparison")):
         missing = [k for k in AMP_REQUIRED if k not in r]
@@ -72,7 +75,7 @@ def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
         ms, gs = _number(r, "mocap_std", i), _number(r, "generated_std", i)
         diff = None if mocap is None or gen is None else gen - mocap
         hib = metric_direction(r)
-        better = _better_arm(gen, mocap, hib, None if ms is None or gs is None else ms + gs)
+        leader = _point_leader(gen, mocap, hib, None if ms is None or gs is None else ms + gs)
         row = {"gait": r["gait"], "simulator": r["simulator"], "metric": r["metric"], "unit": r.get("unit"),
                "mocap": mocap, "mocap_std": ms, "generated": gen, "generated_std": gs}
         for arm in ("mocap", "generated"):
@@ -88,7 +91,7 @@ def amp_comparison_rows(rows: Any) -> list[dict[str, Any]]:
         row.update({
                "generated_minus_mocap": diff,
                "direction": None if hib is None else ("higher is better" if hib else "lower is better"),
-               "better": better})
+               "point_leader": leader})
         arms = {a: row[a] for a in ARMS
                 if row.get(a) is not None and not math.isnan(row[a])}
         if hib is not None and len(arms) > 2:  # with a control, which of all the arms did best

@@ -231,8 +231,9 @@ def amp_grid(rows: Sequence[Mapping[str, Any]], evaluations: Sequence[Mapping[st
                 found = sorted(runs.get((gait, arm, sim), []))
                 cells.append(_runs_cell([rid for _, rid in found], ui_url, [f"s{s}" for s, _ in found]))
                 out.append(tuple(cells))
-    notes = ("Mean ± std over seeds (std when more than one seed); bold: the best arm of the gait, simulator and "
-             "metric (survival, largest push survived and footfall similarity: higher is better; the others lower).",)
+    notes = ("Mean ± std over seeds (std when more than one seed); bold: the best mean of the gait, simulator and "
+             "metric (survival, largest push survived and footfall similarity: higher is better; the others lower). "
+             "A best mean is not a verdict: the verdicts come from intervals over seeds (the claims table).",)
     return GridTable(name="amp_layout", columns=("arm", "simulator", "seeds", *[h for _, h in metrics], "MLflow runs"),
                      rows=tuple(out), csv="amp_comparison", sections=sections, notes=notes)
 

@@ -164,8 +164,10 @@ def _document(inputs: ReportInputs, tables: dict[str, ReportTable], figures: lis
     if "amp_comparison" in tables:
         doc.append(("p", "Per gait, arm and simulator, the main locomotion metrics. The long table "
                          "(amp_comparison.csv) has every metric with 'generated_minus_mocap' (generated arm minus "
-                         "mocap arm) and 'better', which follows each metric's direction and says '(within std)' "
-                         "when the difference is not larger than the sum of the two standard deviations."))
+                         "mocap arm) and 'point_leader', the arm whose mean is ahead by the metric's direction ('(within std)' "
+                         "when the difference is not larger than the sum of the two standard deviations). Neither "
+                         "it nor the bold best mean is a verdict: the verdicts over seeds are in the AMP report's "
+                         "claims table."))
         doc.append(("grid", amp_grid(tables["amp_comparison"].rows, inputs.amp_evaluations, inputs.mlflow_ui_url)))
     else:
         doc.append(("p", "Not produced by this run."))

@@ -132,9 +132,9 @@ def test_report_contains_every_table_value_and_figure(inputs, tmp_path):
     amp = {(r["gait"], r["simulator"], r["metric"]): r for r in res.tables["amp_comparison"]}
     r = amp[("pacing", "pybullet", "tracking_rmse")]
     assert r["generated_minus_mocap"] == pytest.approx(-0.02)
-    assert r["better"] == "generated"  # lower RMSE
-    assert amp[("pacing", "pybullet", "gait_similarity")]["better"] == "mocap"  # higher similarity
-    assert amp[("trotting", "mujoco", "energy")]["better"] == "mocap"
+    assert r["point_leader"] == "generated"  # lower RMSE
+    assert amp[("pacing", "pybullet", "gait_similarity")]["point_leader"] == "mocap"  # higher similarity
+    assert amp[("trotting", "mujoco", "energy")]["point_leader"] == "mocap"
     man = {(r["gait"], r["split"]): r for r in res.tables["manifest"]}
     assert man[("pacing", "test")]["frames"] == 550 and man[("pacing", "test")]["synthetic_frames"] == 150
     prov = {r["key"]: r["value"] for r in res.tables["provenance"]}
@@ -220,7 +220,7 @@ def test_bad_inputs_are_named(inputs, tmp_path):
     rows = R.compare_arms([{"gait": "trotting", "simulator": "mujoco", "fall_rate": 0.1}],
                           [{"gait": "trotting", "simulator": "mujoco", "fall_rate": 0.0}])
     assert rows[0]["metric"] == "fall_rate"
-    assert R.amp_comparison_rows(rows)[0]["better"] == "generated"
+    assert R.amp_comparison_rows(rows)[0]["point_leader"] == "generated"
     with pytest.raises(ValueError, match="lacks fields \\['generated'\\]"):
         R.amp_comparison_rows([{"gait": "g", "simulator": "s", "metric": "m", "mocap": 1.0}])
     with pytest.raises(ValueError, match="'mocap' is 'high', not a number"):
@@ -245,7 +245,7 @@ def test_minimal_report_and_formatting(tmp_path):
                         "generated": 0.95, "mocap_std": 0.05, "generated_std": 0.05, "unit": "fraction"}])
     res = R.build_report(R.ReportInputs(profile="smoke", amp_comparison=df), tmp_path / "r")
     md = res.markdown.read_text()
-    assert res.tables["amp_comparison"][0]["better"] == "generated (within std)"
+    assert res.tables["amp_comparison"][0]["point_leader"] == "generated (within std)"
     assert "Not produced by this run." in md and "No figures." in md  # absent sections say so
     assert set(res.tables) == {"amp_comparison", "provenance"}
     parse_html(res.html.read_text())
