@@ -1,6 +1,11 @@
 # cpu: a 2-core machine, hours. Mid-sized networks (generator: below).
 profile: cpu
 seed: 0
+# The split: test as always (tail of long runs / hash of short ones, guards); validation carved per gait
+# from the training side (rule 5 of quadgen/data/split.py) so that every gait has windows of the longest
+# evaluated length (context 10 + transition 40) to choose settings on; test never moves.
+data:
+  split: {validation_window_frames: 50, validation_gait_fraction: 0.15, validation_guard_frames: 10, validation_min_train_frames: 30}
 evaluation:
   table1_seeds: [0, 1, 2]
   inbetween:

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from quadgen.utils.mapping import dataclass_from_mapping
-from quadgen.utils.schema import OpenFraction, PositiveInt
+from quadgen.utils.schema import NonNegativeInt, OpenFraction, PositiveInt
 from quadgen.vocabulary import FOOT_NAMES, GAITS
 
 TRAIN, VAL, TEST = "train", "val", "test"
@@ -177,6 +177,15 @@ class SplitConfig:
     salt: str = "quadgen-split-v1"
     #: fraction carved from the training side as a validation split (0: none)
     validation_fraction: float = 0.0
+    #: per-gait validation (rule 5 of :mod:`quadgen.data.split`, 0: off): every gait gets validation
+    #: parts of at least this many frames (the longest evaluated window: context + longest transition)
+    validation_window_frames: NonNegativeInt = 0
+    #: rule 5: validation frames per gait, as a fraction of its training frames (at least one window)
+    validation_gait_fraction: float = 0.15
+    #: rule 5: training frames dropped between a training part and the validation part cut from it
+    validation_guard_frames: NonNegativeInt = 10
+    #: rule 5: a training part keeps at least this many frames when validation is cut from it
+    validation_min_train_frames: PositiveInt = 30
 
     def __post_init__(self) -> None:
         if not 0.0 < self.test_fraction < 1.0:
@@ -186,6 +195,13 @@ class SplitConfig:
                              f"{1.0 - self.test_fraction:g}), got {self.validation_fraction}")
         if self.window_frames < 1:
             raise ValueError(f"split.window_frames must be >= 1, got {self.window_frames}")
+        if not 0.0 <= self.validation_gait_fraction < 1.0:
+            raise ValueError(f"split.validation_gait_fraction must be in [0, 1), got {self.validation_gait_fraction}")
+        for name in ("validation_window_frames", "validation_guard_frames"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"split.{name} must be >= 0, got {getattr(self, name)}")
+        if self.validation_min_train_frames < 1:
+            raise ValueError(f"split.validation_min_train_frames must be >= 1, got {self.validation_min_train_frames}")
         for name in ("guard_frames", "min_part_frames"):
             v = getattr(self, name)
             if v is not None and v < 0:

@@ -31,6 +31,22 @@ clip (the clip it was cut from) with a gait label. Let ``W`` =
    in two or vanish). After this no train frame lies within ``G`` frames of a
    test frame of its origin clip.
 
+5. **Every gait gets validation windows** (with ``validation_window_frames``
+   ``V > 0``): after 1-4, for each label of ``ensure_labels`` whose
+   validation parts hold no ``V``-frame window, validation is taken from its
+   *train* parts, longest first, until it has
+   ``max(V, ceil(validation_gait_fraction * train frames))`` frames: the tail
+   of a part goes to validation when the part keeps a head of at least
+   ``validation_min_train_frames`` before a guard of
+   ``validation_guard_frames`` (a gait with one take still gets windows); a
+   part too short to cut moves whole (take level) when the label keeps at
+   least ``validation_min_train_frames`` train frames in another part. Every
+   validation part has at least ``V`` frames, so it holds a window of every
+   evaluated length. Validation only ever comes out of train frames that
+   rule 4 already kept ``G`` frames away from test: no validation window
+   overlaps (or comes near) a test window, and the test split is exactly the
+   one without rule 5.
+
 Nothing is random: the same inputs and config give the same split.
 """
 
@@ -194,8 +210,45 @@ def plan_split(
                 keep = ~near[s:e]
                 for a, b in _runs(keep):
                     parts.append(SplitPart(origin, s + a, s + b, r.label, TRAIN, rule, r.key))
+    if cfg.validation_window_frames > 0:
+        labels = sorted({r.label for r in ranges} if ensure_labels is None else set(ensure_labels))
+        for label in labels:
+            parts = validation_for_label(parts, label, cfg)
     parts.sort(key=lambda p: (p.origin, p.start, p.end))
     return parts
+
+
+def validation_for_label(parts: list[SplitPart], label: str, cfg: SplitConfig) -> list[SplitPart]:
+    """Rule 5 for one label: carve validation parts of at least ``validation_window_frames`` from its train parts."""
+    V, G, keep = cfg.validation_window_frames, cfg.validation_guard_frames, cfg.validation_min_train_frames
+    mine = [p for p in parts if p.label == label]
+    if any(p.split == VAL and p.end - p.start >= V for p in mine):
+        return parts
+    train = sorted((p for p in mine if p.split == TRAIN), key=lambda p: (-(p.end - p.start), p.origin, p.start))
+    train_frames = sum(p.end - p.start for p in train)
+    need = max(V, int(math.ceil(cfg.validation_gait_fraction * train_frames)))
+    replaced: dict[SplitPart, list[SplitPart]] = {}
+    for p in train:
+        if need <= 0:
+            break
+        n = p.end - p.start
+        cut = min(max(need, V), n - G - keep)
+        if cut >= V:  # the tail to validation, the head stays in train
+            head = SplitPart(p.origin, p.start, p.end - cut - G, p.label, TRAIN, p.rule, p.segment)
+            tail = SplitPart(p.origin, p.end - cut, p.end, p.label, VAL, "gait-val", p.segment)
+            replaced[p] = [head, tail]
+            need -= cut
+            continue
+        left = [q for q in train if q is not p and q not in replaced]
+        if n >= V and any(q.end - q.start >= keep for q in left):  # the whole take to validation
+            replaced[p] = [SplitPart(p.origin, p.start, p.end, p.label, VAL, "gait-val", p.segment)]
+            need -= n
+    if not replaced:
+        return parts
+    out: list[SplitPart] = []
+    for p in parts:
+        out.extend(replaced.get(p, [p]))
+    return out
 
 
 def _runs(mask: torch.Tensor) -> list[tuple[int, int]]:
