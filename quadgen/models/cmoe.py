@@ -17,9 +17,13 @@ from torch import Tensor, nn
 from quadgen.models import state as st
 from quadgen.models.state import StateNormalizer
 from quadgen.utils.mapping import config_with_overrides
+from quadgen.vocabulary import FOOT_NAMES
 from quadgen.models.config import (  # noqa: F401 (moved to quadgen.models.config; importable from here too)
     CMoEConfig,
 )
+
+#: toes of a quadruped, in the canonical foot order (:data:`quadgen.vocabulary.FOOT_NAMES`)
+NUM_FEET = len(FOOT_NAMES)
 
 _ACTIVATIONS = {"elu": nn.ELU, "relu": nn.ReLU, "tanh": nn.Tanh}
 
@@ -125,6 +129,7 @@ class CMoEOutput(NamedTuple):
     logvar: Tensor
     z: Tensor
     gate: Tensor  # (..., K)
+    contact: Tensor | None = None  # contact logits of s^{t+1} (..., 4); None without a contact head
 
 
 class CMoEDecoder(nn.Module):
@@ -159,6 +164,8 @@ class CMoEDecoder(nn.Module):
             with torch.no_grad():
                 self.experts.layers[-1].weight.zero_()
                 self.experts.layers[-1].bias.zero_()
+        # built last, so the networks above start from the same weights with or without it
+        self.contact = mlp(2 * d + p, cfg.contact_hidden, NUM_FEET) if cfg.contact_head else None
 
     # ------------------------------------------------------------------ statistics
     @torch.no_grad()
@@ -198,6 +205,15 @@ class CMoEDecoder(nn.Module):
         s_next = st.apply_delta(s_t, delta)
         return (s_next, gate) if return_gate else s_next
 
+    def contact_logits(self, s_t: Tensor, s_next: Tensor, phase_next: Tensor) -> Tensor:
+        """Contact logits (..., 4) of the toes at ``s_next`` (FR, FL, RR, RL), from the current state,
+        the step to ``s_next`` (both normalised, heading frame) and its phase. Needs ``contact_head``."""
+        if self.contact is None:
+            raise RuntimeError("CMoEDecoder.contact_logits: the model has no contact head (cmoe.contact_head)")
+        x = torch.cat([self.state_norm(st.relative_state(s_t, s_t)),
+                       self.delta_norm(st.state_delta(s_t, s_next)), phase_next], dim=-1)
+        return self.contact(x)
+
     def sample_prior(self, shape: Sequence[int], device=None, dtype=None) -> Tensor:
         return torch.randn(*shape, self.cfg.latent_dim, device=device, dtype=dtype)
 
@@ -205,7 +221,9 @@ class CMoEDecoder(nn.Module):
         mu, logvar = self.encode(s_t, s_next)
         z = self.reparameterize(mu, logvar) if self.training else mu
         delta, gate = self.predict_delta(s_t, v_next, phase_next, z)
-        return CMoEOutput(st.apply_delta(s_t, delta), delta, mu, logvar, z, gate)
+        s_pred = st.apply_delta(s_t, delta)
+        contact = self.contact_logits(s_t, s_pred, phase_next) if self.contact is not None else None
+        return CMoEOutput(s_pred, delta, mu, logvar, z, gate, contact)
 
 
 CMoE = CMoEDecoder

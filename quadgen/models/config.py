@@ -42,6 +42,10 @@ class CMoEConfig:
     #: delta: its autoregressive training rollouts then cannot blow up before the first step
     #: (wide random experts fed their own output overflow within ~20 frames).
     zero_init_output: bool = True
+    #: our addition: a head predicting the four toes' contacts of s^{t+1} (logits), trained against
+    #: contact labels and tied to the toes' heights and speeds (:mod:`quadgen.training.losses`)
+    contact_head: bool = False
+    contact_hidden: tuple[PositiveInt, ...] = (64,)
 
 
 DEFAULT_STYLES = GAITS

@@ -140,12 +140,42 @@ class SequenceConfig:
 
 
 DEFAULT_CMOE_WEIGHTS = {"kl": 0.001, "foot": 0.1, "pos": 1.0, "rot": 1.0, "ori": 1.0, "root_pos": 1.0,
-                        "joint_limit": 1.0}
+                        "joint_limit": 1.0, "stance": 0.0, "contact": 0.0, "contact_consistency": 0.0}
 
 
 DEFAULT_SAMPLER_WEIGHTS = {"pos": 1.0, "rot": 1.0, "ori": 1.0, "root_pos": 1.0, "last_frame_pos": 1.0,
                            "last_frame": 1.0, "phase": 1.0, "amplitude": 0.1, "frequency": 0.1, "foot": 0.1,
-                           "joint_limit": 1.0}
+                           "joint_limit": 1.0, "stance": 0.0}
+
+
+@dataclass
+class ContactLossConfig:
+    """Settings of the contact and joint-limit terms of :mod:`quadgen.training.generator` (our additions)."""
+
+    #: a ground-truth toe is in contact when its contact point is below ``foot_height_threshold`` and
+    #: it moves slower than this (m/s, horizontal)
+    speed_threshold: PositiveFloat = 0.3
+    #: the joint-limit term acts beyond the limits shrunk by this margin (rad); 0: the limits themselves
+    joint_limit_margin: NonNegativeFloat = 0.0
+    #: 2: squared excess (the paper's); 1: linear excess, whose push does not vanish at the bound
+    joint_limit_power: Literal[1, 2] = 2
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.speed_threshold <= 5.0:
+            raise ValueError(f"contacts.speed_threshold must be in (0, 5] m/s, got {self.speed_threshold}")
+        if not 0.0 <= self.joint_limit_margin <= 0.2:
+            raise ValueError(f"contacts.joint_limit_margin must be in [0, 0.2] rad, got {self.joint_limit_margin}")
+        if self.joint_limit_power not in (1, 2):
+            raise ValueError(f"contacts.joint_limit_power must be 1 or 2, got {self.joint_limit_power}")
+
+
+def check_loss_weights(name: str, weights: Mapping[str, float], known: Mapping[str, float]) -> None:
+    """Every weight is a known term's and a finite number >= 0 (one line naming the bad one otherwise)."""
+    for key, w in weights.items():
+        if key not in known:
+            raise ValueError(f"{name}: unknown loss term {key!r}; known: {sorted(known)}")
+        if not (isinstance(w, (int, float)) and 0.0 <= float(w) < float("inf")):
+            raise ValueError(f"{name}.{key} must be a finite number >= 0, got {w!r}")
 
 
 DEFAULT_PREDICTOR_WEIGHTS = {"phase": 1.0, "frequency": 0.1}
@@ -168,6 +198,9 @@ class GeneratorConfig:
     cmoe_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CMOE_WEIGHTS))
     sampler_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_SAMPLER_WEIGHTS))
     phase_predictor_loss_weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_PREDICTOR_WEIGHTS))
+    #: contact labels and the joint-limit term's shape (the weights are ``stance``, ``contact``,
+    #: ``contact_consistency`` and ``joint_limit`` in the two dicts above)
+    contacts: ContactLossConfig = field(default_factory=ContactLossConfig)
     #: L_foot counts a foot's horizontal speed while its contact point is below this height (m), delta in the paper.
     foot_height_threshold: PositiveFloat = 0.03
     #: distance of the sampler's state/position terms: RSMT uses L1.
@@ -181,6 +214,17 @@ class GeneratorConfig:
     #: torch CPU threads while training (None: leave torch's setting); restored afterwards.
     threads: int | None = None
     progress: bool = True
+
+    def __post_init__(self) -> None:
+        # a profile gives only the weights it changes; the rest keep their defaults
+        self.cmoe_loss_weights = {**DEFAULT_CMOE_WEIGHTS, **self.cmoe_loss_weights}
+        self.sampler_loss_weights = {**DEFAULT_SAMPLER_WEIGHTS, **self.sampler_loss_weights}
+        check_loss_weights("generator.cmoe_loss_weights", self.cmoe_loss_weights, DEFAULT_CMOE_WEIGHTS)
+        check_loss_weights("generator.sampler_loss_weights", self.sampler_loss_weights, DEFAULT_SAMPLER_WEIGHTS)
+        if self.cmoe_loss_weights["contact"] + self.cmoe_loss_weights["contact_consistency"] > 0 \
+                and not self.cmoe.contact_head:
+            raise ValueError("generator.cmoe_loss_weights: contact / contact_consistency weights need "
+                             "generator.cmoe.contact_head: true")
 
     # ---------------------------------------------------------------- derived
     def resolved(self, fps: float, gaits: tuple[str, ...] | list[str]) -> "GeneratorConfig":
@@ -205,5 +249,5 @@ class GeneratorConfig:
         """Inverse of :meth:`to_dict` (unknown keys raise ``TypeError`` naming them)."""
         sub = {"pae": PAEConfig, "cmoe": CMoEConfig, "sampler": SamplerConfig, "phase_predictor": PhasePredictorConfig,
                "pae_train": TrainerConfig, "cmoe_train": TrainerConfig, "sampler_train": TrainerConfig,
-               "phase_predictor_train": TrainerConfig, "sequences": SequenceConfig}
+               "phase_predictor_train": TrainerConfig, "sequences": SequenceConfig, "contacts": ContactLossConfig}
         return config_from_dict(cls, d, sub)

@@ -74,6 +74,7 @@ from quadgen.training.config import (  # noqa: F401 (moved to quadgen.training.c
     DEFAULT_CMOE_WEIGHTS,
     DEFAULT_PREDICTOR_WEIGHTS,
     DEFAULT_SAMPLER_WEIGHTS,
+    ContactLossConfig,
     GeneratorConfig,
 )
 
@@ -91,41 +92,64 @@ class CMoELoss:
     RSMT/MVAE. Terms (paper): ``kl``, ``foot`` (foot speed while the toe's
     contact point is below the threshold, FK of the predicted states),
     ``pos`` (FK positions of all links, world), ``rot`` (joint angles),
-    ``ori`` (root 6D), ``root_pos``, ``joint_limit``.
+    ``ori`` (root 6D), ``root_pos``, ``joint_limit`` (beyond the limits
+    shrunk by ``contacts.joint_limit_margin``, to ``joint_limit_power``).
+    Ours: ``stance`` (horizontal speed of the predicted toes where the ground
+    truth has them in contact), and with the model's contact head
+    ``contact`` (BCE against the ground-truth contacts) and
+    ``contact_consistency`` (predicted contacts must be low, still toes).
     """
 
     def __init__(self, model: CMoEDecoder, kinematics, lower: Tensor, upper: Tensor, weights: Mapping[str, float],
-                 foot_threshold: float, foot_radius: float, dt: float, device: torch.device) -> None:
+                 foot_threshold: float, foot_radius: float, dt: float, device: torch.device,
+                 contacts: ContactLossConfig | None = None) -> None:
         self.model, self.kin, self.lower, self.upper = model, kinematics, lower, upper
         self.weights = dict(weights)
         self.foot_threshold, self.foot_radius, self.dt, self.device = foot_threshold, foot_radius, dt, device
+        self.contacts = contacts or ContactLossConfig()
 
-    def rollout(self, s: Tensor, v: Tensor, p: Tensor):
+    def rollout(self, s: Tensor, v: Tensor, p: Tensor, with_contacts: bool = False):
+        """Predicted frames 1..L-1 (B, L-1, D), their mu / logvar (and contact logits (B, L-1, 4)
+        when ``with_contacts``)."""
         cur = s[:, 0]
-        preds, mus, logvars = [], [], []
+        preds, mus, logvars, contacts = [], [], [], []
         for t in range(s.shape[1] - 1):
             out = self.model(cur, s[:, t + 1], v[:, t + 1], p[:, t + 1])
             preds.append(out.state)
             mus.append(out.mu)
             logvars.append(out.logvar)
+            contacts.append(out.contact)
             cur = out.state
-        return torch.stack(preds, 1), torch.stack(mus, 1), torch.stack(logvars, 1)
+        rolled = torch.stack(preds, 1), torch.stack(mus, 1), torch.stack(logvars, 1)
+        return (*rolled, torch.stack(contacts, 1)) if with_contacts else rolled
 
     def __call__(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         s, v, p = batch["s"], batch["v"], batch["p"]
+        head = self.model.contact is not None
         with seeded(int(batch["seed"]), self.device):
-            pred, mu, logvar = self.rollout(s, v, p)
+            pred, mu, logvar, *logits = self.rollout(s, v, p, with_contacts=head)
         gt = s[:, 1:]
         seq = torch.cat([s[:, :1], pred], dim=1)
         links, feet = st.state_positions(seq, self.kin)
-        gt_links, _ = st.state_positions(gt, self.kin)
+        gt_links, gt_feet = st.state_positions(s, self.kin)
+        gt_links = gt_links[:, 1:]
+        c = self.contacts
+        height = feet[..., 2] - self.foot_radius
+        labels = L.contact_labels(gt_feet, gt_feet[..., 2] - self.foot_radius, self.foot_threshold,
+                                  c.speed_threshold, self.dt)
         terms = {
             "kl": L.kl(mu, logvar),
-            "foot": L.foot_skating(feet, feet[..., 2] - self.foot_radius, self.foot_threshold, self.dt),
+            "foot": L.foot_skating(feet, height, self.foot_threshold, self.dt),
             "pos": L.mean_squared_norm(links[:, 1:], gt_links),
             **L.state_terms(pred, gt),
-            "joint_limit": L.joint_limit(pred[..., st.JOINTS], self.lower, self.upper),
+            "joint_limit": L.joint_limit(pred[..., st.JOINTS], self.lower, self.upper, c.joint_limit_margin,
+                                         c.joint_limit_power),
+            "stance": L.stance_velocity(feet, labels, self.dt),
         }
+        if head:
+            terms["contact"] = L.contact_bce(logits[0], labels[:, 1:])
+            terms["contact_consistency"] = L.contact_consistency(torch.sigmoid(logits[0]), feet, height,
+                                                                 self.foot_threshold, self.dt)
         return L.total_loss(terms, self.weights)
 
 
@@ -136,13 +160,16 @@ class SamplerLoss:
     ``root_pos`` over the generated frames, ``last_frame_pos`` and
     ``last_frame`` (whole state) on the target frame -- all L1 by default
     (``distance``) -- ``phase`` (the phase fed to the CMoE), ``amplitude``,
-    ``frequency`` (MSE against the PAE manifold), ``foot`` and
-    ``joint_limit`` as for the CMoE.
+    ``frequency`` (MSE against the PAE manifold), ``foot``, ``joint_limit``
+    and ``stance`` as for the CMoE (on the frames after the target
+    correction: what a user gets).
     """
 
     def __init__(self, sampler: InBetweenSampler, cmoe: CMoEDecoder, kinematics, lower: Tensor, upper: Tensor,
                  weights: Mapping[str, float], foot_threshold: float, foot_radius: float, dt: float,
-                 context: int, device: torch.device, distance: str = "l1") -> None:
+                 context: int, device: torch.device, distance: str = "l1",
+                 contacts: ContactLossConfig | None = None) -> None:
+        self.contacts = contacts or ContactLossConfig()
         self.sampler, self.cmoe, self.kin = sampler, cmoe, kinematics
         self.lower, self.upper = lower, upper
         self.weights = dict(weights)
@@ -160,9 +187,13 @@ class SamplerLoss:
         pred = roll.states
         seq = torch.cat([s[:, C - 1:C], pred], dim=1)
         links, feet = st.state_positions(seq, self.kin)
-        gt_links, _ = st.state_positions(gt, self.kin)
+        gt_links, gt_feet = st.state_positions(s[:, C - 1:C + n], self.kin)
+        gt_links = gt_links[:, 1:]
         links = links[:, 1:]
         d = self.dist
+        c = self.contacts
+        labels = L.contact_labels(gt_feet, gt_feet[..., 2] - self.foot_radius, self.foot_threshold,
+                                  c.speed_threshold, self.dt)
         terms = {
             "pos": d(links, gt_links),
             "rot": d(pred[..., st.JOINTS], gt[..., st.JOINTS]),
@@ -174,7 +205,9 @@ class SamplerLoss:
             "amplitude": L.amplitude(roll.amplitudes, batch["amplitude"][:, C:C + n]),
             "frequency": L.frequency(roll.frequencies, batch["frequency"][:, C:C + n]),
             "foot": L.foot_skating(feet, feet[..., 2] - self.foot_radius, self.foot_threshold, self.dt),
-            "joint_limit": L.joint_limit(pred[..., st.JOINTS], self.lower, self.upper),
+            "joint_limit": L.joint_limit(pred[..., st.JOINTS], self.lower, self.upper, c.joint_limit_margin,
+                                         c.joint_limit_power),
+            "stance": L.stance_velocity(feet, labels, self.dt),
         }
         return L.total_loss(terms, self.weights)
 
@@ -216,7 +249,7 @@ def train_cmoe(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics: M
     def loss_factory(model: CMoEDecoder, ctx: TrainingContext) -> CMoELoss:
         c = ctx.cfg
         return CMoELoss(model, ctx.kin, ctx.lower, ctx.upper, c.cmoe_loss_weights, c.foot_height_threshold,
-                        ctx.foot_radius, ctx.dt, ctx.device)
+                        ctx.foot_radius, ctx.dt, ctx.device, c.contacts)
 
     return train_cmoe_network(ctx, cmoe_spec_extra(ctx.cfg), loss_factory, on_metrics, phases_fn=compute_phases)
 
@@ -232,7 +265,7 @@ def train_sampler(dataset, cfg: GeneratorConfig, out_dir: str | Path, on_metrics
         c = ctx.cfg
         return SamplerLoss(model, cmoe, ctx.kin, ctx.lower, ctx.upper, c.sampler_loss_weights,
                            c.foot_height_threshold, ctx.foot_radius, ctx.dt, c.sequences.context_frames, ctx.device,
-                           c.sampler_distance)
+                           c.sampler_distance, c.contacts)
 
     return train_sampler_network(ctx, {**sampler_spec_extra(c), "distance": c.sampler_distance}, loss_factory,
                                  on_metrics, phases_fn=compute_phases)

@@ -77,12 +77,61 @@ def root_position(pred_pos: Tensor, gt_pos: Tensor) -> Tensor:
     return mean_squared_norm(pred_pos, gt_pos)
 
 
-def joint_limit(joint_pos: Tensor, lower, upper) -> Tensor:
-    """L_joint_limit: squared excess beyond [lower, upper] summed over joints; 0 inside and at the limits."""
-    lower = torch.as_tensor(lower, dtype=joint_pos.dtype, device=joint_pos.device)
-    upper = torch.as_tensor(upper, dtype=joint_pos.dtype, device=joint_pos.device)
+def joint_limit(joint_pos: Tensor, lower, upper, margin: float = 0.0, power: int = 2) -> Tensor:
+    """L_joint_limit: excess beyond ``[lower + margin, upper - margin]`` to the ``power``, summed over joints.
+
+    0 inside the shrunk range. The paper's term is ``margin = 0``, ``power = 2``: its gradient vanishes
+    at the limit, and the data (the retargeted calves sit exactly on their upper limit, knee straight,
+    in ~6 % of the frames) pulls the output onto the limit, so about half of those frames land just
+    outside it. ``power = 1`` keeps a constant push of the term's weight beyond the bound, and a
+    ``margin`` (rad) puts the bound inside the limit, so the output settles inside.
+    """
+    lower = torch.as_tensor(lower, dtype=joint_pos.dtype, device=joint_pos.device) + margin
+    upper = torch.as_tensor(upper, dtype=joint_pos.dtype, device=joint_pos.device) - margin
     excess = torch.relu(joint_pos - upper) + torch.relu(lower - joint_pos)
-    return (excess**2).sum(-1).mean()
+    return (excess**power).sum(-1).mean()
+
+
+# ----------------------------------------------------------------------------- contacts (our additions)
+def toe_speed(foot_pos: Tensor, dt: float) -> Tensor:
+    """Horizontal toe speed (..., T - 1, F) of the steps t -> t + 1 of positions (..., T, F, 3)."""
+    vel = (foot_pos[..., 1:, :, :2] - foot_pos[..., :-1, :, :2]) / dt
+    return torch.sqrt((vel**2).sum(-1) + 1e-12)
+
+
+def contact_labels(foot_pos: Tensor, foot_height: Tensor, height_threshold: float, speed_threshold: float,
+                   dt: float) -> Tensor:
+    """Ground-truth contacts (..., T, F) in {0, 1}: the toe's contact point is below ``height_threshold``
+    and its horizontal speed (of the step into the frame; frame 0: of the step out of it) is below
+    ``speed_threshold`` -- the height-and-velocity rule of RSMT's / Starke et al.'s contact labels."""
+    speed = toe_speed(foot_pos, dt)
+    speed = torch.cat([speed[..., :1, :], speed], dim=-2)
+    return ((foot_height < height_threshold) & (speed < speed_threshold)).to(foot_pos.dtype)
+
+
+def stance_velocity(foot_pos: Tensor, contact: Tensor, dt: float) -> Tensor:
+    """Horizontal speed of toes in contact: a toe that is in contact (``contact`` (..., T, F), 0..1) at
+    both ends of a step should not move. Mean over every (step, foot), so a toe taken out of contact
+    never lowers the mean by shrinking a denominator. 0 for a still stance foot."""
+    both = contact[..., 1:, :] * contact[..., :-1, :]
+    return (toe_speed(foot_pos, dt) * both).mean()
+
+
+def contact_bce(logits: Tensor, labels: Tensor) -> Tensor:
+    """Binary cross-entropy of the predicted contact logits (..., F) against contact labels (..., F)."""
+    return torch.nn.functional.binary_cross_entropy_with_logits(logits, labels)
+
+
+def contact_consistency(prob: Tensor, foot_pos: Tensor, foot_height: Tensor, threshold: float, dt: float) -> Tensor:
+    """A predicted contact must be a planted toe: ``p * (speed + height above threshold / dt)`` (m/s).
+
+    ``prob`` (..., T - 1, F): contact probability of frames 1..T-1 of positions ``foot_pos``
+    (..., T, F, 3) / ``foot_height`` (..., T, F); the speed is that of the step into the frame. RSMT's
+    CVAE has a foot-contact term of this kind (contacts weighting the feet's velocities); here the
+    contact is the network's own prediction, so the term ties the motion and the prediction together.
+    """
+    lift = torch.relu(foot_height[..., 1:, :] - threshold) / dt
+    return (prob * (toe_speed(foot_pos, dt) + lift)).mean()
 
 
 def state_terms(pred_state: Tensor, gt_state: Tensor) -> dict[str, Tensor]:
@@ -161,6 +210,9 @@ LOSSES: dict[str, Callable[..., Tensor]] = {
     "ori": root_orientation,
     "root_pos": root_position,
     "joint_limit": joint_limit,
+    "stance": stance_velocity,
+    "contact": contact_bce,
+    "contact_consistency": contact_consistency,
     "phase": phase,
     "amplitude": amplitude,
     "frequency": frequency,
