@@ -56,13 +56,76 @@ def config_hash(d: dict) -> str:
     return hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
 
 
+METHODS = ("generator", "generator+foot_lock")
+CSV_COLUMNS = ("arm", "seed", "method", "gait", "length", "sequences", "l2_pos_mean", "lerp_l2_pos_mean",
+               "l2_vs_lerp", "style_accuracy", "gt_style_accuracy", "foot_skating", "gt_foot_skating",
+               "skating_vs_gt", "joint_limit_violation_rate")
+
+
+def cell_rows(doc: dict) -> list[dict]:
+    """One row per (method, gait, length) with validation windows: the generator's numbers beside the
+    lerp's and the ground truth's on the same windows."""
+    by = {(r["method"], r["gait"], r["length"]): r for r in doc["rows"]}
+    out = []
+    for (method, gait, n), r in sorted(by.items()):
+        if method not in METHODS or not r["sequences"]:
+            continue
+        lerp, gt = by[("lerp", gait, n)], by[("ground_truth", gait, n)]
+        out.append({"arm": doc["arm"], "seed": doc["seed"], "method": method, "gait": gait, "length": n,
+                    "sequences": r["sequences"], "l2_pos_mean": r["l2_pos_mean"],
+                    "lerp_l2_pos_mean": lerp["l2_pos_mean"], "l2_vs_lerp": r["l2_pos_mean"] / lerp["l2_pos_mean"],
+                    "style_accuracy": r["style_accuracy"], "gt_style_accuracy": gt["style_accuracy"],
+                    "foot_skating": r["foot_skating"], "gt_foot_skating": gt["foot_skating"],
+                    "skating_vs_gt": r["foot_skating"] / gt["foot_skating"],
+                    "joint_limit_violation_rate": r["joint_limit_violation_rate"]})
+    return out
+
+
+def summary(cells: list[dict]) -> dict:
+    """Means over the cells of one (arm, seed, method), and the cells below the lerp."""
+    def mean(key):
+        return sum(c[key] for c in cells) / len(cells)
+    return {"cells": len(cells), "below_lerp": sum(c["l2_vs_lerp"] < 1.0 for c in cells),
+            **{k: mean(k) for k in ("l2_vs_lerp", "style_accuracy", "gt_style_accuracy", "skating_vs_gt",
+                                    "joint_limit_violation_rate")}}
+
+
+def summarise(run_dir: Path, out_csv: Path) -> list[dict]:
+    """Every run's cells -> ``out_csv``; returns one summary row per (arm, seed, method)."""
+    import csv
+
+    docs = [json.loads(p.read_text()) for p in sorted(run_dir.glob("*/rows.json"))]
+    cells = [c for d in docs for c in cell_rows(d)]
+    with out_csv.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
+        w.writeheader()
+        for c in cells:
+            w.writerow({k: (f"{v:.5g}" if isinstance(v, float) else v) for k, v in c.items()})
+    rows = []
+    for d in docs:
+        for method in METHODS:
+            mine = [c for c in cells if c["arm"] == d["arm"] and c["seed"] == d["seed"] and c["method"] == method]
+            rows.append({"arm": d["arm"], "seed": d["seed"], "method": method, "config_hash": d["config_hash"],
+                         "dataset_hash": d["dataset_hash"][:16], "train_s": round(d["train_seconds"]),
+                         **summary(mine)})
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--arm", choices=sorted(ARMS), required=True)
+    ap.add_argument("--summarise", type=Path, default=None, help="a study's run folder: write the csv, print the summary")
+    ap.add_argument("--arm", choices=sorted(ARMS))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--data", type=Path, required=True)
-    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--data", type=Path)
+    ap.add_argument("--out", type=Path)
+    ap.add_argument("--csv", type=Path, default=Path(__file__).with_suffix(".csv"))
     args = ap.parse_args()
+    if args.summarise is not None:
+        for r in summarise(args.summarise, args.csv):
+            print(json.dumps(r))
+        return
+    if args.arm is None or args.data is None or args.out is None:
+        ap.error("--arm, --data and --out are needed to run an arm")
     torch.set_num_threads(1)
     run = args.out / f"{args.arm}-s{args.seed}"
     overrides = {**ARMS[args.arm], "progress": False, "threads": 1}
