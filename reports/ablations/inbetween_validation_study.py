@@ -42,13 +42,23 @@ def _merge(*parts: dict) -> dict:
     return out
 
 
+#: the smoke profile as it was before the study (the paper's joint-limit term, no contact terms): every arm
+#: starts from it, so the arms stay what was run after the profiles took the pick
+BASELINE = {"contacts": {"speed_threshold": 0.3, "joint_limit_margin": 0.0, "joint_limit_power": 2},
+            "cmoe": {"contact_head": False},
+            "cmoe_loss_weights": {"joint_limit": 1.0, "stance": 0.0, "contact": 0.0, "contact_consistency": 0.0},
+            "sampler_loss_weights": {"joint_limit": 1.0, "stance": 0.0}}
+
 ARMS = {
-    "baseline": {},
-    "joint_limit": JOINT_LIMIT,
-    "stance": STANCE,
-    "contact": CONTACT,
-    "combined": _merge(JOINT_LIMIT, STANCE, CONTACT),
-    "joint_limit+stance": _merge(JOINT_LIMIT, STANCE),
+    "baseline": BASELINE,
+    "joint_limit": _merge(BASELINE, JOINT_LIMIT),
+    "stance": _merge(BASELINE, STANCE),
+    "contact": _merge(BASELINE, CONTACT),
+    "combined": _merge(BASELINE, JOINT_LIMIT, STANCE, CONTACT),
+    # a dose check of the joint-limit fix: a wider margin and a three times larger weight
+    "joint_limit_strong": _merge(BASELINE, {"contacts": {"joint_limit_margin": 0.05, "joint_limit_power": 1},
+                                            "cmoe_loss_weights": {"joint_limit": 30.0},
+                                            "sampler_loss_weights": {"joint_limit": 30.0}}),
 }
 
 
