@@ -44,11 +44,11 @@ generator:
   phase_predictor_train: {steps: 20000, batch_size: 32, lr: 0.001, checkpoint_every: 1000, log_every: 50, seed: 4}
   sequences: {crop_frames: 25, context_frames: 10, transition_min: 10, transition_max: 40}
   # issue 23, chosen on the validation split (reports/ablations/inbetween_validation_study.md): the
-  # joint-limit term acts 0.02 rad inside the limits, linearly, at weight 10 (the paper's squared term at
+  # joint-limit term acts 0.05 rad inside the limits, linearly, at weight 30 (the paper's squared term at
   # weight 1 has no push at the calf limit the data sits on); the stance and contact terms stay off.
-  contacts: {speed_threshold: 0.3, joint_limit_margin: 0.02, joint_limit_power: 1}
-  cmoe_loss_weights: {joint_limit: 10.0, stance: 0.0, contact: 0.0, contact_consistency: 0.0}
-  sampler_loss_weights: {joint_limit: 10.0, stance: 0.0}
+  contacts: {speed_threshold: 0.3, joint_limit_margin: 0.05, joint_limit_power: 1}
+  cmoe_loss_weights: {joint_limit: 30.0, stance: 0.0, contact: 0.0, contact_consistency: 0.0}
+  sampler_loss_weights: {joint_limit: 30.0, stance: 0.0}
   device: auto
 # RSMT: the generator's budget and sizes with its own recipe: 10 phase channels, keypoint-velocity
 # PAE input (0: 3 x links), 10 context frames and transitions 20 -> 40.
