@@ -49,8 +49,7 @@ def foot_skating(foot_pos: Tensor, foot_height: Tensor, threshold: float, dt: fl
     below ``threshold`` at both t and t+1. Averaged over every (step, foot),
     low or not, so lifting feet is not rewarded by a smaller denominator.
     """
-    vel = (foot_pos[..., 1:, :, :2] - foot_pos[..., :-1, :, :2]) / dt
-    speed = (vel**2).sum(-1) if squared else torch.sqrt((vel**2).sum(-1) + 1e-12)
+    speed = toe_speed(foot_pos, dt, squared)
     low = (foot_height[..., 1:, :] < threshold) & (foot_height[..., :-1, :] < threshold)
     return (speed * low.to(speed.dtype)).mean()
 
@@ -93,10 +92,11 @@ def joint_limit(joint_pos: Tensor, lower, upper, margin: float = 0.0, power: int
 
 
 # ----------------------------------------------------------------------------- contacts (our additions)
-def toe_speed(foot_pos: Tensor, dt: float) -> Tensor:
-    """Horizontal toe speed (..., T - 1, F) of the steps t -> t + 1 of positions (..., T, F, 3)."""
+def toe_speed(foot_pos: Tensor, dt: float, squared: bool = False) -> Tensor:
+    """Horizontal toe speed (..., T - 1, F) of the steps t -> t + 1 of positions (..., T, F, 3)
+    (its square with ``squared``)."""
     vel = (foot_pos[..., 1:, :, :2] - foot_pos[..., :-1, :, :2]) / dt
-    return torch.sqrt((vel**2).sum(-1) + 1e-12)
+    return (vel**2).sum(-1) if squared else torch.sqrt((vel**2).sum(-1) + 1e-12)
 
 
 def contact_labels(foot_pos: Tensor, foot_height: Tensor, height_threshold: float, speed_threshold: float,
