@@ -1,6 +1,11 @@
 # cpu: a 2-core machine, hours. Mid-sized networks (generator: below).
 profile: cpu
 seed: 0
+# The split: test as always (tail of long runs / hash of short ones, guards); validation carved per gait
+# from the training side (rule 5 of quadgen/data/split.py) so that every gait has windows of the longest
+# evaluated length (context 10 + transition 40) to choose settings on; test never moves.
+data:
+  split: {validation_window_frames: 50, validation_gait_fraction: 0.15, validation_guard_frames: 10, validation_min_train_frames: 30}
 evaluation:
   table1_seeds: [0, 1, 2]
   # the fair rows of Table I (issue 23), each over the same seeds and budget
@@ -51,6 +56,12 @@ generator:
   sampler_train: {steps: 800, batch_size: 32, lr: 0.001, betas: [0.5, 0.9], amsgrad: true, schedule: linear, checkpoint_every: 80, log_every: 40, seed: 3}
   phase_predictor_train: {steps: 1500, batch_size: 64, lr: 0.001, checkpoint_every: 150, log_every: 50, seed: 4}
   sequences: {crop_frames: 25, context_frames: 10, transition_min: 10, transition_max: 40}
+  # issue 23, chosen on the validation split (reports/ablations/inbetween_validation_study.md): the
+  # joint-limit term acts 0.05 rad inside the limits, linearly, at weight 30 (the paper's squared term at
+  # weight 1 has no push at the calf limit the data sits on); the stance and contact terms stay off.
+  contacts: {speed_threshold: 0.3, joint_limit_margin: 0.05, joint_limit_power: 1}
+  cmoe_loss_weights: {joint_limit: 30.0, stance: 0.0, contact: 0.0, contact_consistency: 0.0}
+  sampler_loss_weights: {joint_limit: 30.0, stance: 0.0}
   device: cpu
 # RSMT: the generator's budget, sizes and transition curriculum (10 context frames, 10 -> 40, as ours:
 # issue 23, so no Table I cell lies outside RSMT's trained range and inside ours) with its own recipe:
