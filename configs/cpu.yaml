@@ -1,11 +1,6 @@
 # cpu: a 2-core machine, hours. Mid-sized networks (generator: below).
 profile: cpu
 seed: 0
-# The split: test as always (tail of long runs / hash of short ones, guards); validation carved per gait
-# from the training side (rule 5 of quadgen/data/split.py) so that every gait has windows of the longest
-# evaluated length (context 10 + transition 40) to choose settings on; test never moves.
-data:
-  split: {validation_window_frames: 50, validation_gait_fraction: 0.15, validation_guard_frames: 10, validation_min_train_frames: 30}
 evaluation:
   table1_seeds: [0, 1, 2]
   # the fair rows of Table I (issue 23), each over the same seeds and budget
@@ -71,6 +66,10 @@ rsmt:
 # Data (quadgen.data): the synthetic tripods' three-legged wave gait (quadgen/data/tripod_synthesis.py),
 # one clip per speed; ranges in quadgen.data.config.TripodAugmentConfig.
 data:
+  # The split: test as always (tail of long runs / hash of short ones, guards); validation carved per gait
+  # from the training side (rule 5 of quadgen/data/split.py) so that every gait has windows of the longest
+  # evaluated length (context 10 + transition 40) to choose settings on; test never moves.
+  split: {validation_window_frames: 50, validation_gait_fraction: 0.15, validation_guard_frames: 10, validation_min_train_frames: 30}
   augment:
     train_speeds: [0.25, 0.35, 0.45, 0.55]
     test_speeds: [0.3, 0.5]

@@ -4,11 +4,6 @@
 # `generator:` and `rsmt:` (at the end) hold the networks and training budgets.
 profile: smoke
 seed: 0
-# The split: test as always (tail of long runs / hash of short ones, guards); validation carved per gait
-# from the training side (rule 5 of quadgen/data/split.py) so that every gait has windows of the longest
-# evaluated length (context 10 + transition 40) to choose settings on; test never moves.
-data:
-  split: {validation_window_frames: 50, validation_gait_fraction: 0.15, validation_guard_frames: 10, validation_min_train_frames: 30}
 evaluation:
   # the fair arm that needs no training of its own (the phase-predictor path); the other arms retrain ours or
   # RSMT (+2 trainings, over the ~25 % the smoke flow may grow): cpu and paper run them all
@@ -59,6 +54,10 @@ rsmt:
 # Data (quadgen.data): the synthetic tripods' three-legged wave gait (quadgen/data/tripod_synthesis.py),
 # one clip per speed; ranges in quadgen.data.config.TripodAugmentConfig.
 data:
+  # The split: test as always (tail of long runs / hash of short ones, guards); validation carved per gait
+  # from the training side (rule 5 of quadgen/data/split.py) so that every gait has windows of the longest
+  # evaluated length (context 10 + transition 40) to choose settings on; test never moves.
+  split: {validation_window_frames: 50, validation_gait_fraction: 0.15, validation_guard_frames: 10, validation_min_train_frames: 30}
   augment:
     train_speeds: [0.25, 0.35, 0.45, 0.55]
     test_speeds: [0.3, 0.5]

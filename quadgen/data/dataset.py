@@ -26,7 +26,7 @@ from quadgen.data.clip import ClipError, MotionClip
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, to_jsonable, write_binary
 from quadgen.data.gait import source_group
 from quadgen.data.feasibility.config import FeasibilityConfig
-from quadgen.data.split import SPLITS, TEST, TRAIN
+from quadgen.data.split import SPLITS, TEST, TRAIN, VAL
 from quadgen.utils import rotations as rot
 from quadgen.utils.io import atomic_dir, atomic_write_json, read_json_document
 from quadgen.data.config import (  # noqa: F401 (moved to quadgen.data.config; importable from here too)
@@ -130,11 +130,13 @@ class GaitDataset:
         return bool(verdicts.get(clip_name, {"passed": True})["passed"])
 
     def expert_segments(self, gait: str) -> list[Segment]:
-        """The segments of ``gait`` that an AMP policy imitates: its training segments, plus its real test
-        segments when the gait is in ``config.expert_real_test_gaits``, less those the gate failed."""
+        """The segments of ``gait`` that an AMP policy imitates: its training and validation segments (the
+        validation split exists to tune the generator; a policy is scored on command tracking, not on clips,
+        so keeping it from the expert only thins the data), plus its real test segments when the gait is in
+        ``config.expert_real_test_gaits``, less those the gate failed."""
         test = self.config.expert_real_test_gaits
         chosen = [s for s in self.segments_for(gait)
-                  if s.split == TRAIN or (s.split == TEST and gait in test and s.synthetic_frames == 0)]
+                  if s.split in (TRAIN, VAL) or (s.split == TEST and gait in test and s.synthetic_frames == 0)]
         return [s for s in chosen if self.feasible(s.clip.name)]
 
     def expert_clips(self, gait: str) -> list[MotionClip]:

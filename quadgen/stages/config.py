@@ -367,11 +367,26 @@ def _yaml_problem(exc: yaml.YAMLError) -> str:
     return f"{problem}{where}{f' ({context})' if context else ''}"
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a key given twice in one mapping: the later one would silently
+    replace the earlier (two ``data:`` blocks in one profile lose the first block's settings)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} given twice in one mapping", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def _read_yaml(path: Path) -> dict[str, Any]:
     if not path.exists():
         raise ConfigError(f"{path}: profile file not found")
     try:
-        raw = yaml.safe_load(read_text_file(path, MAX_PROFILE_BYTES, "profile file")) or {}
+        raw = yaml.load(read_text_file(path, MAX_PROFILE_BYTES, "profile file"), Loader=_UniqueKeyLoader) or {}
     except UnsafePathError as exc:  # a FIFO, a device, too large, not UTF-8
         raise ConfigError(str(exc)) from None
     except yaml.YAMLError as exc:

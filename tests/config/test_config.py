@@ -198,3 +198,23 @@ def test_config_does_not_import_back_from_its_components():
     nested = [n.lineno for f in ast.walk(tree) if isinstance(f, ast.FunctionDef)
               for n in ast.walk(f) if isinstance(n, (ast.Import, ast.ImportFrom))]
     assert nested == []
+
+
+def test_a_key_given_twice_in_a_profile_is_refused_with_its_line(tmp_path):
+    """Two ``data:`` blocks in one profile: YAML would keep only the second; the loader names the key and line."""
+    from quadgen.errors import ConfigError
+    from quadgen.stages.config import load_config
+
+    profile = tmp_path / "twice.yaml"
+    profile.write_text("profile: smoke\ndata:\n  fps: 30.0\namp:\n  iterations: 2\ndata:\n  robot: aliengo\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path=profile)
+    message = str(err.value)
+    assert "'data' given twice" in message and "line 6" in message and "\n" not in message
+
+
+@pytest.mark.parametrize("name", ["smoke", "cpu", "paper", "tiny"])
+def test_the_shipped_profiles_give_no_key_twice(name):
+    from quadgen.stages.config import config_dir, load_config
+
+    load_config(path=config_dir() / f"{name}.yaml")  # raises ConfigError on a repeated key

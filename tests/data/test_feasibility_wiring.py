@@ -104,3 +104,18 @@ def test_the_yaw_range_comes_from_the_policy_commands_unless_set(mocap_dir):
 def test_gate_settings_are_checked_when_the_profile_loads(override, key):
     with pytest.raises(ConfigError, match=key):
         load_config("smoke", [override])
+
+
+def test_the_expert_data_keeps_the_validation_segments(tmp_path, mocap_dir):
+    """The validation split tunes the generator; the AMP expert keeps those clips (less the gate's failures)."""
+    cfg = load_config("smoke", [f"paths.data_dir={mocap_dir}", "data.takes=[run02, walk06, walk03, walk09]"])
+    data_prep.retarget_stage(cfg, tmp_path / "retarget", progress=lambda _: None)
+    data_prep.dataset_stage(cfg, tmp_path / "retarget", tmp_path / "dataset")
+    dataset = data_prep.load_dataset(tmp_path / "dataset")
+    val = {g: [s.clip.name for s in dataset.segments_for(g, "val") if dataset.feasible(s.clip.name)]
+           for g in dataset.gaits}
+    assert sum(map(len, val.values())) >= 2  # rule 5 carved validation segments of trotting and pacing
+    for gait, names in val.items():
+        assert set(names) <= {c.name for c in dataset.expert_clips(gait)}
+        assert {c.name for c in dataset.clips(gait, "train")} <= {c.name for c in dataset.expert_clips(gait)} | set(
+            dataset.expert_left_out(gait))
