@@ -24,7 +24,10 @@ amp:
     commands: {lin_vel_y: [0.0, 0.0], yaw_rate: [-0.5, 0.5]}
   algorithm:
     ppo: {num_learning_epochs: 2, num_mini_batches: 2}
-    amp: {disc_hidden_dims: [512, 256], num_updates: 2, batch_size: 768}
+    # AMP for hardware's discriminator recipe: PPO's Adam (1e-3, adaptive) steps it once per PPO
+    # mini-batch on a mini-batch's size of pairs (reports/ablations/discriminator_strength.md; the
+    # earlier recipe is optimizer: separate, num_updates: 2, batch_size: 768)
+    amp: {disc_hidden_dims: [512, 256], optimizer: shared}
 policy_eval:
   sweep: {axes: [vx, yaw_rate], episodes_per_command: 2, seconds: 20.0}
 # `quadgen serve --profile cpu` runs these (needs `quadgen services up` or another Prefect server).

@@ -28,11 +28,24 @@ The pairs are kept for the rollout; before the returns (``compute_returns``)
 the current discriminator scores them all in one batch, the style reward is
 added to the stored rewards, and the pairs go into the replay buffer.
 
-Per iteration (``update``): PPO's update, then as many discriminator steps
-as PPO had mini-batches (epochs x mini-batches; ``amp_cfg.num_updates``
-overrides), each on expert pairs from
-the motion library and policy pairs from the replay buffer, with its own
-Adam optimiser; the normaliser is then updated with those samples.
+Per iteration (``update``), one of the two recipes of
+:class:`~quadgen.rl.config.AMPConfig` (``amp_cfg.optimizer``):
+
+* ``shared`` (AMP for hardware): the discriminator's parameter groups (weight
+  decay 1e-3 on the trunk, 1e-1 on the head) are part of PPO's optimiser, so
+  the adaptive-KL schedule sets their learning rate too. A step pre-hook on
+  that optimiser adds the discriminator's loss gradient on one batch of expert
+  and policy pairs to every PPO mini-batch step, and a post-hook folds the
+  batch into the normaliser: one discriminator step per PPO mini-batch, in
+  the same Adam step, without copying rsl-rl's PPO update;
+* ``separate``: PPO's update, then ``amp_cfg.num_updates`` (default: as many
+  as PPO had mini-batches) steps of the discriminator's own Adam, the
+  normaliser updated after each.
+
+Either way each batch holds expert pairs from the motion library and policy
+pairs from the replay buffer, and the iteration logs (``Loss/amp_*``) the mean
+expert and policy logits, the discriminator's accuracy, its LSGAN loss, the
+gradient penalty and the mean style reward of the rollout.
 """
 
 from __future__ import annotations
@@ -58,9 +71,21 @@ class AMPPPO(PPO):
         c = self.amp_cfg
         self.discriminator = Discriminator(AMP_OBS_DIM, c.disc_hidden_dims, c.disc_activation,
                                            normalizer_eps=c.normalizer_eps).to(self.device)
-        self.disc_optimizer = torch.optim.Adam(
-            self.discriminator.parameter_groups(c.weight_decay, c.logit_weight_decay), lr=c.learning_rate,
-            foreach=True)  # one batched update of all parameters (the per-tensor loop is the CPU default)
+        groups = self.discriminator.parameter_groups(c.weight_decay, c.logit_weight_decay)
+        self.disc_optimizer: torch.optim.Optimizer | None = None
+        if c.optimizer == "shared":
+            for group in groups:
+                self.optimizer.add_param_group({**group, "lr": self.learning_rate})
+            self.optimizer.register_step_pre_hook(self._shared_disc_backward)
+            self.optimizer.register_step_post_hook(self._shared_disc_after_step)
+        else:
+            self.disc_optimizer = torch.optim.Adam(
+                groups, lr=c.learning_rate,
+                foreach=True)  # one batched update of all parameters (the per-tensor loop is the CPU default)
+        self._in_update = False  # the shared hooks act only inside this algorithm's update
+        self._disc_batch: tuple[torch.Tensor, ...] | None = None
+        self._disc_sums: dict[str, float] = {}
+        self._disc_steps = 0
         pairs_per_iteration = storage.num_envs * storage.num_transitions_per_env
         self.replay_buffer = ReplayBuffer(AMP_OBS_DIM, c.replay_size(pairs_per_iteration), self.device)
         # the rollout's (s, s') pairs, scored by the discriminator once per rollout
@@ -150,30 +175,65 @@ class AMPPPO(PPO):
         batch = self.storage.num_envs * self.storage.num_transitions_per_env
         return max(1, batch // self.num_mini_batches)
 
+    def _disc_loss(self, batch_size: int):
+        """The discriminator's loss on ``batch_size`` policy pairs (replay buffer) and as many expert pairs,
+        and the four tensors (for the normaliser)."""
+        policy_s, policy_s_next = self.replay_buffer.sample(batch_size)
+        expert_s, expert_s_next = self.expert.sample_amp_pairs(batch_size)
+        expert_s, expert_s_next = expert_s.to(self.device), expert_s_next.to(self.device)
+        out = self.discriminator.loss(expert_s, expert_s_next, policy_s, policy_s_next,
+                                      self.amp_cfg.grad_penalty_weight)
+        return out, (expert_s, expert_s_next, policy_s, policy_s_next)
+
+    def _clip_disc_gradients(self) -> None:
+        if self.amp_cfg.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(list(self.discriminator.parameters()), self.amp_cfg.max_grad_norm)
+
+    def _record(self, out) -> None:
+        for key, value in (("amp_disc", out.lsgan), ("amp_grad_penalty", out.grad_penalty),
+                           ("amp_expert_d", out.expert_d), ("amp_policy_d", out.policy_d),
+                           ("amp_disc_accuracy", out.accuracy), ("amp_expert_accuracy", out.expert_accuracy),
+                           ("amp_policy_accuracy", out.policy_accuracy)):
+            self._disc_sums[key] = self._disc_sums.get(key, 0.0) + value.item()
+        self._disc_steps += 1
+
+    def _shared_disc_backward(self, optimizer, args, kwargs) -> None:
+        """Before each PPO mini-batch step (``shared``): the discriminator's gradients, which PPO's
+        ``zero_grad`` cleared with the rest, so the one Adam step moves both (AMP for hardware)."""
+        if not self._in_update:
+            return
+        out, self._disc_batch = self._disc_loss(self._disc_batch_size())
+        out.total.backward()
+        self._clip_disc_gradients()
+        self._record(out)
+
+    def _shared_disc_after_step(self, optimizer, args, kwargs) -> None:
+        if self._in_update and self._disc_batch is not None:
+            self.discriminator.update_normalizer(*self._disc_batch)
+            self._disc_batch = None
+
     def update(self) -> dict[str, float]:
         self._require_attached()
         batch_size = self._disc_batch_size()
-        loss_dict = super().update()
-        num_updates = self.amp_cfg.num_updates or self.num_learning_epochs * self.num_mini_batches
-        sums = {"amp_disc": 0.0, "amp_grad_penalty": 0.0, "amp_expert_d": 0.0, "amp_policy_d": 0.0}
-        disc = self.discriminator
-        params = [p for g in self.disc_optimizer.param_groups for p in g["params"]]
-        for _ in range(num_updates):
-            policy_s, policy_s_next = self.replay_buffer.sample(batch_size)
-            expert_s, expert_s_next = self.expert.sample_amp_pairs(batch_size)
-            expert_s, expert_s_next = expert_s.to(self.device), expert_s_next.to(self.device)
-            out = disc.loss(expert_s, expert_s_next, policy_s, policy_s_next, self.amp_cfg.grad_penalty_weight)
-            self.disc_optimizer.zero_grad()
-            out.total.backward()
-            if self.amp_cfg.max_grad_norm > 0:
-                torch.nn.utils.clip_grad_norm_(params, self.amp_cfg.max_grad_norm)
-            self.disc_optimizer.step()
-            disc.update_normalizer(expert_s, expert_s_next, policy_s, policy_s_next)
-            sums["amp_disc"] += out.lsgan.item()
-            sums["amp_grad_penalty"] += out.grad_penalty.item()
-            sums["amp_expert_d"] += out.expert_d.item()
-            sums["amp_policy_d"] += out.policy_d.item()
-        loss_dict.update({k: v / num_updates for k, v in sums.items()})
+        self._disc_sums, self._disc_steps = {}, 0
+        if self.disc_optimizer is None:  # shared: the hooks step the discriminator inside PPO's update
+            self._in_update = True
+            try:
+                loss_dict = super().update()
+            finally:
+                self._in_update, self._disc_batch = False, None
+        else:
+            loss_dict = super().update()
+            for _ in range(self.amp_cfg.num_updates or self.num_learning_epochs * self.num_mini_batches):
+                out, batch = self._disc_loss(batch_size)
+                self.disc_optimizer.zero_grad()
+                out.total.backward()
+                self._clip_disc_gradients()
+                self.disc_optimizer.step()
+                self.discriminator.update_normalizer(*batch)
+                self._record(out)
+        steps = max(self._disc_steps, 1)
+        loss_dict.update({k: v / steps for k, v in self._disc_sums.items()})
         loss_dict["amp_style_reward"] = self._style_sum / max(self._style_count, 1)
         self._style_sum, self._style_count = 0.0, 0
         return loss_dict
@@ -192,7 +252,8 @@ class AMPPPO(PPO):
         saved = super().save()
         # the normaliser's running statistics are buffers of the discriminator module
         saved["discriminator_state_dict"] = self.discriminator.state_dict()
-        saved["discriminator_optimizer_state_dict"] = self.disc_optimizer.state_dict()
+        if self.disc_optimizer is not None:  # shared: its state is in PPO's optimizer_state_dict
+            saved["discriminator_optimizer_state_dict"] = self.disc_optimizer.state_dict()
         return saved
 
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
@@ -204,6 +265,9 @@ class AMPPPO(PPO):
                                    "load with strict=False or load_cfg without 'discriminator' to skip it")
             else:
                 self.discriminator.load_state_dict(loaded_dict["discriminator_state_dict"], strict=strict)
-                if load_cfg is None or load_cfg.get("optimizer"):
+                if self.disc_optimizer is not None and (load_cfg is None or load_cfg.get("optimizer")):
+                    if "discriminator_optimizer_state_dict" not in loaded_dict:
+                        raise KeyError("checkpoint has no 'discriminator_optimizer_state_dict': it was trained with "
+                                       "amp.optimizer 'shared'; resume it with the same recipe")
                     self.disc_optimizer.load_state_dict(loaded_dict["discriminator_optimizer_state_dict"])
         return load_iteration

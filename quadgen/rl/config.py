@@ -83,11 +83,24 @@ class PPOConfig:
 
 @dataclass
 class AMPConfig:
-    """Discriminator, its optimiser and the policy replay buffer."""
+    """Discriminator, its optimiser and the policy replay buffer.
+
+    Two recipes (``optimizer``):
+
+    * ``shared`` (AMP for hardware, Escontrela et al. 2022, ``rsl_rl/algorithms/amp_ppo.py``): the
+      discriminator's parameter groups join PPO's optimiser, so they take PPO's learning rate and its
+      adaptive-KL schedule, and each PPO mini-batch step is also one discriminator step on as many
+      expert and policy pairs as the mini-batch has transitions (``batch_size`` overrides). Here
+      ``learning_rate`` is unused and ``num_updates`` must stay null.
+    * ``separate`` (this project's first recipe): its own Adam at ``learning_rate`` with no schedule,
+      ``num_updates`` steps of ``batch_size`` pairs after PPO's update.
+    """
 
     disc_hidden_dims: tuple[int, ...] = (1024, 512)
     disc_activation: str = "relu"
-    #: Adam learning rate of the discriminator (its own optimiser, no schedule).
+    #: ``shared``: PPO's optimiser steps the discriminator too; ``separate``: its own (see above).
+    optimizer: Literal["separate", "shared"] = "separate"
+    #: Adam learning rate of the discriminator with ``optimizer: separate`` (no schedule).
     learning_rate: float = 1e-4
     #: L2 weight decay of the hidden layers and, stronger, of the output layer:
     #: keeps the logits from growing without bound (a saturating discriminator).
@@ -95,7 +108,7 @@ class AMPConfig:
     logit_weight_decay: float = 1e-1
     #: Weight of the gradient penalty on expert samples (Peng et al. 2021; Escontrela et al. 2022).
     grad_penalty_weight: float = 10.0
-    #: Gradient-norm clip of a discriminator step; 0 disables it.
+    #: Gradient-norm clip of a discriminator step; 0 disables it (AMP for hardware clips only the actor-critic).
     max_grad_norm: float = 0.0
     #: The policy (s, s') replay buffer holds this many iterations of rollouts (num_envs x
     #: num_steps_per_env pairs each). AMP for hardware's 1e6 pairs at 5480 robots x 24 steps are
@@ -127,6 +140,11 @@ class AMPConfig:
             raise ValueError(f"batch_size must be at least 1 (or null), got {self.batch_size}")
         if self.num_updates is not None and self.num_updates < 1:
             raise ValueError(f"num_updates must be at least 1 (or null), got {self.num_updates}")
+        if self.optimizer not in ("separate", "shared"):
+            raise ValueError(f"optimizer must be 'separate' or 'shared', got {self.optimizer!r}")
+        if self.optimizer == "shared" and self.num_updates is not None:
+            raise ValueError("num_updates must be null with optimizer 'shared' (one discriminator step per PPO "
+                             f"mini-batch), got {self.num_updates}")
 
     def replay_size(self, pairs_per_iteration: int) -> int:
         """Capacity of the replay buffer for rollouts of ``pairs_per_iteration`` (s, s') pairs."""

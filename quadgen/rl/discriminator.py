@@ -58,6 +58,14 @@ class DiscriminatorLoss:
     grad_penalty: Tensor
     expert_d: Tensor  # mean logit on expert pairs (detached)
     policy_d: Tensor  # mean logit on policy pairs (detached)
+    #: share of expert pairs with a positive logit and of policy pairs with a negative one (detached)
+    expert_accuracy: Tensor
+    policy_accuracy: Tensor
+
+    @property
+    def accuracy(self) -> Tensor:
+        """Mean of the two shares: 0.5 is a discriminator that cannot tell them apart."""
+        return 0.5 * (self.expert_accuracy + self.policy_accuracy)
 
 
 class Discriminator(nn.Module):
@@ -116,8 +124,11 @@ class Discriminator(nn.Module):
             gp = grad_penalty_weight * grad.square().sum(dim=-1).mean()
         else:
             gp = torch.zeros((), device=ls.device)
+        d_expert, d_policy = d_expert.detach(), d_policy.detach()
         return DiscriminatorLoss(total=ls + gp, lsgan=ls, grad_penalty=gp,
-                                 expert_d=d_expert.detach().mean(), policy_d=d_policy.detach().mean())
+                                 expert_d=d_expert.mean(), policy_d=d_policy.mean(),
+                                 expert_accuracy=(d_expert > 0).float().mean(),
+                                 policy_accuracy=(d_policy < 0).float().mean())
 
     @torch.no_grad()
     def update_normalizer(self, *observations: Tensor) -> None:

@@ -149,7 +149,7 @@ def test_train_save_resume(tmp_path, expert):
     torch.testing.assert_close(buf.next_states[: len(buf)], buf.states[: len(buf)] + 0.1)
 
     for tag in ("Loss/surrogate", "Loss/value", "Loss/amp_disc", "Loss/amp_grad_penalty", "Loss/amp_expert_d",
-                "Loss/amp_policy_d", "Loss/amp_style_reward"):
+                "Loss/amp_policy_d", "Loss/amp_style_reward", "Loss/amp_disc_accuracy"):
         steps = [step for step, _ in writer.history[tag]]
         assert steps == [0, 1], tag
         assert all(math.isfinite(v) for _, v in writer.history[tag]), tag
@@ -244,3 +244,43 @@ def test_discriminator_batch_and_steps_are_validated(key):
     checks once sat after a return and never ran)."""
     with pytest.raises(ConfigError, match=rf"{key} must be at least 1"):
         rl_train_config({"amp": {key: 0}})
+
+
+def test_shared_recipe_steps_the_discriminator_in_every_ppo_mini_batch_step(tmp_path, expert):
+    """AMP for hardware's recipe: the discriminator's groups (trunk and head weight decay) are part of
+    PPO's Adam, follow its adaptive learning rate, and take one step of a mini-batch's size of pairs per
+    PPO mini-batch; a checkpoint of it resumes."""
+    cfg = small_cfg(amp={"disc_hidden_dims": [64, 32], "replay_capacity": 1000, "optimizer": "shared"},
+                    console="none")
+    env = SyntheticAMPEnv()
+    writer = MemoryLogWriter()
+    runner = make_runner(env, expert, cfg, log_dir=tmp_path, writer=writer)
+    alg = runner.alg
+    assert alg.disc_optimizer is None
+    names = [g.get("name") for g in alg.optimizer.param_groups]
+    assert names[1:] == ["disc_trunk", "disc_head"]
+    assert [g["weight_decay"] for g in alg.optimizer.param_groups[1:]] == [1e-3, 1e-1]
+    disc_params = {id(p) for p in alg.discriminator.parameters()}
+    assert disc_params == {id(p) for g in alg.optimizer.param_groups[1:] for p in g["params"]}
+    before = [p.detach().clone() for p in alg.discriminator.parameters()]
+    seen = []
+    original = alg._disc_loss
+    alg._disc_loss = lambda n: (seen.append(n), original(n))[1]
+    train(runner, iterations=2)
+    # 2 iterations x 2 epochs x 2 mini-batches, each of 4 robots x 8 steps / 2 = 16 pairs
+    assert seen == [16] * 8
+    disc_state = [alg.optimizer.state[p] for p in alg.discriminator.parameters()]
+    assert {int(st["step"]) for st in disc_state} == {8}
+    assert any(not torch.equal(a, b) for a, b in zip(before, alg.discriminator.parameters()))
+    # the adaptive schedule sets every group's rate, the discriminator's included
+    assert {g["lr"] for g in alg.optimizer.param_groups} == {alg.learning_rate}
+    for tag in ("Loss/amp_disc", "Loss/amp_expert_d", "Loss/amp_policy_d", "Loss/amp_grad_penalty",
+                "Loss/amp_disc_accuracy", "Loss/amp_style_reward"):
+        assert [step for step, _ in writer.history[tag]] == [0, 1], tag
+    assert 0.0 <= writer.last("Loss/amp_disc_accuracy") <= 1.0
+    ckpt = torch.load(latest_checkpoint(tmp_path), weights_only=False)
+    assert "discriminator_optimizer_state_dict" not in ckpt
+    resumed = make_runner(SyntheticAMPEnv(), expert, cfg, log_dir=tmp_path, writer=MemoryLogWriter())
+    assert train(resumed, iterations=3, resume_from=tmp_path)["iterations_done"] == 3
+    with pytest.raises(ConfigError, match="num_updates must be null with optimizer 'shared'"):
+        rl_train_config({"amp": {"optimizer": "shared", "num_updates": 2}})
