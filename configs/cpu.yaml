@@ -21,7 +21,11 @@ amp:
   generated_per_gait: 64
   env:
     num_threads: 1
-    commands: {lin_vel_y: [0.0, 0.0], yaw_rate: [-0.5, 0.5]}
+    # vx and yaw ranges come from the expert clips (quadgen.stages.policy.expert_commands); yaw_rate is
+    # their bound. No forward command under 0.35 m/s but a 10 % share of stand commands: a robot that
+    # stands under a 0.35 m/s command scores exp(-0.35^2 / 0.25) = 0.61 of the vx tracking term, below
+    # the curriculum's 0.7 even with the stand commands' perfect scores mixed in
+    commands: {lin_vel_y: [0.0, 0.0], yaw_rate: [-1.0, 1.0], zero_below: 0.0, min_forward_speed: 0.35, stand_share: 0.1}
   algorithm:
     ppo: {num_learning_epochs: 2, num_mini_batches: 2}
     # AMP for hardware's discriminator recipe: PPO's Adam (1e-3, adaptive) steps it once per PPO

@@ -20,6 +20,9 @@ amp:
   generated_per_gait: 512
   device: cuda
   backend: auto
+  # commands from the expert clips, none under the floor but a share of stand commands (configs/cpu.yaml)
+  env:
+    commands: {zero_below: 0.0, min_forward_speed: 0.35, stand_share: 0.1}
 policy_eval:
   sweep: {episodes_per_command: 4, seconds: 20.0}
 # The generator at RSMT's network sizes (CMoE latent 32, 8 experts, 512 wide; sampler 512 -> 256

@@ -14,6 +14,9 @@ amp:
   num_envs: 16
   iterations: 3
   generated_per_gait: 8
+  # commands from the expert clips, none under the floor but a share of stand commands (configs/cpu.yaml)
+  env:
+    commands: {zero_below: 0.0, min_forward_speed: 0.35, stand_share: 0.1}
   algorithm:
     policy: {actor_hidden_dims: [64, 64], critic_hidden_dims: [64, 64]}
     amp: {disc_hidden_dims: [128, 64], num_updates: 4}

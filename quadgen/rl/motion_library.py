@@ -149,6 +149,23 @@ class MotionLibrary:
         return (f"MotionLibrary(robot={self.robot!r}, clips={self.num_clips}, frames={self.num_frames}, "
                 f"seconds={self.total_duration:.2f}, policy_dt={self.policy_dt})")
 
+    def frame_velocities(self) -> tuple[Tensor, Tensor, Tensor]:
+        """Per frame of every clip, (F,) each: forward speed in the heading frame (m/s), yaw rate
+        (rad/s, the world z angular velocity) and the frame's share of the samples (its clip's
+        probability spread evenly over the clip's frames)."""
+        yaw = rot.yaw_of(self.root_quat)
+        v = self.root_lin_vel_w
+        vx = torch.cos(yaw) * v[:, 0] + torch.sin(yaw) * v[:, 1]
+        share = (self.clip_probability / self.clip_num_frames).repeat_interleave(self.clip_num_frames)
+        return vx, self.root_ang_vel_w[:, 2], share
+
+    def velocity_quantiles(self, quantiles: Sequence[float]) -> dict[str, list[float]]:
+        """``{"vx": [...], "yaw_rate": [...]}``: quantiles of the expert frames as the library samples
+        them (each clip by its share, :meth:`frame_velocities`), so the added clips of an arm count
+        as much as they are drawn."""
+        vx, yaw_rate, share = self.frame_velocities()
+        return {"vx": weighted_quantiles(vx, share, quantiles), "yaw_rate": weighted_quantiles(yaw_rate, share, quantiles)}
+
     # ----------------------------------------------------------- sampling
     def sample_clips(self, n: int, generator: torch.Generator | None = None) -> Tensor:
         """(n,) clip indices drawn with probability proportional to weight x duration."""
@@ -210,6 +227,25 @@ class MotionLibrary:
         clip_ids = self.sample_clips(n, generator)
         times = self._uniform(n, generator) * self.clip_duration[clip_ids]
         return self.states_at(clip_ids, times)
+
+
+def weighted_quantiles(values: Tensor, weights: Tensor, quantiles: Sequence[float]) -> list[float]:
+    """Quantiles of ``values`` (n,) under ``weights`` (n,): linear between the midpoints of the
+    sorted values' weight (equal weights give the Hazen quantiles)."""
+    order = values.argsort()
+    v, w = values[order].double(), weights[order].double().clamp_min(0.0)
+    if v.numel() == 0 or float(w.sum()) <= 0:
+        raise MotionLibraryError("weighted quantiles: no values with positive weight")
+    if v.numel() == 1:
+        return [float(v[0])] * len(quantiles)
+    cdf = (w.cumsum(0) - 0.5 * w) / w.sum()
+    out = []
+    for q in quantiles:
+        i = int(torch.searchsorted(cdf, torch.tensor(float(q), dtype=cdf.dtype)).clamp(1, v.numel() - 1))
+        lo_c, hi_c = float(cdf[i - 1]), float(cdf[i])
+        t = 0.0 if hi_c <= lo_c else min(max((float(q) - lo_c) / (hi_c - lo_c), 0.0), 1.0)
+        out.append(float(v[i - 1] + t * (v[i] - v[i - 1])))
+    return out
 
 
 def group_share_weights(first: Sequence[MotionClip], second: Sequence[MotionClip], second_share: float) -> list[float]:

@@ -9,6 +9,14 @@ state's own velocity at reset); :meth:`VelocityCommand.set_fixed`
 pins one command (evaluation) and stops the resampling. The policy sees the
 6-vector of the paper, "the base velocity command and angular velocity
 command": (vx, vy, 0, 0, 0, yaw_rate).
+
+Standing is the easy answer to a slow command: exp(-v^2 / sigma) of a robot
+that stands still under a command v is 0.91 at 0.15 m/s (sigma 0.25). So a
+``min_forward_speed`` floor keeps every forward command out of
+(-floor, floor) (:func:`draw_outside_floor`, :func:`push_outside_floor`), and
+``stand_share`` of the draws are zero on purpose instead, rather than
+legged_gym's zeroing of every command below ``zero_below``, which zeroes most
+of a slow gait's range.
 """
 
 from __future__ import annotations
@@ -17,6 +25,27 @@ import torch
 from torch import Tensor
 
 from quadgen.sim.config import CommandConfig
+
+
+def draw_outside_floor(u: Tensor, lo: float, hi: float, floor: float) -> Tensor:
+    """Map uniform draws ``u`` in [0, 1) onto [lo, hi] without (-floor, floor), uniformly; a range
+    that lies wholly inside the gap gives its nearer edge."""
+    left = max(0.0, min(hi, -floor) - lo)  # length of [lo, -floor]
+    right_start = max(lo, floor)
+    right = max(0.0, hi - right_start)  # length of [floor, hi]
+    if left + right <= 0.0:
+        return torch.full_like(u, floor if lo + hi >= 0.0 else -floor)
+    x = u * (left + right)
+    return torch.where(x < left, lo + x, right_start + (x - left))
+
+
+def push_outside_floor(vx: Tensor, lo: float, hi: float, floor: float) -> Tensor:
+    """Forward commands inside (-floor, floor) moved to the nearer edge that [lo, hi] holds (+floor for 0)."""
+    inside = vx.abs() < floor
+    if floor <= 0.0 or not bool(inside.any()):
+        return vx
+    positive = (vx >= 0) if (hi >= floor and lo <= -floor) else torch.full_like(inside, hi >= floor)
+    return torch.where(inside, torch.where(positive, floor, -floor).to(vx.dtype), vx)
 
 
 class VelocityCommand:
@@ -63,6 +92,7 @@ class VelocityCommand:
         if self.fixed or env_ids.numel() == 0:
             return
         cmd = torch.maximum(torch.minimum(command.to(self.device, torch.float32), self._limit_high), self._limit_low)
+        cmd[:, 0] = push_outside_floor(cmd[:, 0], *self.cfg.lin_vel_x, self.cfg.min_forward_speed)
         small = cmd[:, :2].norm(dim=1) < self.cfg.zero_below
         cmd[:, :2] *= (~small).unsqueeze(1)
         self.command[env_ids] = cmd
@@ -79,7 +109,11 @@ class VelocityCommand:
             return
         u = torch.rand(env_ids.numel(), 3, generator=self.generator).to(self.device)
         cmd = self._low + u * self._span
+        if self.cfg.min_forward_speed > 0:
+            cmd[:, 0] = draw_outside_floor(u[:, 0], *self.vx_range, self.cfg.min_forward_speed)
         small = cmd[:, :2].norm(dim=1) < self.cfg.zero_below
+        if self.cfg.stand_share > 0:
+            small |= (torch.rand(env_ids.numel(), generator=self.generator) < self.cfg.stand_share).to(self.device)
         cmd[:, :2] *= (~small).unsqueeze(1)
         self.command[env_ids] = cmd
         self._steps_left[env_ids] = self.resample_steps

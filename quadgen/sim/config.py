@@ -29,8 +29,16 @@ class CommandConfig:
     #: Each environment draws a new command every this many seconds (and at reset).
     resample_time_s: float = 10.0
     #: Linear commands with |v_xy| below this are set to zero, so some episodes
-    #: ask to stand (legged_gym does the same with 0.2 m/s).
+    #: ask to stand (legged_gym does the same with 0.2 m/s). For a slow gait it zeroes most of the
+    #: range (tripod's interquartile speeds -0.12..0.21 m/s: 96 %); the AMP profiles set it to 0 and
+    #: use ``min_forward_speed`` and ``stand_share`` instead.
     zero_below: float = 0.2
+    #: No forward command in (-min_forward_speed, min_forward_speed): a draw there is taken from the
+    #: rest of the range (uniformly), an assigned one moves to the nearer edge, so that standing is a
+    #: poor answer to a command to walk. 0: off.
+    min_forward_speed: float = 0.0
+    #: Share of the drawn commands set to zero linear velocity on purpose (stand; the yaw rate kept).
+    stand_share: float = 0.0
     #: Command curriculum on vx (after legged_gym's update_command_curriculum, Rudin et al. 2022):
     #: forward commands start in ``curriculum_start`` (the AMP stage sets it to the gait data's
     #: interquartile speed range) and widen by ``curriculum_step`` on each side, up to ``lin_vel_x``,
@@ -47,6 +55,11 @@ class CommandConfig:
             _check_range(f"commands.{name}", getattr(self, name))
         if not self.resample_time_s > 0:
             raise ValueError(f"commands.resample_time_s must be positive, got {self.resample_time_s}")
+        if self.zero_below < 0 or self.min_forward_speed < 0:
+            raise ValueError(f"commands.zero_below and commands.min_forward_speed must be >= 0, "
+                             f"got {self.zero_below}, {self.min_forward_speed}")
+        if not 0.0 <= self.stand_share <= 1.0:
+            raise ValueError(f"commands.stand_share must be in [0, 1], got {self.stand_share}")
         if self.curriculum_start is not None:
             self.curriculum_start = tuple(float(v) for v in self.curriculum_start)
             _check_range("commands.curriculum_start", self.curriculum_start)

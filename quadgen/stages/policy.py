@@ -15,7 +15,8 @@ clips only; ``generated`` adds the generator's in-between clips of the gait;
 the controls ``timescaled`` (the mocap replayed faster and slower) and
 ``lerp`` (linear in-betweens between the generated clips' ends) add as many
 speeds without a generator (:mod:`quadgen.data.controls`).
-The commands a gait is trained on span the forward speeds its data covers.
+The commands a gait is trained on span the forward speeds and yaw rates of the expert clips the
+policy is given, outside a floor that makes standing a poor answer (:func:`expert_commands`).
 """
 
 from __future__ import annotations
@@ -30,13 +31,12 @@ from typing import Any, Callable
 from quadgen.data.clip import MotionClip
 from quadgen.data.controls import linear_inbetween, time_scaled_clips
 from quadgen.data.formats import read_clip
-from quadgen.data.statistics import gait_velocity_ranges
 from quadgen.metrics.locomotion import mean_swing_time
 from quadgen.rl.config import rl_train_config
 from quadgen.rl.export import export_policy, load_policy
 from quadgen.rl.motion_library import MotionLibrary
 from quadgen.rl.runner import MemoryLogWriter, make_runner, train
-from quadgen.sim.config import EnvConfig
+from quadgen.sim.config import CommandConfig, EnvConfig
 from quadgen.sim.env import LocomotionEnv
 from quadgen.sim.registry import make_backend, resolve_training_backend
 from quadgen.stages.config import AmpConfig
@@ -63,29 +63,46 @@ def policy_jobs(amp: AmpConfig) -> list[PolicyJob]:
     return [PolicyJob(g, a, s) for g in amp.gaits for a in amp.arms for s in amp.seeds]
 
 
-def gait_forward_speed_range(dataset, gait: str, margin: float) -> tuple[float, float]:
-    """The 10-90 % forward-speed range of the gait's training frames, widened by ``margin`` (m/s)."""
-    ranges = gait_velocity_ranges(dataset, ("train",))
-    if gait not in ranges:
-        raise ValueError(f"dataset has no training frames of gait {gait!r}")
-    lo, hi = ranges[gait]
-    return round(lo - margin, 4), round(hi + margin, 4)
+def expert_commands(library: MotionLibrary, margin: float, commands: CommandConfig) -> dict[str, Any]:
+    """The command ranges of a policy from the expert frames it is given (``library``, as it samples them).
 
+    * vx: the 10-90 % forward speeds widened by ``margin``, on one side of the floor
+      ``commands.min_forward_speed`` (forward, unless the data go mostly backward): a range reaching
+      into (-floor, floor) starts at the floor, one below it is the floor alone. A floor of 0 keeps
+      the widened quantile range as it is.
+    * curriculum start: the 25-75 % forward speeds (``CommandConfig`` clips it into the vx range).
+    * yaw rate: the 10-90 % yaw rates, widened to hold 0 and clipped into ``commands.yaw_rate``
+      (the configured bound).
 
-def gait_forward_speed_quartiles(dataset, gait: str) -> tuple[float, float]:
-    """The interquartile forward-speed range of the gait's training frames: where the command curriculum starts."""
-    ranges = gait_velocity_ranges(dataset, ("train",), quantiles=(0.25, 0.75))
-    if gait not in ranges:
-        raise ValueError(f"dataset has no training frames of gait {gait!r}")
-    return ranges[gait]
+    Returns ``{"lin_vel_x", "curriculum_start", "yaw_rate", "expert"}``, ``expert`` holding the
+    quantiles they came from (for policy.json)."""
+    q = library.velocity_quantiles((0.1, 0.25, 0.75, 0.9))
+    vx10, vx25, vx75, vx90 = (round(v, 4) for v in q["vx"])
+    yaw10, _, _, yaw90 = (round(v, 4) for v in q["yaw_rate"])
+    lo, hi = vx10 - margin, vx90 + margin
+    floor = commands.min_forward_speed
+    if floor > 0:
+        if hi >= -lo:  # forward
+            lo, hi = max(lo, floor), max(hi, floor)
+        else:
+            lo, hi = min(lo, -floor), min(hi, -floor)
+    bound_lo, bound_hi = commands.yaw_rate
+    yaw = (min(max(min(yaw10, 0.0), bound_lo), bound_hi), max(min(max(yaw90, 0.0), bound_hi), bound_lo))
+    return {"lin_vel_x": (round(lo, 4), round(hi, 4)), "curriculum_start": (vx25, vx75),
+            "yaw_rate": tuple(round(v, 4) for v in yaw),
+            "expert": {"vx_quantiles_10_25_75_90": [vx10, vx25, vx75, vx90], "yaw_rate_quantiles_10_90": [yaw10, yaw90],
+                       "margin": margin, "min_forward_speed": floor, "stand_share": commands.stand_share,
+                       "yaw_rate_bound": [bound_lo, bound_hi]}}
 
 
 def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = None, num_envs: int | None = None,
-               swing_time_s: float | None = None, curriculum_start: tuple[float, float] | None = None):
+               swing_time_s: float | None = None, curriculum_start: tuple[float, float] | None = None,
+               yaw_rate: tuple[float, float] | None = None):
     """The training environment: ``amp.env`` overrides, ``amp.num_envs``, the gait's forward speeds,
-    the command curriculum's start range (the gait's interquartile speeds) and, unless
+    the command curriculum's start range, the yaw-rate range (:func:`expert_commands`) and, unless
     ``amp.env.rewards.feet_air_time_target`` is given, the gait's swing time as the
-    ``feet_air_time`` target. Values given in ``amp.env`` win over the gait's."""
+    ``feet_air_time`` target. Values given in ``amp.env`` win over the gait's, except the yaw-rate
+    range: given there it is the bound :func:`expert_commands` clips the data's into."""
     values = amp.env.model_dump(mode="json")  # the keys given in amp.env
     values["num_envs"] = int(num_envs or amp.num_envs)
     if gait_speed_range is not None:
@@ -93,6 +110,8 @@ def env_config(amp: AmpConfig, gait_speed_range: tuple[float, float] | None = No
         commands.setdefault("lin_vel_x", list(gait_speed_range))
     if curriculum_start is not None:
         values.setdefault("commands", {}).setdefault("curriculum_start", list(curriculum_start))
+    if yaw_rate is not None:
+        values.setdefault("commands", {})["yaw_rate"] = list(yaw_rate)
     if swing_time_s is not None and math.isfinite(swing_time_s) and swing_time_s > 0:
         values.setdefault("rewards", {}).setdefault("feet_air_time_target", round(float(swing_time_s), 4))
     return build_component(EnvConfig, values, "amp.env")
@@ -170,10 +189,11 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     """Train (or resume) the policy of ``job`` in ``work_dir``; returns the ``policy.json`` document."""
     work = Path(work_dir)
 
-    speed = gait_forward_speed_range(dataset, job.gait, amp.command_margin)
-    ecfg = env_config(amp, speed, swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
-                      curriculum_start=gait_forward_speed_quartiles(dataset, job.gait))
-    library, n_generated = motion_library(dataset, job, generated_dir, ecfg.step_dt, amp=amp)
+    base = env_config(amp)  # amp.env alone: the policy step, the command floor and yaw bound
+    library, n_generated = motion_library(dataset, job, generated_dir, base.step_dt, amp=amp)
+    commands = expert_commands(library, amp.command_margin, base.commands)
+    ecfg = env_config(amp, commands["lin_vel_x"], swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
+                      curriculum_start=commands["curriculum_start"], yaw_rate=commands["yaw_rate"])
     # mixed placement: rollouts (mjwarp) and the update on the device; evaluation stays in CPU simulators
     backend, device, note = resolve_training_backend(amp.backend, amp.device)
     if note:
@@ -201,6 +221,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
                    "seconds": round(float(library.total_duration), 3)},
         "command_ranges": {"lin_vel_x": list(ecfg.commands.lin_vel_x), "lin_vel_y": list(ecfg.commands.lin_vel_y),
                            "yaw_rate": list(ecfg.commands.yaw_rate)},
+        "commands_from_expert": commands["expert"],
         "env": json.loads(json.dumps(dataclasses.asdict(ecfg))),
         "train": json.loads(json.dumps(dataclasses.asdict(rcfg))),
         "iterations_done": result["iterations_done"],

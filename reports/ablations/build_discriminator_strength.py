@@ -66,7 +66,7 @@ def judge(policy_dir: Path, dataset, cfg, gait: str, episodes: int, seconds: flo
     cmds = torch.tensor([[v, 0.0, 0.0] for v in speeds for _ in range(episodes)], dtype=torch.float32)
     env_cfg = evaluation_env_config(ecfg, cmds.shape[0], seconds, FALL_PARTS)
     env = LocomotionEnv(env_cfg, backend=make_backend("mujoco", env_cfg), seed=0)
-    s, s_next = [], []
+    s = []
     try:
         def recording_policy(obs):
             s.append(env.get_amp_observations().clone())

@@ -121,3 +121,45 @@ def test_env_widens_the_curriculum_only_after_episodes_that_tracked_for_their_wh
     assert run(0.2, 0.15) == pytest.approx((-0.1, 0.1))
     # the same robots "fall" at once (the height limit is above them): 1-step episodes never widen it
     assert run(0.2, 0.5) == (0.0, 0.0)
+
+
+def test_no_forward_command_under_the_floor_but_a_share_of_stand_commands():
+    """Issue 21: with a floor, draws skip (-floor, floor) uniformly and a set share is zero (stand) on
+    purpose; legged_gym's zero_below 0.2 on tripod's interquartile speeds zeroed 96 % instead."""
+    n = 20000
+    old = VelocityCommand(CommandConfig(lin_vel_x=(-0.12, 0.21), lin_vel_y=(0.0, 0.0), zero_below=0.2), n, 0.02,
+                          torch.Generator().manual_seed(0))
+    old.resample(torch.arange(n))
+    assert float((old.command[:, 0] == 0).float().mean()) > 0.9  # the measurement the issue quotes
+    cfg = CommandConfig(lin_vel_x=(-1.0, 2.0), lin_vel_y=(0.0, 0.0), zero_below=0.0, min_forward_speed=0.35,
+                        stand_share=0.1)
+    cmd = VelocityCommand(cfg, n, 0.02, torch.Generator().manual_seed(1))
+    cmd.resample(torch.arange(n))
+    vx = cmd.command[:, 0]
+    stand = vx == 0
+    # Binomial(20000, 0.1): 2000 +- 42; +-200 is far outside chance
+    assert 1800 < int(stand.sum()) < 2200
+    walking = vx[~stand]
+    assert float(walking.abs().min()) >= 0.35 and float(walking.min()) >= -1.0 and float(walking.max()) <= 2.0
+    # uniform over [-1, -0.35] u [0.35, 2]: 0.65 / 2.3 of the walking draws go backward
+    assert abs(float((walking < 0).float().mean()) - 0.65 / 2.3) < 0.02
+    assert float(walking[walking > 0].min()) < 0.37 and float(walking[walking < 0].max()) > -0.37  # up to the edge
+    assert bool((cmd.command[stand, 2] != 0).all())  # standing keeps its yaw-rate command
+
+
+def test_floor_on_ranges_inside_it_and_on_assigned_commands():
+    from quadgen.sim.commands import draw_outside_floor, push_outside_floor
+
+    u = torch.rand(1000, generator=torch.Generator().manual_seed(2))
+    assert bool((draw_outside_floor(u, -0.1, 0.2, 0.35) == 0.35).all())  # wholly inside: the nearer edge
+    assert bool((draw_outside_floor(u, -0.3, 0.1, 0.35) == -0.35).all())
+    one_sided = draw_outside_floor(u, 0.2, 0.6, 0.35)
+    assert float(one_sided.min()) >= 0.35 and float(one_sided.max()) <= 0.6
+    vx = torch.tensor([0.1, -0.1, 0.0, 0.5, -0.5])
+    assert push_outside_floor(vx, -1.0, 2.0, 0.35).tolist() == pytest.approx([0.35, -0.35, 0.35, 0.5, -0.5])
+    assert push_outside_floor(vx, 0.35, 2.0, 0.35).tolist() == pytest.approx([0.35, 0.35, 0.35, 0.5, -0.5])
+    # assign clips into the range first, then out of the gap: a slow reference frame is asked to walk
+    cmd = VelocityCommand(CommandConfig(lin_vel_x=(0.35, 0.5), zero_below=0.0, min_forward_speed=0.35), 3, 0.02,
+                          torch.Generator().manual_seed(0))
+    cmd.assign(torch.arange(3), torch.tensor([[0.05, 0.0, 0.1], [-0.2, 0.0, 0.0], [0.45, 0.0, 0.0]]))
+    assert cmd.command[:, 0].tolist() == pytest.approx([0.35, 0.35, 0.45])
