@@ -50,8 +50,13 @@ def push_outside_floor(vx: Tensor, lo: float, hi: float, floor: float) -> Tensor
 
 class VelocityCommand:
     def __init__(self, cfg: CommandConfig, num_envs: int, step_dt: float, generator: torch.Generator,
-                 device: torch.device | str = "cpu") -> None:
+                 device: torch.device | str = "cpu", episode_steps: int = 1) -> None:
         self.cfg = cfg
+        #: :meth:`end_episodes` lets the curriculum decide at most once per this many policy steps
+        self.episode_steps = max(1, int(episode_steps))
+        self._steps_since_decision = 0
+        self._ended_tracking_sum = 0.0
+        self._ended_episodes = 0
         self.num_envs = num_envs
         self.device = torch.device(device)
         self.generator = generator
@@ -85,6 +90,21 @@ class VelocityCommand:
             return False
         self._low[0], self._span[0] = new_lo, new_hi - new_lo
         return True
+
+    def end_episodes(self, tracking: Tensor) -> bool:
+        """Record the curriculum measure of the episodes that just ended ((M,) each: the episode's sum of
+        the vx tracking term over the full episode length). Once ``episode_steps`` policy steps have passed
+        since the last decision, the mean over every episode that ended in between goes to
+        :meth:`update_curriculum`: at most one change per episode length, as legged_gym, which updates
+        only on steps that are multiples of the episode length, "since the maximum command is common to
+        all envs" (Rudin et al. 2022), instead of at every reset. Returns whether the range changed."""
+        self._ended_tracking_sum += float(tracking.sum())
+        self._ended_episodes += int(tracking.numel())
+        if self._steps_since_decision < self.episode_steps or self._ended_episodes == 0:
+            return False
+        mean = self._ended_tracking_sum / self._ended_episodes
+        self._steps_since_decision, self._ended_tracking_sum, self._ended_episodes = 0, 0.0, 0
+        return self.update_curriculum(mean)
 
     def assign(self, env_ids: Tensor, command: Tensor) -> None:
         """Set the commands (M, 3) of ``env_ids``, clipped into the configured ranges (not pinned:
@@ -122,6 +142,7 @@ class VelocityCommand:
         """Count down one policy step; resample environments whose timer ran out."""
         if self.fixed:
             return
+        self._steps_since_decision += 1
         self._steps_left -= 1
         due = (self._steps_left <= 0).nonzero().squeeze(1)
         if due.numel():

@@ -42,9 +42,11 @@ class CommandConfig:
     #: Command curriculum on vx (after legged_gym's update_command_curriculum, Rudin et al. 2022):
     #: forward commands start in ``curriculum_start`` (the AMP stage sets it to the gait data's
     #: interquartile speed range) and widen by ``curriculum_step`` on each side, up to ``lin_vel_x``,
-    #: whenever the episodes that just ended summed exp(-err / sigma) of the vx tracking to more
-    #: than ``curriculum_threshold`` x the episode length (legged_gym's measure: an episode that
-    #: falls early counts as poor tracking). Off, or without a start range: uniform over ``lin_vel_x``.
+    #: when the episodes that ended summed exp(-err / sigma) of the vx tracking to more than
+    #: ``curriculum_threshold`` x the episode length on average (legged_gym's measure: an episode that
+    #: falls early counts as poor tracking). It decides at most once per episode length, over every
+    #: episode that ended since its last decision (legged_gym: on steps that are multiples of the
+    #: episode length). Off, or without a start range: uniform over ``lin_vel_x``.
     curriculum: bool = True
     curriculum_start: tuple[float, float] | None = None
     curriculum_threshold: float = 0.7

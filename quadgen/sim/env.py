@@ -99,7 +99,8 @@ class LocomotionEnv(VecEnv):
         #: Evaluation sets this False: finished robots then stay where they fell instead of being reset.
         self.auto_reset = True
 
-        self.commands = VelocityCommand(cfg.commands, n, self.step_dt, self.generator, dev)
+        self.commands = VelocityCommand(cfg.commands, n, self.step_dt, self.generator, dev,
+                                        episode_steps=self.max_episode_length)
         self.rewards = RewardManager(cfg.rewards, self.step_dt)
         self.terminations = term.active_terms(cfg.terminations)
         self.randomizer = Randomizer(cfg.randomization, backend, self.robot.kp, self.robot.kd, self.step_dt,
@@ -158,12 +159,13 @@ class LocomotionEnv(VecEnv):
         self.commands.step()
         log["randomization/pushes"] = float(pushes)
         reset_ids = dones.nonzero().squeeze(1)
+        curriculum_changed = False
         if reset_ids.numel() and self.auto_reset:
             lived = self.episode_length_buf[reset_ids]
             log["episode/length_s"] = lived.float().mean() * self.step_dt
-            # legged_gym's measure: the episode's sum over the full episode length, so falls count as poor tracking
-            tracking = self._episode_vx_tracking[reset_ids].mean() / self.max_episode_length
-            self.commands.update_curriculum(float(tracking))
+            # legged_gym's measure: the episode's sum over the full episode length, so falls count as poor
+            # tracking; the curriculum decides at most once per episode length (VelocityCommand.end_episodes)
+            curriculum_changed = self.commands.end_episodes(self._episode_vx_tracking[reset_ids] / self.max_episode_length)
             self._reset_envs(reset_ids)
             self.last_state = self._read_state()
             self._last_joint_vel[reset_ids] = self.last_state.joint_vel[reset_ids]
@@ -173,6 +175,7 @@ class LocomotionEnv(VecEnv):
             self._amp_obs = amp_obs_next
         self._compute_observations()
         log["curriculum/vx_low"], log["curriculum/vx_high"] = self.commands.vx_range
+        log["curriculum/changed"] = float(curriculum_changed)
         extras = {"time_outs": time_outs, "log": log, "amp_obs_next": amp_obs_next}
         return self._obs, reward, dones, extras
 

@@ -123,6 +123,34 @@ def test_env_widens_the_curriculum_only_after_episodes_that_tracked_for_their_wh
     assert run(0.2, 0.5) == (0.0, 0.0)
 
 
+def test_curriculum_decides_at_most_once_per_episode_length_when_resets_are_spread():
+    """Issue 21: episodes end at every step once their lengths are spread (training starts at random
+    episode lengths); the range may still change only once per episode length (legged_gym), judged on
+    every episode that ended since the last decision, not widen at every reset."""
+    n, episode_steps, steps = 16, 10, 60
+    values = {"num_envs": n, "num_threads": 1, "episode_length_s": 0.2,
+              "randomization": {"enabled": False}, "init": {"joint_pos_noise": 0.0},
+              "commands": {"lin_vel_x": [-2.0, 2.0], "curriculum_start": [0.0, 0.0], "zero_below": 0.2,
+                           "curriculum_threshold": 0.3}}
+    env = LocomotionEnv(build_component(EnvConfig, values, "env"), seed=0)
+    try:
+        assert env.max_episode_length == episode_steps
+        env.episode_length_buf[:] = torch.arange(n) % episode_steps  # a reset at every step
+        changed_at, resets = [], 0
+        for step in range(1, steps + 1):
+            _, _, dones, extras = env.step(torch.zeros(n, 12))
+            resets += int(dones.sum())
+            if extras["log"]["curriculum/changed"]:
+                changed_at.append(step)
+        assert resets >= steps  # at least one reset a step: the old rule would have widened each time
+        # standing robots asked to stand track well: it widens, once per episode length
+        assert len(changed_at) == steps // episode_steps, changed_at
+        assert all(b - a >= episode_steps for a, b in zip(changed_at, changed_at[1:])), changed_at
+        assert env.commands.vx_range == pytest.approx((-0.1 * len(changed_at), 0.1 * len(changed_at)))
+    finally:
+        env.close()
+
+
 def test_no_forward_command_under_the_floor_but_a_share_of_stand_commands():
     """Issue 21: with a floor, draws skip (-floor, floor) uniformly and a set share is zero (stand) on
     purpose; legged_gym's zero_below 0.2 on tripod's interquartile speeds zeroed 96 % instead."""
