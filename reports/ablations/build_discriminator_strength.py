@@ -14,7 +14,9 @@ Each run goes through :func:`quadgen.stages.policy.train_policy` (the stage's ow
   the deterministic policy's (s, s') pairs and expert pairs (``tests.learning.stats.mmd_to_expert``).
 
     PYTHONPATH=. OMP_NUM_THREADS=1 nice -n 5 python reports/ablations/build_discriminator_strength.py \\
-        --gait trotting --iterations 250 --out /tmp/disc_ab
+        --gait trotting --iterations 300 --out /tmp/disc_ab
+    # seconds per iteration only, the recipes alternating in blocks of 15 iterations:
+    ... build_discriminator_strength.py --timing 15 --blocks 2 --out /tmp/disc_timing
 """
 
 from __future__ import annotations
@@ -84,17 +86,56 @@ def judge(policy_dir: Path, dataset, cfg, gait: str, episodes: int, seconds: flo
             "falls": sum(r["falls"] for r in rows), "command_ranges": doc["command_ranges"]}
 
 
+def timing(gait: str, iterations: int, blocks: int, out: Path) -> dict:
+    """Seconds per iteration of each recipe (rollout and update apart) in alternating blocks of
+    ``iterations`` fresh iterations in one process, so that both see the same load on the machine."""
+    from quadgen.rl.runner import MemoryLogWriter, make_runner, train
+    from quadgen.stages.policy import env_config, expert_commands, train_config
+
+    base_cfg = load_config("cpu")
+    dataset = cpu_dataset(base_cfg)
+    times: dict[str, dict[str, list[float]]] = {r: {"collection": [], "learning": []} for r in RECIPES}
+    for block in range(blocks):
+        for recipe in RECIPES:
+            cfg = load_config("cpu", overrides=RECIPES[recipe])
+            base = env_config(cfg.amp)
+            library, _ = motion_library(dataset, PolicyJob(gait, "mocap", 0), None, base.step_dt, amp=cfg.amp)
+            c = expert_commands(library, cfg.amp.command_margin, base.commands)
+            ecfg = env_config(cfg.amp, c["lin_vel_x"], curriculum_start=c["curriculum_start"], yaw_rate=c["yaw_rate"])
+            env = LocomotionEnv(ecfg, backend=make_backend("mujoco", ecfg), reference=library, seed=0)
+            try:
+                rcfg = train_config(cfg.amp, 0)
+                rcfg.console = "none"
+                writer = MemoryLogWriter()
+                runner = make_runner(env, library, rcfg, out / f"timing-{recipe}-{block}", writer=writer)
+                train(runner, iterations, init_at_random_ep_len=True)
+            finally:
+                env.close()
+            times[recipe]["collection"] += [v for _, v in writer.history["Perf/collection_time"]]
+            times[recipe]["learning"] += [v for _, v in writer.history["Perf/learning_time"]]
+    return {r: {k: round(statistics.median(v), 3) for k, v in t.items()} | {"iterations": len(t["learning"])}
+            for r, t in times.items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--gait", default="trotting")
+    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--iterations", type=int, default=250)
     ap.add_argument("--episodes", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--recipes", default="separate,shared")
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--timing", type=int, default=0, help="only time: iterations per block (alternating recipes)")
+    ap.add_argument("--blocks", type=int, default=2)
     args = ap.parse_args()
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.timing:
+        result = timing(args.gait, args.timing, args.blocks, args.out)
+        print(json.dumps(result, indent=1))
+        (args.out / "timing.json").write_text(json.dumps(result, indent=1))
+        return
     mlflow.set_tracking_uri(f"sqlite:///{args.out / 'mlflow.db'}")
     experiment = mlflow.set_experiment("discriminator_strength")
     dataset = None
@@ -102,7 +143,7 @@ def main() -> None:
     for recipe in args.recipes.split(","):
         cfg = load_config("cpu", overrides=[f"amp.iterations={args.iterations}", *RECIPES[recipe]])
         dataset = dataset or cpu_dataset(cfg)
-        job = PolicyJob(args.gait, "mocap", 0)
+        job = PolicyJob(args.gait, "mocap", args.seed)
         work = args.out / recipe
         with mlflow.start_run(run_name=f"{recipe}-{job.name}", experiment_id=experiment.experiment_id) as run:
             writer = MlflowLogWriter(run_id=run.info.run_id, prefix="rl")
