@@ -87,14 +87,15 @@ def judge(policy_dir: Path, dataset, cfg, gait: str, episodes: int, seconds: flo
 
 
 def timing(gait: str, iterations: int, blocks: int, out: Path) -> dict:
-    """Seconds per iteration of each recipe (rollout and update apart) in alternating blocks of
-    ``iterations`` fresh iterations in one process, so that both see the same load on the machine."""
+    """Seconds per iteration of each recipe in alternating blocks of ``iterations`` fresh iterations in
+    one process: wall-clock medians of rsl-rl's rollout and update times, and the process's CPU seconds
+    per iteration (one thread), which the other work on a shared machine does not inflate."""
     from quadgen.rl.runner import MemoryLogWriter, make_runner, train
     from quadgen.stages.policy import env_config, expert_commands, train_config
 
     base_cfg = load_config("cpu")
     dataset = cpu_dataset(base_cfg)
-    times: dict[str, dict[str, list[float]]] = {r: {"collection": [], "learning": []} for r in RECIPES}
+    times: dict[str, dict[str, list[float]]] = {r: {"collection": [], "learning": [], "cpu": []} for r in RECIPES}
     for block in range(blocks):
         for recipe in RECIPES:
             cfg = load_config("cpu", overrides=RECIPES[recipe])
@@ -108,12 +109,16 @@ def timing(gait: str, iterations: int, blocks: int, out: Path) -> dict:
                 rcfg.console = "none"
                 writer = MemoryLogWriter()
                 runner = make_runner(env, library, rcfg, out / f"timing-{recipe}-{block}", writer=writer)
+                cpu_start = time.process_time()
                 train(runner, iterations, init_at_random_ep_len=True)
+                times[recipe]["cpu"].append((time.process_time() - cpu_start) / iterations)
             finally:
                 env.close()
             times[recipe]["collection"] += [v for _, v in writer.history["Perf/collection_time"]]
             times[recipe]["learning"] += [v for _, v in writer.history["Perf/learning_time"]]
-    return {r: {k: round(statistics.median(v), 3) for k, v in t.items()} | {"iterations": len(t["learning"])}
+    return {r: {"wall_collection_s": round(statistics.median(t["collection"]), 3),
+                "wall_update_s": round(statistics.median(t["learning"]), 3),
+                "cpu_s_per_iteration": [round(v, 3) for v in t["cpu"]], "iterations": len(t["learning"])}
             for r, t in times.items()}
 
 
