@@ -16,7 +16,12 @@ evaluation:
 # of 768 pairs: one iteration 1.22 s -> 0.55 s (profiled, 2 threads). The commands are forward
 # speed and a gentle yaw rate (no sideways command): the claims evaluation measures vx tracking.
 amp:
-  seeds: [0]
+  # Issue 22's grid: 5 seeds where the arm gaps are small (trotting, pacing), 3 for gallop and tripod;
+  # two policies train at once (one MuJoCo thread each). A finished policy's cache key does not depend on
+  # these lists, so the grid resumes across sessions (`quadgen run amp --profile cpu`).
+  seeds: [0, 1, 2]
+  seeds_by_gait: {trotting: [0, 1, 2, 3, 4], pacing: [0, 1, 2, 3, 4]}
+  max_workers: 2
   num_envs: 128
   iterations: 1200
   save_interval: 25

@@ -42,7 +42,7 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
     amp = cfg.amp.model_dump(mode="json")
     if job.arm != "timescaled":
         amp.pop("timescale_factors")  # only the time-scaled control reads them
-    for fanout in ("gaits", "arms", "seeds", "max_workers", "generated_per_gait", "generated_frames"):
+    for fanout in ("gaits", "arms", "seeds", "seeds_by_gait", "max_workers", "generated_per_gait", "generated_frames"):
         amp.pop(fanout)  # which other policies run, and how many at once, does not change this one
     inputs["amp"] = json.dumps(amp, sort_keys=True)
     return stage.stage_key(cfg, ("profile",), inputs, stage.code_fingerprint(*AMP_CODE))
