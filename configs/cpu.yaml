@@ -45,7 +45,7 @@ policy_eval:
   # stability: bisection, 20 trials a level, 4 halvings (6 levels per threshold). One policy in
   # both simulators: see README (evaluation time).
   sweep: {axes: [vx, yaw_rate], episodes_per_command: 10, seconds: 10.0}
-  claims: {episodes: 10, seconds: 10.0}
+  claims: {episodes: 10, seconds: 20.0}  # 20 s: the targets ask for no fall in 20 s (issue 21)
 # `quadgen serve --profile cpu` runs these (needs `quadgen services up` or another Prefect server).
 schedules:
   - {name: nightly-cpu-paper, flow: paper, profile: cpu, cron: "0 2 * * *"}

@@ -2,7 +2,8 @@
 
 import json
 
-from quadgen.data.feasibility import FeasibilityConfig, gate_clip, gate_dataset
+from quadgen.data.feasibility.config import FeasibilityConfig
+from quadgen.data.feasibility.gate import gate_clip, gate_dataset
 from quadgen.data.formats import read_clip
 from quadgen.stages.generate import generate_dataset, load_generator
 

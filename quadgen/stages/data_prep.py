@@ -29,7 +29,9 @@ from typing import TYPE_CHECKING, Any, Callable
 from quadgen.data.augment import TripodAugmentConfig
 from quadgen.data.dataset import DatasetConfig, GaitDataset
 from quadgen.data.dataset_build import build_dataset
-from quadgen.data.feasibility import FeasibilityConfig, gate_dataset, gate_metrics, write_gate_report
+from quadgen.data.feasibility.config import FeasibilityConfig
+from quadgen.data.feasibility.gate import gate_dataset
+from quadgen.data.feasibility.report import gate_metrics, write_gate_report
 from quadgen.data.feasibility.report import summary_rows
 from quadgen.data.formats import BINARY_SUFFIX, read_binary, read_clip, write_binary
 from quadgen.data.formats.dog_keypoints import NUM_COLUMNS, iter_dog_takes, read_dog_keypoints

@@ -29,7 +29,8 @@ import torch
 from torch import Tensor
 
 from quadgen.data.clip import MotionClip
-from quadgen.data.feasibility import FeasibilityConfig, gate_clip
+from quadgen.data.feasibility.config import FeasibilityConfig
+from quadgen.data.feasibility.gate import gate_clip
 from quadgen.data.formats import to_jsonable, write_amp_json
 from quadgen.data.statistics import gait_velocity_ranges
 from quadgen.models import state as st

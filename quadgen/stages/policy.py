@@ -31,7 +31,7 @@ from typing import Any, Callable
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.controls import linear_inbetween, time_scaled_clips
-from quadgen.data.feasibility import gate_clips
+from quadgen.data.feasibility.gate import gate_clips
 from quadgen.data.formats import read_clip
 from quadgen.metrics.locomotion import mean_swing_time
 from quadgen.rl.config import rl_train_config

@@ -21,7 +21,9 @@ import torch
 
 from quadgen.data.dataset_build import build_dataset
 from quadgen.data.controls import time_scaled_clips
-from quadgen.data.feasibility import CHECKS, CommandRange, FeasibilityConfig, gate_clips, gate_dataset, measure_clip
+from quadgen.data.feasibility.config import CommandRange, FeasibilityConfig
+from quadgen.data.feasibility.gate import CHECKS, gate_clips, gate_dataset
+from quadgen.data.feasibility.measures import measure_clip
 from quadgen.data.feasibility.report import gate_csv, gate_markdown
 from quadgen.data.formats.dog_keypoints import read_dog_keypoints
 from quadgen.data.gait import clip_contacts, clip_speed

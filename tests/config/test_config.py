@@ -155,8 +155,15 @@ def test_generator_seeds_are_offsets_of_the_run_seed():
 
 
 def test_overlay_sections_keep_only_the_keys_given():
+    import yaml
+
+    from quadgen.stages.config import config_dir
+
+    given = yaml.safe_load((config_dir() / "smoke.yaml").read_text())["amp"].get("env", {})
     cfg = load_config("smoke", overrides=["amp.env.commands.lin_vel_x=[0.2, 0.8]"])
-    assert cfg.amp.env.model_dump(mode="json") == {"commands": {"lin_vel_x": [0.2, 0.8]}}
+    expected = {**given, "commands": {**given.get("commands", {}), "lin_vel_x": [0.2, 0.8]}}
+    assert cfg.amp.env.model_dump(mode="json") == expected  # the profile's keys and the override, nothing else
+    assert "episode_length_s" not in cfg.amp.env.model_dump(mode="json")
     assert load_config("smoke").policy_eval.env.model_dump() == {}
 
 

@@ -9,7 +9,7 @@ from quadgen.data.config import ContactFixConfig
 from quadgen.data.contact_fix import fix_ground_contact, run_means
 from quadgen.data.dataset import DatasetConfig
 from quadgen.data.dataset_build import build_dataset
-from quadgen.data.feasibility import gate_clip
+from quadgen.data.feasibility.gate import gate_clip
 from quadgen.data.feasibility.measures import majority_frames
 from quadgen.data.footfall import smooth_contacts
 from quadgen.data.formats import read_clip

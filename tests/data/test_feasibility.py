@@ -12,18 +12,12 @@ from scipy.spatial import ConvexHull, Delaunay
 
 from quadgen.data.clip import MotionClip
 from quadgen.data.dataset_build import build_dataset
-from quadgen.data.feasibility import (
-    CommandRange,
-    FeasibilityConfig,
-    GaitChecks,
-    center_of_mass,
-    gate_clip,
-    gate_dataset,
-    gate_metrics,
-    measure_clip,
-    support_margin,
-    write_gate_report,
-)
+from quadgen.data.feasibility.com import center_of_mass
+from quadgen.data.feasibility.config import CommandRange, FeasibilityConfig, GaitChecks
+from quadgen.data.feasibility.gate import gate_clip, gate_dataset
+from quadgen.data.feasibility.measures import measure_clip
+from quadgen.data.feasibility.report import gate_metrics, write_gate_report
+from quadgen.data.feasibility.support import support_margin
 from quadgen.data.feasibility.support import segment_distance
 from quadgen.data.formats.dog_keypoints import read_dog_keypoints
 from quadgen.data.retarget import retarget_take

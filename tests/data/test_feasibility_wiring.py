@@ -88,12 +88,12 @@ def test_generated_clips_pass_the_same_gate(prepared, tmp_path):
 
 def test_the_yaw_range_comes_from_the_policy_commands_unless_set(mocap_dir):
     cpu = data_prep.feasibility_config(load_config("cpu", [f"paths.data_dir={mocap_dir}"]))
-    assert cpu.command("tripod").yaw_rate == (-0.5, 0.5) == tuple(
-        load_config("cpu").amp.env.commands.yaw_rate)
-    wide = data_prep.feasibility_config(load_config("cpu", ["amp.env.commands.yaw_rate=[-1.0, 1.0]"]))
-    assert wide.command("pacing").yaw_rate == (-1.0, 1.0)
+    profile_yaw = tuple(load_config("cpu").amp.env.commands.yaw_rate)
+    assert cpu.command("tripod").yaw_rate == profile_yaw
+    wide = data_prep.feasibility_config(load_config("cpu", ["amp.env.commands.yaw_rate=[-1.3, 1.3]"]))
+    assert wide.command("pacing").yaw_rate == (-1.3, 1.3)
     own = data_prep.feasibility_config(load_config("cpu", ["data.feasibility.commands.tripod.yaw_rate=[-0.2, 0.2]"]))
-    assert own.command("tripod").yaw_rate == (-0.2, 0.2) and own.command("gallop").yaw_rate == (-0.5, 0.5)
+    assert own.command("tripod").yaw_rate == (-0.2, 0.2) and own.command("gallop").yaw_rate == profile_yaw
 
 
 @pytest.mark.parametrize("override, key", [

@@ -8,7 +8,9 @@ import pytest
 import torch
 
 from quadgen.data.config import TripodAugmentConfig
-from quadgen.data.feasibility import FeasibilityConfig, gate_clip, measure_clip
+from quadgen.data.feasibility.config import FeasibilityConfig
+from quadgen.data.feasibility.gate import gate_clip
+from quadgen.data.feasibility.measures import measure_clip
 from quadgen.data.gait import clip_gait
 from quadgen.data.tripod_synthesis import stride_hz, synthesize_tripod, synthetic_tripod_plan
 from quadgen.errors import ConfigError

@@ -72,19 +72,19 @@ def _project_copy(tmp_path):
 
 
 def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
-    """AMP's commands come from quadgen.data.statistics.gait_velocity_ranges (through stages.policy):
-    editing that function must change the AMP stage's code fingerprint, and so its cache key."""
+    """AMP's expert clips pass quadgen.data.feasibility.measures.measure_clip (through stages.policy and the
+    gate): editing that function must change the AMP stage's code fingerprint, and so its cache key."""
     from tasks.amp import AMP_CODE
 
     root = _project_copy(tmp_path)
     closure = stage.import_closure(*AMP_CODE, root=root)
-    assert "quadgen.data.statistics" in closure and "quadgen.reports.report" not in closure
+    assert "quadgen.data.feasibility.measures" in closure and "quadgen.reports.report" not in closure
     before = stage.code_fingerprint(*AMP_CODE, root=root)
     assert before == stage.code_fingerprint(*AMP_CODE)  # the copy hashes like the repo
-    source = root / "quadgen" / "data" / "statistics.py"
+    source = root / "quadgen" / "data" / "feasibility" / "measures.py"
     text = source.read_text()
-    assert "def gait_velocity_ranges(" in text
-    source.write_text(text.replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
+    assert "def measure_clip(" in text
+    source.write_text(text.replace("def measure_clip(", "def measure_clip(  # edited\n", 1))
     assert stage.code_fingerprint(*AMP_CODE, root=root) != before
     # a module outside the closure does not change it
     source.write_text(text)
@@ -94,7 +94,7 @@ def test_amp_key_covers_a_module_used_only_indirectly(tmp_path):
 
 def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeypatch, cfg):
     """The AMP stage's cache key itself (not only the fingerprint) changes when
-    quadgen.data.statistics.gait_velocity_ranges changes; the repo is not touched (a copy is hashed)."""
+    quadgen.data.feasibility.measures.measure_clip changes; the repo is not touched (a copy is hashed)."""
     import json
 
     from quadgen.stages.policy import PolicyJob
@@ -108,8 +108,8 @@ def test_amp_policy_key_changes_with_an_indirectly_used_module(tmp_path, monkeyp
     job = PolicyJob("trotting", "mocap", 0)
     before = policy_key(cfg, job, str(dataset), None)
     assert before == policy_key(cfg, job, str(dataset), None)
-    source = root / "quadgen" / "data" / "statistics.py"
-    source.write_text(source.read_text().replace("def gait_velocity_ranges(", "def gait_velocity_ranges(  # edited\n", 1))
+    source = root / "quadgen" / "data" / "feasibility" / "measures.py"
+    source.write_text(source.read_text().replace("def measure_clip(", "def measure_clip(  # edited\n", 1))
     assert policy_key(cfg, job, str(dataset), None) != before
 
 
@@ -144,7 +144,9 @@ def test_imports_for_annotations_only_do_not_count(tmp_path):
 
     closure = stage.import_closure(*DATA_CODE)
     assert "quadgen.data.retarget" in closure and "quadgen.robots.kinematics" in closure
-    assert not [m for m in closure if m.startswith(("quadgen.rl", "quadgen.training", "quadgen.sim"))]
+    # the feasibility gate reads the default yaw command range of the torch-free env config, nothing else of sim
+    assert not [m for m in closure if m.startswith(("quadgen.rl", "quadgen.training", "quadgen.sim"))
+                and m not in ("quadgen.sim", "quadgen.sim.config")]
     assert "quadgen.stages.config" not in closure
     root = _project_copy(tmp_path)
     before = stage.code_fingerprint(*DATA_CODE, root=root)

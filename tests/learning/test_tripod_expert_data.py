@@ -12,7 +12,7 @@ from __future__ import annotations
 import pytest
 
 from quadgen.data.dataset_build import build_dataset
-from quadgen.data.feasibility import gate_clip, gate_dataset
+from quadgen.data.feasibility.gate import gate_clip, gate_dataset
 from quadgen.data.formats.dog_keypoints import read_dog_keypoints
 from quadgen.data.retarget import retarget_take
 from quadgen.data.tripod_synthesis import synthesize_tripod

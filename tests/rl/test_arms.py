@@ -53,4 +53,4 @@ def test_arms_reach_the_comparison_tables():
     assert (rmse["mocap"], rmse["generated"], rmse["timescaled"]) == (0.9, 0.4, 0.3) and "lerp" not in rmse
     checked = next(r for r in amp_comparison_rows(rows) if r["metric"] == "track_rmse_vx")
     assert checked["generated_minus_timescaled"] == pytest.approx(0.1)
-    assert checked["better"] == "generated" and checked["best_arm"] == "timescaled"  # lower RMSE is better
+    assert checked["point_leader"] == "generated" and checked["best_arm"] == "timescaled"  # lower RMSE is better
