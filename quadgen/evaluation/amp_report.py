@@ -47,6 +47,7 @@ class AmpTables:
     claims: list[dict[str, Any]]
     compute: list[dict[str, Any]]
     over_seeds: list[dict[str, Any]]
+    expert: list[dict[str, Any]] = ()  # type: ignore[assignment]
 
     @property
     def targets_met(self) -> tuple[int, int]:
@@ -99,6 +100,25 @@ def compute_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
              "evaluations_with_time": len(evaluated), "eval_hours": sum(evaluated) / 3600.0 if evaluated else None}]
 
 
+def expert_rows(results: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per gait and arm (policy seeds share their expert data): what each arm imitated and what the
+    feasibility gate let through (``policy.json``'s ``expert`` block; issue 21). A policy trained before
+    the gate recorded its figures gives only its clip count and seconds."""
+    rows: dict[tuple[str, str], dict[str, Any]] = {}
+    for r in results:
+        e = r.get("expert") or {}
+        g = e.get("gate") or {}
+        key = (r["gait"], r["arm"])
+        if key in rows:
+            continue
+        rows[key] = {"gait": r["gait"], "arm": r["arm"], "expert_clips": e.get("clips"),
+                     "expert_seconds": e.get("seconds"), "mocap_clips_passed": g.get("mocap_passed"),
+                     "mocap_clips_left_out": "; ".join(g.get("mocap_left_out", [])) or ("-" if g else None),
+                     "added_clips_passed": g.get("added_passed"), "added_clips_candidates": g.get("added_candidates"),
+                     "added_clips_left_out": len(g.get("added_left_out", [])) if g else None}
+    return sorted(rows.values(), key=lambda row: (row["gait"], row["arm"]))
+
+
 def amp_tables(results: Sequence[Mapping[str, Any]], targets: AmpTargets,
                statistics: StatisticsConfig | None = None) -> AmpTables:
     """Targets per policy, arm verdicts, per-command and threshold rows, the claim verdicts and the compute
@@ -106,7 +126,8 @@ def amp_tables(results: Sequence[Mapping[str, Any]], targets: AmpTargets,
     return AmpTables(targets=target_rows(results, targets), verdicts=arm_verdicts(results, targets),
                      per_command=per_command_rows(results), stability=stability_rows(results),
                      claims=claim_rows(results, statistics), compute=compute_rows(results),
-                     over_seeds=over_seeds_rows(results, (StatisticsConfig() if statistics is None else statistics).alpha))
+                     over_seeds=over_seeds_rows(results, (StatisticsConfig() if statistics is None else statistics).alpha),
+                     expert=expert_rows(results))
 
 
 def _hours(v: float | None) -> str:
@@ -138,6 +159,12 @@ def amp_sections(tables: AmpTables, t: AmpTargets, statistics: StatisticsConfig 
                       f"the tracking episodes, the three stability thresholds, footfall similarity) averaged over "
                       f"the arm's policy seeds, with the {100 * (1 - stats.alpha):g} % t interval of that mean "
                       "(lo..hi; empty with one seed).", tables.over_seeds),
+        ReportSection("expert", "Expert data per arm and the feasibility gate",
+                      "What each arm's policies imitated: the gait's expert mocap clips that passed the gate "
+                      "(data.feasibility; those left out are named), the clips the arm adds (generated, "
+                      "time-scaled) and how many of them passed the same gate, and the expert seconds in all. "
+                      "Empty gate columns: the policy predates the gate's figures in policy.json.",
+                      tables.expert),
         ReportSection("targets", "Targets per policy",
                       f"In {t.training_simulator} (where the policies trained): vx RMSE over living settled steps "
                       f"at most {t.vx_tolerance:g} m/s at each of the {t.min_commands}+ tracking commands (the worst "

@@ -106,7 +106,7 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     result = {"gait": doc["gait"], "arm": doc["arm"], "seed": doc["seed"], "simulator": sim,
               "policy_dir": str(policy_dir), "policy_file": str(policy_file or doc["export"]["torchscript"]),
               "metrics": metrics, "eval_seconds": round(time.perf_counter() - started, 3),
-              "train_seconds": doc.get("train_seconds"),
+              "train_seconds": doc.get("train_seconds"), "expert": doc.get("expert"),
               "reference_pattern": {"duty": [_finite(x) for x in reference.duty],
                                     "phase": [_finite(x) for x in reference.phase]}}
     if claims is not None:

@@ -136,13 +136,19 @@ def generated_clips(generated_dir: str | Path | None, gait: str, robot: str) -> 
     return [read_clip(f, robot=robot) for f in files]
 
 
-def _gated(clips: list[MotionClip], dataset, job: PolicyJob, what: str) -> list[MotionClip]:
-    """``clips`` that pass the feasibility gate data prep ran with (all of them for a dataset never gated)."""
+def _gated(clips: list[MotionClip], dataset, job: PolicyJob, what: str,
+           tally: dict[str, Any] | None = None) -> list[MotionClip]:
+    """``clips`` that pass the feasibility gate data prep ran with (all of them for a dataset never gated).
+    ``tally`` (when given) gets the arm's candidates, passed clips and the names left out."""
     cfg = dataset.feasibility_config()
     if cfg is None or not clips:
+        if tally is not None:
+            tally.update(candidates=len(clips), passed=len(clips), left_out=[])
         return clips
     kept, results = gate_clips(clips, job.gait, cfg)
     failed = [r for r in results if not r.passed]
+    if tally is not None:
+        tally.update(candidates=len(clips), passed=len(kept), left_out=[r.clip for r in failed])
     if failed:
         print(f"[amp] {job.name}: {len(kept)} of {len(clips)} {what} clips pass the feasibility gate; left out: "
               + ", ".join(f"{r.clip} ({';'.join(r.failed)})" for r in failed[:5])
@@ -151,23 +157,24 @@ def _gated(clips: list[MotionClip], dataset, job: PolicyJob, what: str) -> list[
 
 
 def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float,
-              amp: AmpConfig | None = None) -> list[MotionClip]:
+              amp: AmpConfig | None = None, tally: dict[str, Any] | None = None) -> list[MotionClip]:
     """The clips ``job.arm`` adds to the gait's expert mocap (none for ``mocap``), those that pass the
-    feasibility gate (data prep's thresholds: :meth:`GaitDataset.feasibility_config`)."""
+    feasibility gate (data prep's thresholds: :meth:`GaitDataset.feasibility_config`); ``tally`` gets the
+    gate's counts of the added clips."""
     min_duration = 2 * policy_dt  # a clip must hold one (s, s') pair
     if job.arm == "mocap":
         return []
     if job.arm == "timescaled":
         factors = amp.timescale_factors if amp is not None else AmpConfig().timescale_factors
         scaled = time_scaled_clips(dataset.expert_clips(job.gait), factors, min_duration_s=min_duration)
-        return _gated(scaled, dataset, job, "time-scaled")
+        return _gated(scaled, dataset, job, "time-scaled", tally)
     if job.arm not in ARMS_FROM_GENERATED:
         raise ValueError(f"{job.name}: unknown data arm {job.arm!r}")
     extra = [c for c in generated_clips(generated_dir, job.gait, dataset.robot) if c.duration >= min_duration]
     if not extra:
         raise ValueError(f"{job.name}: the {job.arm} arm needs generated clips of {job.gait!r} in {generated_dir}")
     extra = [linear_inbetween(c) for c in extra] if job.arm == "lerp" else extra
-    kept = _gated(extra, dataset, job, job.arm)
+    kept = _gated(extra, dataset, job, job.arm, tally)
     if not kept:
         raise ValueError(f"{job.name}: none of the {len(extra)} {job.arm} clips of {job.gait!r} in {generated_dir} "
                          "passes the feasibility gate (data.feasibility)")
@@ -175,7 +182,7 @@ def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_
 
 
 def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_dt: float, device="cpu",
-                   amp: AmpConfig | None = None):
+                   amp: AmpConfig | None = None, tally: dict[str, Any] | None = None):
     """The expert data of ``job``: the gait's expert mocap (:meth:`GaitDataset.expert_clips`: its training
     clips, plus its real test clips for the gaits of ``data.dataset.expert_real_test_gaits``, less those the
     feasibility gate failed) plus the arm's clips, those at ``amp.added_clip_share`` of the samples.
@@ -184,7 +191,12 @@ def motion_library(dataset, job: PolicyJob, generated_dir: str | Path | None, po
     if not mocap:
         raise ValueError(f"{job.name}: no expert clip of {job.gait!r} passes the feasibility gate "
                          f"(left out: {dataset.expert_left_out(job.gait)}); see feasibility_gate.md beside the dataset")
-    extra = arm_clips(dataset, job, generated_dir, policy_dt, amp)
+    added: dict[str, Any] = {}
+    extra = arm_clips(dataset, job, generated_dir, policy_dt, amp, added)
+    if tally is not None:  # the feasibility gate's figures of this job's expert data, for policy.json
+        tally.update(mocap_passed=len(mocap), mocap_left_out=dataset.expert_left_out(job.gait),
+                     added_candidates=added.get("candidates", 0), added_passed=added.get("passed", 0),
+                     added_left_out=added.get("left_out", []))
     weights = group_share_weights(mocap, extra, amp.added_clip_share) if amp is not None and extra else None
     return MotionLibrary(mocap + extra, policy_dt, weights=weights, device=device), len(extra)
 
@@ -219,7 +231,8 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     work = Path(work_dir)
 
     base = env_config(amp)  # amp.env alone: the policy step, the command floor and yaw bound
-    library, n_generated = motion_library(dataset, job, generated_dir, base.step_dt, amp=amp)
+    gate: dict[str, Any] = {}
+    library, n_generated = motion_library(dataset, job, generated_dir, base.step_dt, amp=amp, tally=gate)
     commands = expert_commands(library, amp.command_margin, base.commands)
     ecfg = env_config(amp, commands["lin_vel_x"], swing_time_s=mean_swing_time(dataset.clips(job.gait, "train")),
                       curriculum_start=commands["curriculum_start"], yaw_rate=commands["yaw_rate"])
@@ -247,7 +260,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
         "expert": {"clips": library.num_clips, "clip_names": list(library.clip_names), "added_clips": n_generated,
                    "generated_clips": n_generated if job.arm == "generated" else 0,
                    "added_clip_share": amp.added_clip_share if n_generated else 0.0,
-                   "seconds": round(float(library.total_duration), 3)},
+                   "seconds": round(float(library.total_duration), 3), "gate": gate},
         "command_ranges": {"lin_vel_x": list(ecfg.commands.lin_vel_x), "lin_vel_y": list(ecfg.commands.lin_vel_y),
                            "yaw_rate": list(ecfg.commands.yaw_rate)},
         "commands_from_expert": commands["expert"],

@@ -100,3 +100,21 @@ def test_the_report_module_loads_neither_prefect_nor_mlflow():
             "print(sorted(m for m in ('prefect', 'mlflow') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
     assert out.stdout.strip() == "[]", out.stderr
+
+
+def test_the_expert_table_gives_each_arms_gate_figures_once(rollout_dir):
+    from quadgen.evaluation.amp_report import expert_rows
+
+    results = evaluation_results(rollout_dir)
+    gate = {"mocap_passed": 4, "mocap_left_out": ["limp_tripod~mirror[0:49]"], "added_candidates": 28,
+            "added_passed": 23, "added_left_out": [f"c{i}" for i in range(5)]}
+    for r in results:
+        r["expert"] = {"clips": 27, "seconds": 30.5, "gate": gate} if r["arm"] == "generated" else {"clips": 4,
+                                                                                                    "seconds": 11.9}
+    rows = {(r["gait"], r["arm"]): r for r in expert_rows(results)}
+    assert len(rows) == 2  # seeds and simulators share one row per gait and arm
+    generated, mocap = rows[("trotting", "generated")], rows[("trotting", "mocap")]
+    assert (generated["added_clips_passed"], generated["added_clips_candidates"], generated["added_clips_left_out"]) == (
+        23, 28, 5)
+    assert generated["mocap_clips_left_out"] == "limp_tripod~mirror[0:49]" and generated["expert_seconds"] == 30.5
+    assert mocap["expert_clips"] == 4 and mocap["added_clips_passed"] is None  # a policy from before the gate figures
