@@ -176,8 +176,10 @@ def arm_clips(dataset, job: PolicyJob, generated_dir: str | Path | None, policy_
     extra = [linear_inbetween(c) for c in extra] if job.arm == "lerp" else extra
     kept = _gated(extra, dataset, job, job.arm, tally)
     if not kept:
-        raise ValueError(f"{job.name}: none of the {len(extra)} {job.arm} clips of {job.gait!r} in {generated_dir} "
-                         "passes the feasibility gate (data.feasibility)")
+        # not an error: the arm's data is what the generator made, and none of it is a gait a robot can perform.
+        # The policy then imitates the mocap alone, and policy.json / the report's expert table say so.
+        print(f"[amp] {job.name}: none of the {len(extra)} {job.arm} clips of {job.gait!r} passes the feasibility "
+              "gate (data.feasibility): this policy imitates the gait's mocap alone", flush=True)
     return kept
 
 

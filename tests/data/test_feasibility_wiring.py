@@ -82,8 +82,15 @@ def test_generated_clips_pass_the_same_gate(prepared, tmp_path):
     write_amp_json(walking, tmp_path / "only_bad" / "tripod" / "tripod_00000.json")
     (tmp_path / "only_bad" / "tripod" / "tripod_00000.json").unlink()
     write_amp_json(standing, tmp_path / "only_bad" / "tripod" / "tripod_00001.json")
-    with pytest.raises(ValueError, match="passes the feasibility gate"):
-        arm_clips(dataset, PolicyJob("tripod", "generated", 0), tmp_path / "only_bad", POLICY_DT, cfg.amp)
+    # none passes: the arm adds nothing (its policy imitates the mocap alone) and the tally says why
+    tally: dict = {}
+    assert arm_clips(dataset, PolicyJob("tripod", "generated", 0), tmp_path / "only_bad", POLICY_DT, cfg.amp,
+                     tally) == []
+    assert tally == {"candidates": 1, "passed": 0, "left_out": ["tripod_00001"]}
+    library, added = motion_library(dataset, PolicyJob("tripod", "generated", 0), tmp_path / "only_bad", POLICY_DT,
+                                    amp=cfg.amp, tally=tally)
+    assert added == 0 and sorted(library.clip_names) == sorted(c.name for c in dataset.expert_clips("tripod"))
+    assert (tally["added_candidates"], tally["added_passed"]) == (1, 0)
 
 
 def test_the_yaw_range_comes_from_the_policy_commands_unless_set(mocap_dir):
