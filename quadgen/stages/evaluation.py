@@ -74,25 +74,25 @@ def evaluate_trained_policy(cfg: QuadgenConfig, policy_dir: str | Path, sim: str
     started = time.perf_counter()
     test_clips = dataset.clips(doc["gait"], "test") or dataset.clips(doc["gait"], "train")
     reference = reference_gait_pattern(test_clips)
-    episodes = episode_config(cfg)
+    episode_cfg = episode_config(cfg)
     # the reference-state starts: states of the gait's held-out clips, not of the policy's training data
-    states = MotionLibrary(test_clips, policy_dt=env_cfg.step_dt) if episodes.reference_fraction > 0 else None
+    states = MotionLibrary(test_clips, policy_dt=env_cfg.step_dt) if episode_cfg.reference_fraction > 0 else None
     sweep = sweep_config(cfg)
     if fixed_command is not None:
         sweep = dataclasses.replace(sweep, seconds=float(seconds or sweep.seconds))
         n = int(episodes or sweep.episodes_per_command)
         metrics, rollout = _fixed_command_run(policy, doc["gait"], sim, env_cfg, sweep, fixed_command, n, reference,
-                                              episodes, states)
+                                              episode_cfg, states)
     else:
         metrics, rollout = evaluate_policy(policy, doc["gait"], sim, env_cfg, sweep,
-                                           reference_pattern=reference, command_ranges=ranges, episodes=episodes,
+                                           reference_pattern=reference, command_ranges=ranges, episodes=episode_cfg,
                                            reference_states=states)
     claims_cfg = claims_config(cfg)
     claims = None
     if claims_cfg.enabled and fixed_command is None:
         # the policy's seed offsets every draw: two seeds of an arm never share their episodes
         claims = evaluate_claims(policy, doc["gait"], sim, env_cfg, claims_cfg, ranges.lin_vel_x, reference,
-                                 seed=sweep.seed + 1000 * int(doc["seed"]), episodes=episodes,
+                                 seed=sweep.seed + 1000 * int(doc["seed"]), episodes=episode_cfg,
                                  stability=stability_config(cfg), statistics=statistics_config(cfg),
                                  reference_states=states)
         metrics.update(claims["metrics"])

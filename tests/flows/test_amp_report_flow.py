@@ -40,7 +40,7 @@ def test_report_tables_and_figures(amp_reports):
     out = cfg.reports_dir() / "amp"
     assert Path(latest.markdown) == out / "report.md" == Path(trained.markdown)
     assert set(trained.tables) == {"amp_comparison", "claims", "over_seeds", "targets", "verdicts", "per_command",
-                                   "stability", "compute", "manifest", "provenance"}
+                                   "stability", "compute", "expert", "manifest", "provenance"}
     md = (out / "report.md").read_text()
     assert "Table I" not in md and "## Targets per policy" in md
     for rel in trained.figures:

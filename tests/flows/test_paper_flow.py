@@ -22,10 +22,15 @@ def test_all_eight_policies_trained_and_exported(paper_run):
         assert doc["iterations_done"] == 2, name
         assert (Path(d) / doc["export"]["torchscript"]).stat().st_size > 0
         assert (Path(d) / doc["export"]["onnx"]).stat().st_size > 0
+        gate = doc["expert"]["gate"]  # the feasibility gate's figures of this policy's expert data
+        assert gate["mocap_passed"] == len(doc["expert"]["clip_names"]) - doc["expert"]["added_clips"], name
         if doc["arm"] == "generated":
-            assert doc["expert"]["generated_clips"] > 0, name
+            # the generated clips that pass the gate join the expert (the smoke generator's tripods may all fail)
+            assert gate["added_candidates"] > 0 and doc["expert"]["generated_clips"] == gate["added_passed"], name
         else:
             assert doc["expert"]["generated_clips"] == 0, name
+    assert sum(json.loads((Path(d) / "policy.json").read_text())["expert"]["generated_clips"] > 0
+               for n, d in first.policies.items() if "-generated-" in n) >= 2
 
 
 def test_report_names_only_files_that_exist(paper_run, mujoco_render_backend):
