@@ -141,7 +141,10 @@ def amp_sections(tables: AmpTables, t: AmpTargets, statistics: StatisticsConfig 
     compute = (f"Compute: {c.get('policies', 0)} policies, training wall time {_hours(c.get('train_hours'))} "
                f"(summed over the {c.get('policies_with_train_time', 0)} policies that recorded it); "
                f"{c.get('evaluations', 0)} evaluations, {_hours(c.get('eval_hours'))} of evaluation.")
-    return [
+    # a report of one arm (a unit of the grid) compares nothing: say so instead of an empty table
+    claims = tables.claims or [{"verdict": "no comparison: the evaluations hold no generated arm beside a "
+                                           "mocap or time-scaled arm of the same gait"}]
+    sections = [
         ReportSection("claims", "The paper's claim, decided over policy seeds",
                       f"Per gait, simulator and claim: the generated arm's mean over its policy seeds minus the "
                       f"control arm's (mocap; the time-scaled mocap, which adds speeds without a generator), "
@@ -153,7 +156,7 @@ def amp_sections(tables: AmpTables, t: AmpTargets, statistics: StatisticsConfig 
                       "and says so. Claims: vx RMSE over living settled steps, fall rate of the tracking "
                       "episodes, the largest push survived, the lowest friction walked on, the heaviest payload "
                       "carried. " + compute,
-                      tables.claims),
+                      claims),
         ReportSection("over_seeds", "Per gait, arm and simulator, over policy seeds",
                       f"Each policy's number (vx RMSE over living settled steps per tracking command, fall rate of "
                       f"the tracking episodes, the three stability thresholds, footfall similarity) averaged over "
@@ -193,6 +196,7 @@ def amp_sections(tables: AmpTables, t: AmpTargets, statistics: StatisticsConfig 
                       tables.stability),
         ReportSection("compute", "Compute", compute, tables.compute),
     ]
+    return [section for section in sections if section.rows]  # an empty table has nothing to read
 
 
 def amp_figures(results: Sequence[Mapping[str, Any]], tables: AmpTables, inputs: AmpReportInputs,

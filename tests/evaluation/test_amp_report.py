@@ -118,3 +118,15 @@ def test_the_expert_table_gives_each_arms_gate_figures_once(rollout_dir):
         23, 28, 5)
     assert generated["mocap_clips_left_out"] == "limp_tripod~mirror[0:49]" and generated["expert_seconds"] == 30.5
     assert mocap["expert_clips"] == 4 and mocap["added_clips_passed"] is None  # a policy from before the gate figures
+
+
+def test_a_report_of_one_arm_says_it_compares_nothing(rollout_dir, a1_dataset, tmp_path):
+    """A unit of the seed grid (one arm trained so far) still gets its report; the claims table says why it
+    holds no verdict instead of failing on an empty table."""
+    results = [r for r in evaluation_results(rollout_dir) if r["arm"] == "mocap"]
+    inputs = AmpReportInputs(profile="cpu", targets=AmpTargets(), comparison_rows=comparison_rows(results),
+                             manifest=a1_dataset.manifest(), provenance={"git_commit": "0123abcd"}, policies={},
+                             generated_dir=None, robot="aliengo")
+    report, tables = build_amp_report(results, inputs, tmp_path / "figures", tmp_path / "amp")
+    assert tables.claims == []
+    assert "no comparison" in report.markdown.read_text() and "## Targets per policy" in report.markdown.read_text()
