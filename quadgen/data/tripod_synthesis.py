@@ -156,7 +156,7 @@ def sway_schedule(phase: Tensor, targets: Tensor, duty: float) -> Tensor:
     return (1.0 - w) * targets[j] + w * targets[(j + 1) % 3]
 
 
-def stance_place(cycle: Tensor, touchdown: float, duty: float, hz: float, speed: float, yaw_rate: float,
+def stance_place(cycle: Tensor, touchdown: float | Tensor, duty: float, hz: float, speed: float, yaw_rate: float,
                  foot_xy: Tensor) -> Tensor:
     """World (x, y) (..., 2) of a leg's stance number ``cycle`` (...): its trunk-frame point ``foot_xy`` (2,)
     carried by the trunk's nominal pose at mid-stance."""
@@ -171,25 +171,20 @@ def _toe_world(t: Tensor, cfg: TripodAugmentConfig, speed: float, yaw_rate: floa
     hz = stride_hz(speed, cfg)
     duty = cfg.duty_factor
     touchdown = touchdown_phases(cfg)
-    T = t.shape[0]
-    toes = torch.full((T, 4, 3), math.nan, dtype=torch.float64)
-    stance = torch.zeros(T, 4, dtype=torch.bool)
-    for i in range(4):
-        if math.isnan(float(touchdown[i])):
-            continue
-        cycles = t * hz - float(touchdown[i])  # cycles since the leg's first touchdown
-        k = torch.floor(cycles)
-        u = cycles - k
-
-        in_stance = u < duty
-        s = ((u - duty) / (1.0 - duty)).clamp(0.0, 1.0)
-        ease = (s - torch.sin(2 * math.pi * s) / (2 * math.pi)).unsqueeze(-1)
-        p0 = stance_place(k, float(touchdown[i]), duty, hz, speed, yaw_rate, feet[i, :2])
-        p1 = stance_place(k + 1, float(touchdown[i]), duty, hz, speed, yaw_rate, feet[i, :2])
-        xy = torch.where(in_stance.unsqueeze(-1), p0, p0 + (p1 - p0) * ease)
-        z = torch.where(in_stance, torch.zeros_like(s), cfg.step_height_m * torch.sin(math.pi * s)) + radius
-        toes[:, i] = torch.cat([xy, z.unsqueeze(-1)], dim=-1)
-        stance[:, i] = in_stance
+    lifted = torch.isnan(touchdown)  # (4,): the leg held up has no touchdown
+    down = torch.where(lifted, torch.zeros_like(touchdown), touchdown).to(torch.float64)
+    cycles = t.unsqueeze(-1) * hz - down  # (T, 4) cycles since each leg's first touchdown
+    k = torch.floor(cycles)
+    u = cycles - k
+    in_stance = u < duty
+    s = ((u - duty) / (1.0 - duty)).clamp(0.0, 1.0)
+    ease = (s - torch.sin(2 * math.pi * s) / (2 * math.pi)).unsqueeze(-1)
+    p0 = stance_place(k, down, duty, hz, speed, yaw_rate, feet[:, :2])
+    p1 = stance_place(k + 1, down, duty, hz, speed, yaw_rate, feet[:, :2])
+    xy = torch.where(in_stance.unsqueeze(-1), p0, p0 + (p1 - p0) * ease)
+    z = torch.where(in_stance, torch.zeros_like(s), cfg.step_height_m * torch.sin(math.pi * s)) + radius
+    toes = torch.cat([xy, z.unsqueeze(-1)], dim=-1).masked_fill(lifted.view(1, 4, 1), math.nan)
+    stance = in_stance & ~lifted
     return toes, stance
 
 
