@@ -35,6 +35,7 @@ from pathlib import Path
 
 import httpx
 import prefect
+from prefect.context import refresh_global_settings_context
 from prefect.events.worker import EventsWorker
 from prefect.logging.handlers import APILogHandler
 from prefect.settings import (
@@ -178,6 +179,12 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
         # the environment for worker processes (process-pool task runner), the settings for this one
         os.environ["PREFECT_API_URL"] = api
         os.environ["PREFECT_RESULTS_LOCAL_STORAGE_PATH"] = storage
+        # and for this process's threads that start with an empty context: they read Prefect's global
+        # settings, built when prefect was imported (no API URL). The process-pool task runner forwards
+        # its workers' events and logs from such a thread, which then started an ephemeral server of its
+        # own, whose empty database refused the task runs ("FOREIGN KEY constraint failed") and which
+        # outlived the flow.
+        refresh_global_settings_context()
         with temporary_settings(updates={PREFECT_API_URL: api, PREFECT_RESULTS_LOCAL_STORAGE_PATH: storage}):
             yield api
     finally:
@@ -186,6 +193,7 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+        refresh_global_settings_context()
         if proc is not None:
             _drain_prefect_workers()
             stop_server(proc)

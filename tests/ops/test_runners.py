@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from prefect import flow, task
@@ -61,3 +63,62 @@ def test_ray_missing_is_a_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "prefect_ray", None)
     with pytest.raises(RunnerError, match=r"pip install -e '\.\[ray\]'"):
         task_runner(ClusterConfig(kind="ray"))
+
+
+# A flow process as `quadgen run` makes it: flow_runtime's temporary server, the process-pool runner.
+# It prints the task runs that server recorded for the flow run and any Prefect server this process
+# started besides its own.
+_PROCESS_POOL_FLOW = r'''
+import subprocess, sys, time
+from pathlib import Path
+import httpx
+from prefect import flow, task
+from quadgen.ops.prefect_server import flow_runtime
+from quadgen.stages.ops_config import ClusterConfig
+from tasks.runners import task_runner
+
+@task
+def square(x):
+    time.sleep(0.5)
+    return x * x
+
+@flow(task_runner=task_runner(ClusterConfig(kind="local", n_workers=2)))
+def squares():
+    return [f.result() for f in square.map(range(3))]
+
+def servers_started_here(own_port):
+    ps = subprocess.run(["ps", "-eo", "ppid=,args="], capture_output=True, text=True).stdout.splitlines()
+    return [l for l in ps if l.split(None, 1)[0] == str(__import__("os").getpid()) and "uvicorn" in l
+            and f"--port {own_port}" not in l]
+
+if __name__ == "__main__":
+    with flow_runtime(Path(sys.argv[1])) as api:
+        state = squares(return_state=True)
+        run_id = str(state.state_details.flow_run_id)
+        deadline, names = time.time() + 30, []
+        while time.time() < deadline:  # the server records task runs from their events, a moment later
+            rows = httpx.post(f"{api}/task_runs/filter", json={"flow_runs": {"id": {"any_": [run_id]}}}).json()
+            names = sorted(r["state_type"] for r in rows)
+            if len(names) == 3:
+                break
+            time.sleep(0.5)
+        print("TASK_RUNS", names)
+        print("OTHER_SERVERS", servers_started_here(api.rsplit(":", 1)[1].split("/")[0]))
+'''
+
+
+def test_process_pool_flow_reports_to_the_flows_own_server_only(tmp_path):
+    """The runner forwards its workers' events from a thread of the flow process. That thread read
+    Prefect's import-time settings (no API URL) and started an ephemeral server of its own: the flow's
+    server never heard of the task runs, and the other server refused them (FOREIGN KEY) and outlived
+    the flow."""
+    script = tmp_path / "pool_flow.py"
+    script.write_text(_PROCESS_POOL_FLOW)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PREFECT_")}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[2])
+    out = subprocess.run([sys.executable, str(script), str(tmp_path / "root")], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "TASK_RUNS ['COMPLETED', 'COMPLETED', 'COMPLETED']" in out.stdout, out.stdout + out.stderr[-3000:]
+    assert "OTHER_SERVERS []" in out.stdout, out.stdout
+    assert "FOREIGN KEY" not in out.stderr
