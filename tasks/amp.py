@@ -39,7 +39,10 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
     inputs = {"dataset": manifest["content_hash"], "job": json.dumps([job.gait, job.arm, job.seed])}
     if job.arm in ARMS_FROM_GENERATED and generated_dir:
         inputs["generated"] = Path(generated_dir).parent.name  # the generated stage's own content key
-    amp = cfg.amp.model_dump(mode="json")
+    # the gait's own environment (amp.env with amp.env_by_gait.<gait> merged): another gait's overrides
+    # leave this key alone, and a gait without any keeps the key it had before the section existed
+    amp = cfg.amp.for_gait(job.gait).model_dump(mode="json")
+    amp.pop("env_by_gait")
     if job.arm != "timescaled":
         amp.pop("timescale_factors")  # only the time-scaled control reads them
     for fanout in ("gaits", "arms", "seeds", "seeds_by_gait", "max_workers", "generated_per_gait", "generated_frames"):
@@ -58,17 +61,19 @@ def mujoco_threads(amp) -> str:
       retries=1, retry_condition_fn=stage.retry_transient, task_run_name="train_policy-{job.gait}-{job.arm}-s{job.seed}")
 def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir: str, generated_dir: str | None,
                       parent_run_id: str) -> str:
+    amp = cfg.amp.for_gait(job.gait)  # the gait's environment: what this policy trains on, logged as such
+
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
         with training.resumable_stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id, work,
                                           tags={"gait": job.gait, "arm": job.arm, "seed": job.seed,
-                                                "quadgen.machine.mujoco_threads": mujoco_threads(cfg.amp)}
+                                                "quadgen.machine.mujoco_threads": mujoco_threads(amp)}
                                           ) as (run_id, resumed):
             if not resumed:
                 tracking.log_params({"gait": job.gait, "arm": job.arm, "seed": job.seed, "dataset_dir": dataset_dir,
                                      "generated_dir": generated_dir or "",
                                      "output_dir": str(stage.stage_dir(cfg, "amp", key))}
-                                    | tracking.flatten({"amp": cfg.amp.model_dump(mode="json")}), run_id)
+                                    | tracking.flatten({"amp": amp.model_dump(mode="json")}), run_id)
             writer = MlflowLogWriter(run_id=run_id, tracking_uri=cfg.tracking_uri(), prefix="rl")
             doc = train_policy(job, dataset, cfg.amp, work, generated_dir=generated_dir, writer=writer)
             writer.stop()

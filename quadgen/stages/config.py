@@ -106,6 +106,7 @@ def per_gait(name: str, hint: Any) -> type[Overlay]:
 FeasibilityChecks = per_gait("FeasibilityChecks", overlay_model(GaitChecks))
 FeasibilityCommands = per_gait("FeasibilityCommands", overlay_model(CommandRange))
 GaitSeeds = per_gait("GaitSeeds", Annotated[list[Seed], Field(min_length=1)])
+GaitEnvs = per_gait("GaitEnvs", overlay_model(EnvConfig))
 
 
 class FeasibilitySection(Overlay):
@@ -222,12 +223,25 @@ class AmpConfig(Section):
     #: Overrides of the environment (EnvConfig); ``num_envs`` and, unless given here, the gait's
     #: command range, curriculum start and swing time come from the policy job.
     env: overlay_model(EnvConfig) = Field(default_factory=overlay_model(EnvConfig))
+    #: Per-gait overrides of ``env``, merged onto it for the gaits named (e.g. the tripod's reward balance);
+    #: a gait not named trains on ``env`` alone, and its policies' cache keys do not depend on this section.
+    env_by_gait: GaitEnvs = Field(default_factory=GaitEnvs)  # type: ignore[valid-type]
     #: Overrides of PPO + AMP (RLTrainConfig); iterations, save interval, seed and device come from above.
     algorithm: overlay_model(RLTrainConfig) = Field(default_factory=overlay_model(RLTrainConfig))
 
     def gait_seeds(self, gait: str) -> list[int]:
         """The policy seeds trained for ``gait``."""
         return list(getattr(self.seeds_by_gait, gait, None) or self.seeds)
+
+    def for_gait(self, gait: str) -> AmpConfig:
+        """This config as the policies of ``gait`` see it: ``env_by_gait.<gait>`` merged onto ``env``
+        (nested keys one by one), ``env_by_gait`` itself emptied."""
+        over = getattr(self.env_by_gait, gait, None)
+        update: dict[str, Any] = {"env_by_gait": GaitEnvs()}
+        if over is not None:
+            merged = deep_merge(self.env.model_dump(mode="json"), over.model_dump(mode="json"))
+            update["env"] = type(self.env).model_validate(merged)
+        return self.model_copy(update=update)
 
 
 class PolicyEvalConfig(Section):
@@ -442,12 +456,20 @@ def _check_derived(cfg: QuadgenConfig, where: str, origins: dict[tuple[str, ...]
         return next((o for path, o in origins.items() if ".".join(path).startswith(section)), where)
 
     amp = cfg.amp
-    for section, owner in (("amp.env", "amp.num_envs"), ("policy_eval.env", "policy_eval.sweep (commands x episodes_per_command)")):
-        overlay = amp.env if section == "amp.env" else cfg.policy_eval.env
+    overlays = [("amp.env", amp.env, "amp.num_envs"),
+                ("policy_eval.env", cfg.policy_eval.env, "policy_eval.sweep (commands x episodes_per_command)")]
+    overlays += [(f"amp.env_by_gait.{g}", getattr(amp.env_by_gait, g), "amp.num_envs")
+                 for g in GAITS if getattr(amp.env_by_gait, g, None) is not None]
+    for section, overlay, owner in overlays:
         if "num_envs" in overlay.model_fields_set:  # silently replaced by the owner's value otherwise
             raise ConfigError(f"{origin(section)}: key '{section}.num_envs': not used; {owner} sets the number "
                               f"of robots (one value, one key)")
     build_component(EnvConfig, {**amp.env.model_dump(), "num_envs": amp.num_envs}, "amp.env", origin("amp.env"))
+    for gait in GAITS:  # each gait's merged environment builds too (its ranges across fields)
+        if getattr(amp.env_by_gait, gait, None) is not None:
+            section = f"amp.env_by_gait.{gait}"
+            build_component(EnvConfig, {**amp.for_gait(gait).env.model_dump(), "num_envs": amp.num_envs}, section,
+                            origin(section))
     build_component(RLTrainConfig, {**amp.algorithm.model_dump(), "max_iterations": amp.iterations,
                                     "save_interval": amp.save_interval, "seed": cfg.seed, "device": amp.device},
                     "amp.algorithm", origin("amp.algorithm"))

@@ -79,10 +79,10 @@ def feasibility_config(cfg: QuadgenConfig) -> FeasibilityConfig:
     (the range the policies are trained on; EnvConfig's default when the profile sets none) unless the section
     gives it, and the lifted foot of ``data.dataset.tripod_lifted_foot`` unless given."""
     values = cfg.data.feasibility.model_dump(mode="json")
-    given = cfg.amp.env.model_dump(mode="json").get("commands", {}).get("yaw_rate")
-    yaw = list(given) if given is not None else list(EnvConfig().commands.yaw_rate)
     commands = {g: dict(v) for g, v in dict(values.get("commands") or {}).items()}
     for gait in GAITS:
+        given = cfg.amp.for_gait(gait).env.model_dump(mode="json").get("commands", {}).get("yaw_rate")
+        yaw = list(given) if given is not None else list(EnvConfig().commands.yaw_rate)
         commands.setdefault(gait, {}).setdefault("yaw_rate", yaw)
     values["commands"] = commands
     if cfg.data.dataset.tripod_lifted_foot is not None:

@@ -231,6 +231,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
                  on_iteration: Callable[[int, dict[str, float]], None] | None = None) -> dict[str, Any]:
     """Train (or resume) the policy of ``job`` in ``work_dir``; returns the ``policy.json`` document."""
     work = Path(work_dir)
+    amp = amp.for_gait(job.gait)  # amp.env_by_gait.<gait> merged onto amp.env
 
     base = env_config(amp)  # amp.env alone: the policy step, the command floor and yaw bound
     gate: dict[str, Any] = {}
