@@ -33,6 +33,14 @@ amp:
     # stands under a 0.35 m/s command scores exp(-0.35^2 / 0.25) = 0.61 of the vx tracking term, below
     # the curriculum's 0.7 even with the stand commands' perfect scores mixed in
     commands: {lin_vel_y: [0.0, 0.0], yaw_rate: [-1.0, 1.0], zero_below: 0.0, min_forward_speed: 0.35, stand_share: 0.1}
+  # issue 21: the tripod stood still under every walk command at the common reward (its vx term pays a
+  # robot standing under 0.5 m/s exp(-0.25 / 0.25) = 0.37). A sharper kernel (sigma 0.1: 0.08) and task
+  # terms at half the reward (AMP for hardware's lerp 0.5 instead of 0.3) make it walk with FL held up;
+  # lerp 0.7 walked with FL down (reports/ablations/tripod_reward_screen_r1.md). Gallop takes the same
+  # balance against its overshoot (style pulling toward the clips' speeds, reports/ablations/gallop_offset.md).
+  env_by_gait:
+    tripod: {rewards: {tracking_sigma: 0.1, task_lerp: 0.5}}
+    gallop: {rewards: {tracking_sigma: 0.1, task_lerp: 0.5}}
   algorithm:
     ppo: {num_learning_epochs: 2, num_mini_batches: 2}
     # AMP for hardware's discriminator recipe: PPO's Adam (1e-3, adaptive) steps it once per PPO
