@@ -35,6 +35,7 @@ from pathlib import Path
 
 import httpx
 import prefect
+import prefect.context
 from prefect.context import refresh_global_settings_context
 from prefect.events.worker import EventsWorker
 from prefect.logging.handlers import APILogHandler
@@ -169,6 +170,7 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
     ``<run_root>/prefect-results`` unless ``$PREFECT_RESULTS_LOCAL_STORAGE_PATH`` says otherwise.
     """
     saved = {k: os.environ.get(k) for k in ("PREFECT_API_URL", "PREFECT_RESULTS_LOCAL_STORAGE_PATH")}
+    saved_global = prefect.context.GLOBAL_SETTINGS_CONTEXT  # e.g. a test harness's, put back on exit
     storage = os.environ.get("PREFECT_RESULTS_LOCAL_STORAGE_PATH") or str(Path(run_root) / "prefect-results")
     proc = None
     api = os.environ.get("PREFECT_API_URL", "").strip()
@@ -193,10 +195,10 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-        refresh_global_settings_context()
         if proc is not None:
             _drain_prefect_workers()
             stop_server(proc)
+        prefect.context.GLOBAL_SETTINGS_CONTEXT = saved_global
 
 
 def _drain_prefect_workers(timeout_s: float = 10.0) -> None:

@@ -10,7 +10,8 @@ MLflow run id from its own ``policy.json`` and MLflow store, so the table cannot
 
     PYTHONPATH=. python reports/ablations/build_tripod_reward.py OUT_NAME POLICY_DIR [POLICY_DIR ...]
 
-writes ``reports/ablations/OUT_NAME.{md,json}``.
+writes ``reports/ablations/OUT_NAME.{md,json}`` (``--out-dir`` elsewhere); ``--set`` overrides the cpu
+profile's evaluation, e.g. ``policy_eval.episodes.reference_fraction=0``.
 """
 
 from __future__ import annotations
@@ -62,10 +63,11 @@ def run_id_of(policy_dir: Path) -> str | None:
     return json.loads(marker.read_text())["run_id"] if marker.is_file() else None
 
 
-def render(rows: list[dict], commit: str) -> str:
+def render(rows: list[dict], commit: str, overrides: list[str]) -> str:
     lines = ["# Tracking reward screen (issue 21)", "",
              f"Claims tracking experiment of the cpu profile (10 randomised episodes per command, 20 s, settled living "
-             f"steps), no stability searches. Script commit {commit}. One training per row: a screen, not a verdict.", "",
+             f"steps), no stability searches. Script commit {commit}. One training per row: a screen, not a verdict.",
+             f"Evaluation overrides: {', '.join(f'`{o}`' for o in overrides) or 'none'}.", "",
              "| gait | arm | seed | tracking_sigma | task_lerp | sim | command vx | mean vx - command | vx RMSE | falls "
              "| raised-foot contact | footfall similarity | MLflow run |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -85,11 +87,15 @@ def render(rows: list[dict], commit: str) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("out_name")
+    parser.add_argument("out_name", help="a file name without folders: OUT_DIR/OUT_NAME.{md,json}")
     parser.add_argument("policy_dirs", nargs="+", type=Path)
     parser.add_argument("--sims", default="mujoco,pybullet")
+    parser.add_argument("--out-dir", type=Path, default=HERE)
+    parser.add_argument("--set", action="append", default=[], help="a cpu-profile override, e.g. of policy_eval")
     args = parser.parse_args()
-    cfg = load_config("cpu")
+    if Path(args.out_name).name != args.out_name:
+        parser.error(f"out_name {args.out_name!r}: a plain name; the folder is --out-dir")
+    cfg = load_config("cpu", overrides=args.set)
     dataset = load_dataset(sorted((Path(cfg.paths.run_root) / "cpu" / "dataset").glob("*/"))[-1])
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     rows = []
@@ -97,11 +103,11 @@ def main() -> None:
         print(f"screening {d}", file=sys.stderr, flush=True)
         rows.append(screen(cfg, d, dataset, args.sims.split(",")))
     clean = lambda x: None if isinstance(x, float) and not np.isfinite(x) else x  # noqa: E731
-    atomic_write_json(HERE / f"{args.out_name}.json", {"commit": commit, "rows": [
+    atomic_write_json(args.out_dir / f"{args.out_name}.json", {"commit": commit, "overrides": args.set, "rows": [
         {**r, "sims": {s: {"tracking": [{k: clean(v) for k, v in t.items()} for t in v["tracking"]],
                            "metrics": {k: clean(v) for k, v in v["metrics"].items()}} for s, v in r["sims"].items()}}
         for r in rows]})
-    atomic_write_text(HERE / f"{args.out_name}.md", render(rows, commit))
+    atomic_write_text(args.out_dir / f"{args.out_name}.md", render(rows, commit, args.set))
 
 
 if __name__ == "__main__":

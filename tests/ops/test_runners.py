@@ -92,6 +92,8 @@ def servers_started_here(own_port):
             and f"--port {own_port}" not in l]
 
 if __name__ == "__main__":
+    import prefect.context
+    before = prefect.context.GLOBAL_SETTINGS_CONTEXT
     with flow_runtime(Path(sys.argv[1])) as api:
         state = squares(return_state=True)
         run_id = str(state.state_details.flow_run_id)
@@ -104,6 +106,7 @@ if __name__ == "__main__":
             time.sleep(0.5)
         print("TASK_RUNS", names)
         print("OTHER_SERVERS", servers_started_here(api.rsplit(":", 1)[1].split("/")[0]))
+    print("GLOBAL_SETTINGS_RESTORED", prefect.context.GLOBAL_SETTINGS_CONTEXT is before)
 '''
 
 
@@ -121,4 +124,5 @@ def test_process_pool_flow_reports_to_the_flows_own_server_only(tmp_path):
     assert out.returncode == 0, out.stderr[-3000:]
     assert "TASK_RUNS ['COMPLETED', 'COMPLETED', 'COMPLETED']" in out.stdout, out.stdout + out.stderr[-3000:]
     assert "OTHER_SERVERS []" in out.stdout, out.stdout
+    assert "GLOBAL_SETTINGS_RESTORED True" in out.stdout, out.stdout  # a caller's (a test harness's) comes back
     assert "FOREIGN KEY" not in out.stderr
