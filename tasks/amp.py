@@ -27,6 +27,7 @@ from quadgen.sim.observations import POLICY_OBS_DIM
 from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig
 from quadgen.stages.data_prep import load_dataset
 from quadgen.stages.policy import PolicyJob, train_policy
+from quadgen.training.runtime import torch_threads
 from tasks import stage, tracking, training
 from tasks.generator import MODEL_CODE
 
@@ -51,6 +52,14 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
     return stage.stage_key(cfg, ("profile",), inputs, stage.code_fingerprint(*AMP_CODE))
 
 
+def policy_torch_threads(amp) -> int | None:
+    """torch's threads for a policy's update: as many as its MuJoCo stepping threads (``amp.env.num_threads``),
+    so that ``amp.max_workers`` policies side by side use one core each instead of each taking every core
+    (unset: torch's default, every core)."""
+    n = amp.env.model_dump().get("num_threads")
+    return int(n) if n is not None else None
+
+
 def mujoco_threads(amp) -> str:
     """MuJoCo's stepping threads for the policy's env (``amp.env.num_threads``; unset: every CPU)."""
     n = amp.env.model_dump().get("num_threads")
@@ -65,7 +74,7 @@ def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir:
 
     def build(work: Path) -> dict[str, Any]:
         dataset = load_dataset(dataset_dir)
-        with training.resumable_stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id, work,
+        with torch_threads(policy_torch_threads(amp)), training.resumable_stage_run(cfg, "amp", f"train_policy-{job.name}", parent_run_id, work,
                                           tags={"gait": job.gait, "arm": job.arm, "seed": job.seed,
                                                 "quadgen.machine.mujoco_threads": mujoco_threads(amp)}
                                           ) as (run_id, resumed):

@@ -9,7 +9,8 @@ from quadgen.stages.config import load_config
 
 FAST = ["generator.pae_train.steps=40", "generator.cmoe_train.steps=50", "generator.sampler_train.steps=50",
         "generator.phase_predictor_train.steps=20", "generator.progress=false", "rsmt.progress=false",
-        "evaluation.inbetween.lengths=[10, 20]", "amp.iterations=2", "amp.generated_per_gait=4"]
+        "evaluation.inbetween.lengths=[10, 20]", "amp.iterations=2", "amp.generated_per_gait=4",
+        "amp.env.num_threads=1"]  # one MuJoCo thread a policy, as at the cpu profile: torch follows it
 
 
 @pytest.fixture(scope="session")

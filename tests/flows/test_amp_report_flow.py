@@ -90,6 +90,8 @@ def test_provenance_names_each_policys_training_run_and_commit(amp_reports):
         line = prov[f"policies.{name}.training_machine"]
         assert run.data.tags["quadgen.machine.cpu_model"] in line and "MuJoCo threads" in line
         assert run.data.tags["quadgen.machine.torch_cpu_capability"] in line
+        # torch's update threads follow amp.env.num_threads (one core a policy, not every core each)
+        assert run.data.tags["quadgen.machine.torch_threads"] == run.data.tags["quadgen.machine.mujoco_threads"] == "1"
     assert prov["machine"] and prov["git_commit"]
     report_run = client.get_run(trained.mlflow_run_id)
     assert report_run.data.metrics["targets"] > 0
