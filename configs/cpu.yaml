@@ -38,9 +38,13 @@ amp:
   # terms at half the reward (AMP for hardware's lerp 0.5 instead of 0.3) make it walk with FL held up;
   # lerp 0.7 walked with FL down (reports/ablations/tripod_reward_screen_r1.md). Gallop takes the same
   # balance against its overshoot (style pulling toward the clips' speeds, reports/ablations/gallop_offset.md).
+  # The curriculum measures tracking with the reward's kernel: at sigma 0.1 its 0.7 asks for a 0.19 m/s RMS
+  # error, and gallop's range stalled at 2.07-3.65 of 1.32-3.92 m/s (seed 0, 1200 it). Its threshold 0.41 =
+  # exp(-0.3^2 / 0.1) keeps the common recipe's criterion (0.7 = exp(-0.3^2 / 0.25): 0.30 m/s). The
+  # tripod's narrow range opened fully at 0.7 (seeds 0 and 1), so it keeps 0.7.
   env_by_gait:
     tripod: {rewards: {tracking_sigma: 0.1, task_lerp: 0.5}}
-    gallop: {rewards: {tracking_sigma: 0.1, task_lerp: 0.5}}
+    gallop: {rewards: {tracking_sigma: 0.1, task_lerp: 0.5}, commands: {curriculum_threshold: 0.41}}
   algorithm:
     ppo: {num_learning_epochs: 2, num_mini_batches: 2}
     # AMP for hardware's discriminator recipe: PPO's Adam (1e-3, adaptive) steps it once per PPO
