@@ -29,7 +29,8 @@ res = evaluate_claims(policy, doc["gait"], "mujoco", env_cfg, claims_config(cfg)
     stability=dataclasses.replace(stability_config(cfg), enabled=False), statistics=statistics_config(cfg),
     reference_states=MotionLibrary(clips, policy_dt=env_cfg.step_dt))
 r = res["rollouts"]["tracking"]
-alive = np.asarray(r.alive); t = np.asarray(r.time)
+alive = np.asarray(r.alive)
+t = np.asarray(r.time)
 fell = ~alive[-1]
 first_dead = [float(t[np.argmax(~alive[:, i])]) for i in np.where(fell)[0]]
 print(sys.argv[2:], "falls", int(fell.sum()), "of", fell.size, "fall times (s):", sorted(round(x, 1) for x in first_dead))
