@@ -11,16 +11,13 @@ ONNX policies, registered as ``<prefix>-policy-<gait>-<arm>-<profile>``.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 from pathlib import Path
 from typing import Any
-from unittest import mock
 
 import mlflow
 import numpy as np
-import rsl_rl.utils.logger as rsl_rl_logger
 import torch
 from prefect import task
 
@@ -29,7 +26,7 @@ from quadgen.rl.mlflow_writer import MlflowLogWriter
 from quadgen.sim.observations import POLICY_OBS_DIM
 from quadgen.stages.config import ARMS_FROM_GENERATED, QuadgenConfig
 from quadgen.stages.data_prep import load_dataset
-from quadgen.stages.policy import PolicyJob, train_config, train_policy
+from quadgen.stages.policy import PolicyJob, train_policy
 from quadgen.training.runtime import torch_threads
 from tasks import stage, tracking, training
 from tasks.generator import MODEL_CODE
@@ -53,22 +50,6 @@ def policy_key(cfg: QuadgenConfig, job: PolicyJob, dataset_dir: str, generated_d
         amp.pop(fanout)  # which other policies run, and how many at once, does not change this one
     inputs["amp"] = json.dumps(amp, sort_keys=True)
     return stage.stage_key(cfg, ("profile",), inputs, stage.code_fingerprint(*AMP_CODE))
-
-
-@contextlib.contextmanager
-def rsl_rl_console(console: str):
-    """rsl-rl's 40-line console block per iteration, off unless ``amp.algorithm.console`` is ``rsl_rl``.
-
-    The runner silences it by redirecting stdout, which a Prefect task's ``log_prints`` defeats: Prefect
-    replaces ``print`` itself, so every block became 40 log records sent to the flow's Prefect server (its
-    server process took 7-13 % of a core beside each cpu training, and the flow logs grew by 40 lines an
-    iteration). The block's ``print`` is looked up in rsl-rl's logger module, so a no-op there silences it
-    and nothing else."""
-    if console == "rsl_rl":
-        yield
-        return
-    with mock.patch.object(rsl_rl_logger, "print", lambda *args, **kwargs: None, create=True):
-        yield
 
 
 def policy_torch_threads(amp) -> int | None:
@@ -103,8 +84,7 @@ def train_policy_task(cfg: QuadgenConfig, key: str, job: PolicyJob, dataset_dir:
                                      "output_dir": str(stage.stage_dir(cfg, "amp", key))}
                                     | tracking.flatten({"amp": amp.model_dump(mode="json")}), run_id)
             writer = MlflowLogWriter(run_id=run_id, tracking_uri=cfg.tracking_uri(), prefix="rl")
-            with rsl_rl_console(train_config(amp, job.seed).console):
-                doc = train_policy(job, dataset, cfg.amp, work, generated_dir=generated_dir, writer=writer)
+            doc = train_policy(job, dataset, cfg.amp, work, generated_dir=generated_dir, writer=writer)
             writer.stop()
             tracking.log_metrics(run_id, {"iterations_done": doc["iterations_done"],
                                           "expert.clips": doc["expert"]["clips"],

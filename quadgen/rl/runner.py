@@ -31,7 +31,9 @@ import statistics
 import time
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
+import rsl_rl.utils.logger as rsl_rl_logger
 import torch
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import LogWriter
@@ -66,6 +68,21 @@ class MemoryLogWriter(LogWriter):
         return self.history[tag][-1][1]
 
 
+@contextlib.contextmanager
+def rsl_rl_console(console: str):
+    """rsl-rl's 40-line console block per iteration, off unless ``console`` is ``rsl_rl``.
+
+    The block's ``print`` is looked up in rsl-rl's logger module, so a no-op there silences it and nothing
+    else. Redirecting stdout does not: a Prefect task's ``log_prints`` replaces ``print`` itself, and every
+    block then went to the flow's Prefect server as 40 log records (its server took 7-13 % of a core beside
+    each cpu training)."""
+    if console == "rsl_rl":
+        yield
+        return
+    with mock.patch.object(rsl_rl_logger, "print", lambda *args, **kwargs: None, create=True):
+        yield
+
+
 class ProgressLogger(Logger):
     """rsl-rl's Logger with a given writer instance and a one-line console progress."""
 
@@ -95,8 +112,7 @@ class ProgressLogger(Logger):
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float,
             loss_dict: dict, learning_rate: float, action_std: torch.Tensor, rnd_weight: float | None,
             print_minimal: bool = False, width: int = 80, pad: int = 40) -> None:
-        quiet = self.console != "rsl_rl"
-        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+        with rsl_rl_console(self.console):
             super().log(it, start_it, total_it, collect_time, learn_time, loss_dict, learning_rate, action_std,
                         rnd_weight, print_minimal, width, pad)
 
@@ -260,5 +276,5 @@ def train(runner: AMPOnPolicyRunner, iterations: int, resume_from: str | Path | 
             "seconds": time.time() - start}
 
 
-__all__ = ["AMPOnPolicyRunner", "MemoryLogWriter", "ProgressLogger", "make_runner", "train", "latest_checkpoint",
+__all__ = ["AMPOnPolicyRunner", "MemoryLogWriter", "ProgressLogger", "rsl_rl_console", "make_runner", "train", "latest_checkpoint",
            "list_checkpoints"]

@@ -1,4 +1,4 @@
-"""rsl-rl's per-iteration console block stays off inside a Prefect task whose ``log_prints`` replaces ``print``."""
+"""rsl-rl's per-iteration console block stays off inside a Prefect task whose ``log_prints`` replaces ``print`` (quadgen.rl.runner)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from unittest import mock
 
 import rsl_rl.utils.logger as rsl_rl_logger
 
-from tasks.amp import rsl_rl_console
+from quadgen.rl.runner import rsl_rl_console
 
 
 def _print_as_rsl_rl_does(text: str) -> None:
