@@ -36,7 +36,6 @@ from pathlib import Path
 import httpx
 import prefect
 import prefect.context
-from prefect.context import refresh_global_settings_context
 from prefect.events.worker import EventsWorker
 from prefect.logging.handlers import APILogHandler
 from prefect.settings import (
@@ -186,7 +185,7 @@ def flow_runtime(run_root: Path) -> Iterator[str]:
         # its workers' events and logs from such a thread, which then started an ephemeral server of its
         # own, whose empty database refused the task runs ("FOREIGN KEY constraint failed") and which
         # outlived the flow.
-        refresh_global_settings_context()
+        prefect.context.refresh_global_settings_context()
         with temporary_settings(updates={PREFECT_API_URL: api, PREFECT_RESULTS_LOCAL_STORAGE_PATH: storage}):
             yield api
     finally:

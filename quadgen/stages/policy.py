@@ -233,7 +233,7 @@ def train_policy(job: PolicyJob, dataset, amp: AmpConfig, work_dir: str | Path,
     work = Path(work_dir)
     amp = amp.for_gait(job.gait)  # amp.env_by_gait.<gait> merged onto amp.env
 
-    base = env_config(amp)  # amp.env alone: the policy step, the command floor and yaw bound
+    base = env_config(amp)  # the gait's amp.env alone: the policy step, the command floor and yaw bound
     gate: dict[str, Any] = {}
     library, n_generated = motion_library(dataset, job, generated_dir, base.step_dt, amp=amp, tally=gate)
     commands = expert_commands(library, amp.command_margin, base.commands)
